@@ -1,0 +1,159 @@
+"""The rollout loop: run one policy in one environment under one stopper, and record it.
+
+``rollout`` is the only place the project steps a simulator on behalf of a learner, so every
+compute figure (``Evaluation.steps``) comes from here and counts exactly the ``env.step`` calls made.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, NeverStop, Stopper
+
+Policy = Callable[[Any], Any]
+
+
+@dataclass
+class Evaluation:
+    """The record of one evaluation (DESIGN section 3).
+
+    Attributes:
+        fitness: the objective at the last simulated step (``f[steps]``); ``-inf`` (``+inf`` when
+            minimising) if the simulation failed.
+        steps: control steps simulated; every budget and plot counts compute as their sum.
+        outcome: ``completed`` (reached ``t_max``), ``terminated`` (the task ended it),
+            ``stopped`` (a stopper ended it) or ``failed`` (NaN or an exception in the simulator).
+        stopped_by: name of the stopper that ended it, if any.
+        eligible: whether this solution may be reported as the best (Modification 1).
+        curve: ``f[1..steps]`` as float32, or None when not kept.
+        descriptor: behaviour descriptor (``info["descriptor"]`` at the last step), if any.
+        wall_seconds: wall time of the rollout.
+        error: what went wrong, for ``failed`` evaluations.
+    """
+
+    fitness: float
+    steps: int
+    outcome: str
+    stopped_by: str | None = None
+    eligible: bool = True
+    curve: np.ndarray | None = None
+    descriptor: np.ndarray | None = None
+    wall_seconds: float = 0.0
+    error: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def null_action(space: gym.Space) -> Any:
+    """A fixed, valid action for environments whose control is built into the body (open loop)."""
+    if isinstance(space, gym.spaces.Box):
+        return np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
+    if isinstance(space, gym.spaces.Discrete):
+        return space.start
+    if isinstance(space, gym.spaces.MultiBinary | gym.spaces.MultiDiscrete):
+        return np.zeros(space.shape, dtype=space.dtype)
+    raise TypeError(f"no null action for action space {space!r}; pass a policy")
+
+
+def _finite_obs(obs: Any) -> bool:
+    if isinstance(obs, np.ndarray):
+        return bool(np.isfinite(obs).all()) if obs.dtype.kind == "f" else True
+    if isinstance(obs, float):
+        return math.isfinite(obs)
+    return True
+
+
+def rollout(
+    env: gym.Env,
+    policy: Policy | None,
+    stopper: Stopper | None,
+    t_max: int,
+    *,
+    seed: int | None = None,
+    keep_curve: bool = True,
+    check_obs: bool = True,
+) -> Evaluation:
+    """Run one evaluation of at most ``t_max`` control steps.
+
+    The objective ``f[t]`` is ``info["objective"]`` when the environment provides it, otherwise
+    the cumulative reward. After each step the task's own end (``terminated``, or the env's
+    ``truncated``) is honoured first; otherwise the stopper is asked. A stop on the last step
+    still counts as ``stopped`` (as in the paper's Algorithm 1, it does not update GESP's
+    reference). A NaN objective or observation, or an exception raised by the environment, ends
+    the evaluation as ``failed`` with the worst fitness; it never raises.
+
+    ``policy`` maps an observation to an action and may have a ``reset()`` method (called once
+    before the first step); ``None`` sends a fixed null action (open-loop bodies).
+    ``stopper.end`` is *not* called here: the caller does it, in submission order.
+    """
+    if t_max < 1:
+        raise ValueError(f"t_max must be >= 1, got {t_max}")
+    stopper = stopper if stopper is not None else NeverStop()
+    worst = -math.inf if stopper.direction == "maximize" else math.inf
+    start = time.perf_counter()
+    curve = np.empty(t_max, dtype=np.float32) if keep_curve else None
+    t = 0
+    f = math.nan
+    try:
+        obs, info = env.reset(seed=seed)
+        if policy is None:
+            const = null_action(env.action_space)
+
+            def act(_obs: Any) -> Any:
+                return const
+        else:
+            reset = getattr(policy, "reset", None)
+            if reset is not None:
+                reset()
+            act = policy
+        stopper.begin()
+        report = stopper.report
+        step = env.step
+        cum = 0.0
+        outcome = COMPLETED
+        for t in range(1, t_max + 1):
+            obs, reward, terminated, truncated, info = step(act(obs))
+            cum += float(reward)
+            f = info.get("objective", cum)
+            if f != f or (check_obs and not _finite_obs(obs)):
+                return Evaluation(
+                    worst, t, FAILED, eligible=False, curve=None if curve is None else curve[: t - 1],
+                    wall_seconds=time.perf_counter() - start,
+                    error=f"non-finite {'objective' if f != f else 'observation'} at step {t}",
+                )
+            if curve is not None:
+                curve[t - 1] = f
+            if terminated or truncated:
+                outcome = TERMINATED if t < t_max or terminated else COMPLETED
+                break
+            if report(t, f, info):
+                outcome = STOPPED
+                break
+    except Exception as exc:  # a broken simulation is a result, not a crash
+        return Evaluation(
+            worst, t, FAILED, eligible=False, curve=None if curve is None else curve[: max(t - 1, 0)],
+            wall_seconds=time.perf_counter() - start, error=f"{type(exc).__name__}: {exc}",
+        )
+    stopped_by = None
+    eligible = True
+    if outcome == STOPPED:
+        fired = stopper.fired()
+        stopped_by = fired.name
+        eligible = bool(fired.eligible_when_stopped)
+    descriptor = info.get("descriptor") if isinstance(info, dict) else None
+    return Evaluation(
+        fitness=float(f),
+        steps=t,
+        outcome=outcome,
+        stopped_by=stopped_by,
+        eligible=eligible,
+        curve=None if curve is None else curve[:t],
+        descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
+        wall_seconds=time.perf_counter() - start,
+    )

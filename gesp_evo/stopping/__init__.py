@@ -1,0 +1,37 @@
+"""Environment-agnostic stopping criteria: GESP and problem-specific stoppers.
+
+Nothing here imports a simulator or any other part of the project.
+"""
+
+from gesp_evo.stopping.base import (
+    COMPLETED,
+    FAILED,
+    STOPPED,
+    TERMINATED,
+    Direction,
+    FinishedEvaluation,
+    NeverStop,
+    Stopper,
+    StopperError,
+)
+from gesp_evo.stopping.compose import AnyOf
+from gesp_evo.stopping.gesp import GESP, resolve_grace
+from gesp_evo.stopping.problem_specific import NoProgress, ProgressRate, Threshold
+
+__all__ = [
+    "COMPLETED",
+    "FAILED",
+    "STOPPED",
+    "TERMINATED",
+    "GESP",
+    "AnyOf",
+    "Direction",
+    "FinishedEvaluation",
+    "NeverStop",
+    "NoProgress",
+    "ProgressRate",
+    "Stopper",
+    "StopperError",
+    "Threshold",
+    "resolve_grace",
+]

@@ -1,0 +1,114 @@
+"""The stopper contract shared by every stopping criterion.
+
+A stopper watches one evaluation at a time through three calls (pull style, like Optuna's
+pruners)::
+
+    stopper.begin()                 # a new evaluation starts
+    stopper.report(t, f) -> bool    # after control step t (1-based); True means "stop now"
+    stopper.end(evaluation)         # the evaluation is over; learning stoppers update here
+
+``report`` must be cheap (it runs once per simulated control step) and must never change what the
+stopper has learned across evaluations; only ``end`` does. That split lets a parallel run hand
+frozen copies to workers (which call only ``begin``/``report``) while the main process calls
+``end`` in submission order, so results do not depend on the number of workers.
+
+This module imports nothing of the rest of the project: stoppers are environment-agnostic.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from typing import Any, Literal, Protocol, runtime_checkable
+
+Direction = Literal["maximize", "minimize"]
+
+#: Outcomes of an evaluation, as recorded by the rollout loop.
+COMPLETED = "completed"  # reached t_max
+TERMINATED = "terminated"  # the task (environment) ended it
+STOPPED = "stopped"  # a stopper ended it
+FAILED = "failed"  # the simulation broke (NaN, exception)
+
+
+class StopperError(ValueError):
+    """A stopper was configured with invalid parameters."""
+
+
+@runtime_checkable
+class FinishedEvaluation(Protocol):
+    """What ``Stopper.end`` needs to know about a finished evaluation.
+
+    ``gesp_evo.evaluation.Evaluation`` satisfies it; so does any object with these attributes,
+    which keeps this package free of project imports.
+    """
+
+    fitness: float
+    steps: int
+    outcome: str
+    eligible: bool
+    curve: Any  # sequence of f[1..steps], or None
+
+
+def _sign(direction: str) -> float:
+    if direction == "maximize":
+        return 1.0
+    if direction == "minimize":
+        return -1.0
+    raise StopperError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
+
+
+class Stopper:
+    """Base class: never stops, learns nothing.
+
+    Attributes:
+        name: how the stopper is recorded in ``Evaluation.stopped_by``.
+        eligible_when_stopped: whether a solution this stopper cut short may still be reported
+            as the best. A problem-specific stopper *defines* the task, so its stops are eligible;
+            GESP only guesses, so its stops are not (the paper's Modification 1).
+        direction: ``"maximize"`` (default) or ``"minimize"``.
+    """
+
+    name: str = "never"
+    eligible_when_stopped: bool = True
+
+    def __init__(self, direction: Direction = "maximize") -> None:
+        self.direction = direction
+        self._s = _sign(direction)
+
+    def begin(self) -> None:
+        """A new evaluation starts."""
+
+    def report(self, t: int, f: float, info: Mapping[str, Any] | None = None) -> bool:
+        """Observe ``f[t]`` after control step ``t`` (1-based); return True to stop now.
+
+        ``info`` is the environment's step info for stoppers that need more than the objective
+        (e.g. a no-movement rule); generic stoppers ignore it.
+        """
+        return False
+
+    def end(self, evaluation: FinishedEvaluation) -> None:
+        """The evaluation is over (whatever its outcome)."""
+
+    def fired(self) -> Stopper:
+        """The stopper whose ``report`` returned True last (itself, for a leaf)."""
+        return self
+
+    def frozen(self) -> Stopper:
+        """A copy for a worker: it can ``begin``/``report`` but its ``end`` changes nothing."""
+        return copy.deepcopy(self)
+
+    def state_dict(self) -> dict[str, Any]:
+        """What must be saved to resume this stopper (JSON-safe)."""
+        return {}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore what ``state_dict`` saved."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(direction={self.direction!r})"
+
+
+class NeverStop(Stopper):
+    """The "Standard" baseline: every evaluation runs to ``t_max`` (or until the task ends it)."""
+
+    name = "never"
