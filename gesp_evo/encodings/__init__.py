@@ -1,1 +1,44 @@
-"""encodings."""
+"""Body encodings for the 2D modular creatures: L-System (the paper's), direct and CPPN.
+
+Every genome follows the contract in ``gesp_evo.encodings.base.Genome``. ``genome_from_dict``
+rebuilds any stored genome from its ``kind``, which is how learners restore checkpoints without
+knowing which encoding they evolve.
+"""
+
+from collections.abc import Mapping
+from typing import Any
+
+from gesp_evo.encodings.base import EncodingError, Genome
+from gesp_evo.encodings.cppn import CPPNGenome
+from gesp_evo.encodings.direct import DirectGenome
+from gesp_evo.encodings.lsystem import LSystemGenome
+from gesp_evo.encodings.reference import reference_initial_population
+
+#: Genome classes by their ``kind``.
+GENOMES: dict[str, type] = {
+    LSystemGenome.kind: LSystemGenome,
+    DirectGenome.kind: DirectGenome,
+    CPPNGenome.kind: CPPNGenome,
+}
+
+
+def genome_from_dict(d: Mapping[str, Any]) -> Any:
+    """Rebuild a genome of any registered encoding from ``to_dict`` output."""
+    if not isinstance(d, Mapping) or "kind" not in d:
+        raise EncodingError("a stored genome must be a mapping with a 'kind'")
+    cls = GENOMES.get(d["kind"])
+    if cls is None:
+        raise EncodingError(f"unknown genome kind {d['kind']!r}; known: {sorted(GENOMES)}")
+    return cls.from_dict(d)
+
+
+__all__ = [
+    "GENOMES",
+    "CPPNGenome",
+    "DirectGenome",
+    "EncodingError",
+    "Genome",
+    "LSystemGenome",
+    "genome_from_dict",
+    "reference_initial_population",
+]
