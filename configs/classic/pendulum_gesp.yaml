@@ -1,0 +1,18 @@
+# Pendulum-v1 with GESP, t_grace = 0.2 * t_max, as in the paper.
+name: pendulum_gesp
+seed: 0
+task:
+  type: gym
+  env_id: Pendulum-v1
+  t_max: 200
+  policy: {type: linear}
+  random_starts: true
+learner:
+  type: cmaes
+  sigma0: 1.0
+  censoring: value_at_stop
+stopper: {type: gesp, grace_fraction: 0.2}
+budget:
+  steps: 200000
+reevaluate:
+  final_episodes: 10

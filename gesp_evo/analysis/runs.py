@@ -1,0 +1,107 @@
+"""Load finished runs from their stores into plain arrays for the analysis.
+
+The analysis reads only the stores: a run is found by its ``run.db`` file.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.experiment.store import DB_NAME, Store
+
+
+@dataclass
+class RunData:
+    """What the analysis needs of one run."""
+
+    path: Path
+    name: str
+    seed: int
+    labels: dict[str, str]
+    direction: str
+    t_max: int
+    budget_steps: int | None
+    status: str
+    cum_steps: np.ndarray  # after each evaluation
+    fitness: np.ndarray
+    steps: np.ndarray
+    eligible: np.ndarray
+    outcome: np.ndarray
+    reeval_final: list[float] = field(default_factory=list)
+    reeval_generation: list[tuple[int, float]] = field(default_factory=list)
+    generation: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    @property
+    def sign(self) -> float:
+        return 1.0 if self.direction == "maximize" else -1.0
+
+    def best_so_far(self) -> np.ndarray:
+        """Best eligible fitness after each evaluation (NaN before the first eligible one)."""
+        vals = np.where(self.eligible & np.isfinite(self.fitness), self.sign * self.fitness, -np.inf)
+        best = np.maximum.accumulate(vals) if len(vals) else vals
+        out = self.sign * best
+        out[~np.isfinite(best)] = np.nan
+        return out
+
+    def best_at(self, steps_grid: np.ndarray) -> np.ndarray:
+        """Best eligible fitness once ``steps_grid[k]`` simulated steps had been spent."""
+        best = self.best_so_far()
+        idx = np.searchsorted(self.cum_steps, steps_grid, side="right") - 1
+        out = np.full(len(steps_grid), np.nan)
+        ok = idx >= 0
+        out[ok] = best[idx[ok]]
+        return out
+
+    def evaluations_within(self, steps: float) -> int:
+        """How many evaluations finished within ``steps`` simulated steps."""
+        return int(np.searchsorted(self.cum_steps, steps, side="right"))
+
+    def final_best(self, steps: float | None = None) -> float:
+        limit = self.cum_steps[-1] if steps is None else steps
+        v = self.best_at(np.array([limit]))[0]
+        return float(v)
+
+
+def find_stores(paths: list[str | Path]) -> list[Path]:
+    """Every run store under the given files/directories."""
+    found: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_file() and p.name == DB_NAME:
+            found.append(p)
+        elif p.is_dir():
+            found.extend(sorted(p.rglob(DB_NAME)))
+        else:
+            raise UserError(f"no run store at {p}")
+    if not found:
+        raise UserError(f"no run stores ({DB_NAME}) found under {', '.join(map(str, paths))}")
+    return found
+
+
+def load_run(path: Path) -> RunData:
+    store = Store.open(path)
+    try:
+        meta: dict[str, Any] = store.meta()
+        cols = store.evaluations()
+        finals = [r["fitness"] for r in store.reevaluations("final")]
+        gens = [(r["generation"], r["fitness"]) for r in store.reevaluations("generation_best")]
+    finally:
+        store.close()
+    return RunData(
+        path=path.parent, name=meta.get("name", path.parent.name), seed=int(meta.get("seed", 0)),
+        labels=dict(meta.get("labels") or {}), direction=meta.get("direction", "maximize"),
+        t_max=int(meta.get("t_max", 0)), budget_steps=meta.get("budget_steps"),
+        status=meta.get("status", "?"), cum_steps=cols["cum_steps"], fitness=cols["fitness"],
+        steps=cols["steps"], eligible=cols["eligible"].astype(bool), outcome=cols["outcome"],
+        reeval_final=[f for f in finals if math.isfinite(f)], reeval_generation=gens,
+        generation=cols["generation"],
+    )
+
+
+def load_runs(paths: list[str | Path]) -> list[RunData]:
+    return [load_run(p) for p in find_stores(paths)]

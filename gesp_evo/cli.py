@@ -1,0 +1,175 @@
+"""The ``gesp-evo`` command line: run, compare, report, resume, replay, arena.
+
+User mistakes (bad config, missing file, bad override) print one line and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from gesp_evo.experiment.errors import UserError
+
+
+def _overrides(items: list[str] | None) -> dict:
+    from gesp_evo.experiment.config import parse_override
+
+    return dict(parse_override(i) for i in items or [])
+
+
+def cmd_run(args: argparse.Namespace) -> None:
+    from gesp_evo.experiment.config import load_experiment
+    from gesp_evo.experiment.runner import run_experiment
+
+    overrides = _overrides(args.set)
+    if args.workers is not None:
+        overrides.update({"executor.type": "process", "executor.workers": args.workers})
+    cfg, raw = load_experiment(args.config, overrides)
+    out = Path(args.out) if args.out else Path("runs") / cfg.name
+    s = run_experiment(cfg, raw, out, progress=not args.quiet)
+    print(f"run finished: {s.evaluations} evaluations, {s.steps} simulated steps, "
+          f"best eligible f = {s.best_fitness}, {s.wall_seconds:.1f} s")
+    print(f"store: {out / 'run.db'}")
+
+
+def cmd_compare(args: argparse.Namespace) -> None:
+    from gesp_evo.analysis.report import write_report
+    from gesp_evo.experiment.suite import run_suite
+
+    out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
+    run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
+              progress=not args.quiet)
+    md = write_report([out], out / "report", compare=args.compare)
+    print(f"report: {md}")
+    print(f"plot:   {md.parent / 'attainment.png'}")
+
+
+def cmd_report(args: argparse.Namespace) -> None:
+    from gesp_evo.analysis.report import write_report
+
+    out = Path(args.out) if args.out else Path(args.dirs[0]) / "report"
+    md = write_report(args.dirs, out, compare=args.compare)
+    print(md.read_text())
+    print(f"report: {md}")
+
+
+def cmd_resume(args: argparse.Namespace) -> None:
+    from gesp_evo.experiment.config import validate_experiment
+    from gesp_evo.experiment.runner import run_experiment
+    from gesp_evo.experiment.store import Store
+
+    store = Store.open(args.dir)
+    meta = store.meta()
+    store.close()
+    if meta.get("status") == "done":
+        raise UserError(f"{args.dir}: this run is already finished")
+    cfg = validate_experiment(meta["raw_config"], str(args.dir))
+    s = run_experiment(cfg, meta["raw_config"], Path(store.path).parent,
+                       labels=meta.get("labels"), progress=not args.quiet, resume=True)
+    print(f"run finished: {s.evaluations} evaluations, {s.steps} steps, best {s.best_fitness}")
+
+
+def cmd_replay(args: argparse.Namespace) -> None:
+    from gesp_evo.experiment.replay import replay
+
+    for path in replay(args.source, args.out, terrain=args.terrain, frames=args.frames,
+                       fps=args.fps, snapshot=args.snapshot):
+        print(f"wrote {path}")
+
+
+def cmd_arena_show(args: argparse.Namespace) -> None:
+    from gesp_evo.experiment.replay import show_arena
+
+    print(f"wrote {show_arena(args.file, args.out)}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="gesp-evo", description=__doc__.splitlines()[0])
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run one experiment from a YAML config")
+    r.add_argument("config")
+    r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field")
+    r.add_argument("--out", help="output directory (default runs/<name>)")
+    r.add_argument("--workers", type=int, help="evaluate in N local processes")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
+
+    c = sub.add_parser("compare", help="run a suite (grid of experiments) and report")
+    c.add_argument("suite")
+    c.add_argument("--out", help="output directory (default runs/<suite name>)")
+    c.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
+    c.add_argument("--compare", default="stopper", help="label compared within a panel")
+    c.add_argument("--quiet", action="store_true")
+    c.set_defaults(func=cmd_compare)
+
+    rep = sub.add_parser("report", help="plots and tables from finished runs")
+    rep.add_argument("dirs", nargs="+")
+    rep.add_argument("--out")
+    rep.add_argument("--compare", default="stopper")
+    rep.set_defaults(func=cmd_report)
+
+    res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
+    res.add_argument("dir")
+    res.add_argument("--quiet", action="store_true")
+    res.set_defaults(func=cmd_resume)
+
+    rp = sub.add_parser("replay", help="GIF/MP4 and PNG of a 2D body (JSON file or run dir)")
+    rp.add_argument("source", help="a body JSON file, a run directory or run.db")
+    rp.add_argument("--out", default="replay.gif", help="output .gif or .mp4")
+    rp.add_argument("--terrain", default=None)
+    rp.add_argument("--frames", type=int, default=1000)
+    rp.add_argument("--fps", type=int, default=25)
+    rp.add_argument("--snapshot", default=None, help="also write a PNG snapshot here")
+    rp.set_defaults(func=cmd_replay)
+
+    ar = sub.add_parser("arena", help="exploration arena tools")
+    asub = ar.add_subparsers(dest="arena_command", required=True)
+    show = asub.add_parser("show", help="render an arena YAML file top-down to PNG")
+    show.add_argument("file")
+    show.add_argument("--out", default=None)
+    show.set_defaults(func=cmd_arena_show)
+    return p
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    errors: list[type[BaseException]] = [UserError]
+    from gesp_evo.stopping import StopperError
+
+    errors.append(StopperError)
+    try:
+        from gesp_evo.environments.modular2d.body import BodySpecError
+
+        errors.append(BodySpecError)
+    except ImportError:  # pragma: no cover
+        pass
+    try:
+        from gesp_evo.environments.arena.spec import ArenaSpecError  # type: ignore
+
+        errors.append(ArenaSpecError)
+    except ImportError:
+        pass
+    return tuple(errors)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        args.func(args)
+    except _user_errors() as exc:
+        print(f"gesp-evo: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gesp-evo: interrupted; 'gesp-evo resume DIR' continues a run", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,267 @@
+"""``ExploreArenaEnv``: the NIPES exploration task as a gymnasium environment on PyBullet.
+
+One episode drops the robot at the arena's start pose and runs ``t_max / control_dt`` control
+steps (300 for the paper's 30 s at 0.1 s). Each step applies the wheel commands, advances Bullet
+``control_dt / physics_dt`` times, marks the coverage cell under the robot's root and reads the
+distance sensors (arena_nipes.md sections 1-2).
+
+* observation: the distance readings (m), float32, in ``[0, range]``; 0 means nothing in range.
+* action: one command per wheel in ``[-1, 1]``; wheel target speed = ``max_speed * action``.
+* reward: the coverage gained this step, so the return equals the objective.
+* info: ``objective`` (``f[t] = visited / cells``), ``visited`` (cell count), ``cells``,
+  ``descriptor`` (float32 copy of the flattened grid), ``displacement`` (m the root moved in the
+  floor plane this step), ``moved`` (``displacement > move_threshold``, 1 mm as in M-NIPES),
+  ``position`` ((x, y) of the root), ``yaw``, ``time`` (simulated s).
+
+Each env owns one ``BulletClient`` in DIRECT mode, so several envs coexist in one process. The
+world is built once; ``reset`` restores a saved Bullet state (including contact caches), so
+every episode of a given controller is bit-identical to the first one in a fresh process.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from gesp_evo.environments.arena import geometry
+from gesp_evo.environments.arena.coverage import CoverageGrid
+from gesp_evo.environments.arena.robot import RobotSpec, build_robot
+from gesp_evo.environments.arena.sensors import RaySensors
+from gesp_evo.environments.arena.spec import ArenaSpec, ArenaSpecError, load_arena
+from gesp_evo.environments.arena.world import build_world, yaw_of
+
+log = logging.getLogger(__name__)
+
+
+def check_start(arena: ArenaSpec, robot: RobotSpec, pose: tuple[float, float, float] | None = None
+                ) -> None:
+    """Reject a start pose whose robot footprint overlaps a solid or leaves the square.
+
+    Raises:
+        ArenaSpecError: naming ``start`` and the solid it hits.
+    """
+    x, y, yaw = pose if pose is not None else (arena.start.x, arena.start.y, arena.start.yaw)
+    hx, hy = robot.footprint_half_extents()
+    fp = geometry.rectangle(x, y, hx, hy, yaw)
+    half = arena.size / 2
+    if np.abs(fp).max() > half + 1e-9:
+        raise ArenaSpecError(f"{arena.where}: start: the robot footprint at ({x}, {y}, yaw {yaw})"
+                             f" reaches outside the arena (size {arena.size})")
+    for name, poly in arena.solid_footprints:
+        if geometry.convex_overlap(fp, poly):
+            raise ArenaSpecError(f"{arena.where}: start: the robot footprint at ({x}, {y}, yaw "
+                                 f"{yaw}) overlaps {name}")
+
+
+class ExploreArenaEnv(gym.Env):
+    """Coverage exploration with a wheeled robot in a YAML-defined arena.
+
+    Args:
+        arena: a shipped arena name (``"obstacles"``, ``"hard_race"``, ...), a path to a YAML
+            file, or an ``ArenaSpec``.
+        robot: a ``RobotSpec`` (or its ``to_dict()`` form); the default four-wheel, two-sensor
+            robot when None.
+        render_mode: None or ``"rgb_array"`` (TinyRenderer, CPU).
+        t_max: episode length in simulated seconds, overriding the arena's.
+        physics_dt: Bullet step in seconds, overriding the arena's.
+        move_threshold: displacement per control step (m) above which ``info["moved"]`` is True.
+        render_size: (width, height) of ``render()`` frames.
+
+    Raises:
+        ArenaSpecError: for a bad arena or a start pose inside a solid, before any PyBullet
+            connection is made.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        arena: str | Path | ArenaSpec = "obstacles",
+        robot: RobotSpec | dict[str, Any] | None = None,
+        render_mode: str | None = None,
+        *,
+        t_max: float | None = None,
+        physics_dt: float | None = None,
+        move_threshold: float = 0.001,
+        render_size: tuple[int, int] = (320, 240),
+    ) -> None:
+        super().__init__()
+        self._p: Any = None
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        spec = load_arena(arena)
+        overrides: dict[str, float] = {}
+        if t_max is not None:
+            overrides["t_max"] = t_max
+        if physics_dt is not None:
+            overrides["physics_dt"] = physics_dt
+        if overrides:
+            from gesp_evo.environments.arena.spec import arena_from_dict
+
+            data = spec.model_dump(by_alias=True)
+            data.update(overrides)
+            spec = arena_from_dict(data, spec.source)
+        if isinstance(robot, dict):
+            robot = RobotSpec.from_dict(robot)
+        self.robot_spec = robot if robot is not None else RobotSpec.default()
+        check_start(spec, self.robot_spec)
+        self.arena = spec
+        self.render_mode = render_mode
+        self.render_size = (int(render_size[0]), int(render_size[1]))
+        self.move_threshold = float(move_threshold)
+        self.max_steps = spec.max_steps
+        self.dt = spec.control_dt
+        self._substeps = spec.substeps
+        n_s = self.robot_spec.n_sensors
+        max_range = max((s.range for s in self.robot_spec.sensors), default=1.0)
+        self.observation_space = gym.spaces.Box(0.0, max_range, shape=(n_s,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.robot_spec.n_wheels,),
+                                           dtype=np.float32)
+        self._coverage = CoverageGrid(spec.size, spec.grid)
+        self._max_speed = np.array([w.max_speed for w in self.robot_spec.wheels])
+        self._forces = [w.max_torque for w in self.robot_spec.wheels]
+        self._connect_and_build()
+        self._t = 0
+        self._xy = (spec.start.x, spec.start.y)
+
+    # ------------------------------------------------------------------ construction
+    def _connect_and_build(self) -> None:
+        import pybullet
+        from pybullet_utils import bullet_client
+
+        p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        try:
+            visual = self.render_mode is not None
+            self.world_ids = build_world(p, self.arena, visual=visual)
+            s = self.arena.start
+            self._body, self._wheels = build_robot(p, self.robot_spec, (s.x, s.y, s.yaw),
+                                                   visual=visual)
+            self._sensors = RaySensors(p, self._body, self.robot_spec.sensors)
+            self._state0 = p.saveState()
+        except BaseException:
+            p.disconnect()
+            raise
+        self._p = p
+        # bind once: BulletClient wraps pybullet functions in a new partial on every access
+        self._step_sim = p.stepSimulation
+        self._motors = p.setJointMotorControlArray
+        self._base_pose = p.getBasePositionAndOrientation
+        self._velocity_control = pybullet.VELOCITY_CONTROL
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Put the robot back at the start (or at ``options["start"] = (x, y, yaw)``).
+
+        The task has no randomness; ``seed`` only seeds ``self.np_random`` as gymnasium asks.
+        """
+        super().reset(seed=seed)
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
+        p = self._p
+        p.restoreState(stateId=self._state0)
+        if options and options.get("start") is not None:
+            x, y, yaw = (float(v) for v in options["start"])
+            check_start(self.arena, self.robot_spec, (x, y, yaw))
+            p.resetBasePositionAndOrientation(
+                self._body, [x, y, self.robot_spec.ride_height + 1e-4],
+                p.getQuaternionFromEuler([0, 0, yaw]))
+            p.resetBaseVelocity(self._body, [0, 0, 0], [0, 0, 0])
+            for j in self._wheels:
+                p.resetJointState(self._body, j, 0.0, 0.0)
+        self._coverage.reset()
+        self._t = 0
+        pos, orn = self._base_pose(self._body)
+        self._xy = (pos[0], pos[1])
+        obs = self._sensors.read()
+        info = self._info(pos, orn, 0.0)
+        return obs, info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Drive the wheels for one control step; see the module docstring for the outputs."""
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape[0] != self._max_speed.shape[0]:
+            raise ValueError(f"action must have {self._max_speed.shape[0]} entries, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a}")
+        targets = (np.clip(a, -1.0, 1.0) * self._max_speed).tolist()
+        self._motors(self._body, self._wheels, self._velocity_control,
+                     targetVelocities=targets, forces=self._forces)
+        step = self._step_sim
+        for _ in range(self._substeps):
+            step()
+        self._t += 1
+        before = self._coverage.fraction
+        pos, orn = self._base_pose(self._body)
+        disp = math.hypot(pos[0] - self._xy[0], pos[1] - self._xy[1])
+        self._xy = (pos[0], pos[1])
+        self._coverage.visit(pos[0], pos[1])
+        obs = self._sensors.read()
+        info = self._info(pos, orn, disp)
+        reward = info["objective"] - before
+        truncated = self._t >= self.max_steps
+        return obs, float(reward), False, truncated, info
+
+    def _info(self, pos: Any, orn: Any, disp: float) -> dict[str, Any]:
+        cov = self._coverage
+        return {
+            "objective": cov.fraction,
+            "visited": cov.count,
+            "cells": cov.cells,
+            "descriptor": cov.descriptor(),
+            "displacement": disp,
+            "moved": disp > self.move_threshold,
+            "position": (pos[0], pos[1]),
+            "yaw": yaw_of(orn),
+            "z": pos[2],
+            "time": self._t * self.dt,
+        }
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame (H, W, 3) uint8 of the arena seen from above and behind the start."""
+        if self.render_mode != "rgb_array" or self._p is None:
+            return None
+        p = self._p
+        w, h = self.render_size
+        s = self.arena.size
+        view = p.computeViewMatrix(cameraEyePosition=[0.0, -0.9 * s, 1.1 * s],
+                                   cameraTargetPosition=[0.0, 0.0, 0.0],
+                                   cameraUpVector=[0.0, 0.0, 1.0])
+        proj = p.computeProjectionMatrixFOV(fov=60.0, aspect=w / h, nearVal=0.01, farVal=10 * s)
+        img = p.getCameraImage(w, h, viewMatrix=view, projectionMatrix=proj,
+                               renderer=p.ER_TINY_RENDERER)
+        rgba = np.asarray(img[2], dtype=np.uint8).reshape(h, w, 4)
+        return np.ascontiguousarray(rgba[:, :, :3])
+
+    def close(self) -> None:
+        """Disconnect this env's PyBullet client (idempotent)."""
+        if self._p is not None:
+            try:
+                self._p.disconnect()
+            finally:
+                self._p = None
+
+    # ------------------------------------------------------------------ inspection helpers
+    def robot_pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) of the robot's root."""
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
+        pos, orn = self._base_pose(self._body)
+        return pos[0], pos[1], yaw_of(orn)
+
+    @property
+    def bullet_client(self) -> Any:
+        """This env's ``BulletClient`` (for tests and tools; do not share across threads)."""
+        return self._p
+
+    @property
+    def visited_grid(self) -> np.ndarray:
+        """Boolean (grid, grid) copy of the visited cells, indexed ``[i, j]`` (i along x)."""
+        return self._coverage.as_grid()

@@ -1,0 +1,240 @@
+"""Build a pymunk world (ground + creature) from a :class:`Terrain` and a :class:`BodySpec`.
+
+Everything that makes the rebuild faithful to the Box2D original lives here as named constants
+in :class:`PhysicsParams` (spec sections 2 and 9): module masses and skins, friction mixing,
+collision filtering, joint limits around the attach pose, motors with a torque cap, and the
+build-time pruning rule. The environment only steps what this module builds.
+
+A fresh :class:`pymunk.Space` is built for every episode: Chipmunk's broad phase orders contact
+pairs by shape ids that keep counting up in a reused space, so reusing one would make the same
+body give slightly different curves on its first and second evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import pymunk
+
+from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams
+from gesp_evo.environments.modular2d.geometry import PRUNE_HEIGHT, Pose, attach, is_pruned
+from gesp_evo.environments.modular2d.terrain import Terrain
+
+#: Collision categories of the original (spec 2.4): modules touch only the ground.
+GROUND_CATEGORY = 0x0001
+MODULE_CATEGORY = 0x0020
+GROUND_FILTER = pymunk.ShapeFilter(categories=GROUND_CATEGORY)
+MODULE_FILTER = pymunk.ShapeFilter(categories=MODULE_CATEGORY, mask=GROUND_CATEGORY)
+
+
+def _bias_per_step(fraction: float, dt: float) -> float:
+    """Chipmunk's bias is the error left after one second; this gives the value that removes
+    ``fraction`` of the error every step of length ``dt`` (Box2D's Baumgarte factor style)."""
+    return (1.0 - fraction) ** (1.0 / dt)
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    """Simulation constants (defaults: the paper's world, spec Appendix A and section 9).
+
+    Attributes:
+        dt: step length; one physics step per control frame (50 Hz).
+        gravity: world gravity in m/s^2.
+        iterations: Chipmunk solver iterations per step (contacts and joints share them). The
+            original ran 180 velocity + 60 position iterations in Box2D; see ``env.py`` for why
+            this default is lower and what it costs in joint-limit overshoot.
+        collision_slop: allowed overlap before contacts push apart (Box2D's linearSlop).
+        contact_correction: share of contact overlap removed per step (Box2D's Baumgarte 0.2).
+        joint_correction: share of joint error (pivot drift, limit overshoot) removed per step.
+        module_friction: the modules' Box2D friction; mixed Box2D-style with the ground's as
+            sqrt(f_module * f_ground) = 0.5 on the paper's ground (pymunk multiplies instead,
+            so the pymunk friction of a module is set to sqrt(f_m * f_g) / f_g).
+        density: module density (mass = area, the skin adds no mass as in Box2D).
+        skin: rounding radius of boxes (Box2D's polygon radius of 0.01 m).
+        ground_skin: rounding radius of the ground polygons (Box2D edges carry the same skin).
+        motor_max_torque: torque cap of every joint motor (N m).
+        p_gain: servo gain: motor speed = p_gain * (target - joint angle) in rad/s.
+        joint_limit: joints move within +-joint_limit of their attach pose.
+        spawn: centre of the root module at reset (angle 0).
+        prune_height: children whose centre sits too low are not built (spec 2.2).
+    """
+
+    dt: float = 1.0 / 50.0
+    gravity: tuple[float, float] = (0.0, -10.0)
+    iterations: int = 30
+    collision_slop: float = 0.005
+    contact_correction: float = 0.2
+    joint_correction: float = 0.2
+    module_friction: float = 0.1
+    density: float = 1.0
+    skin: float = 0.01
+    ground_skin: float = 0.01
+    motor_max_torque: float = 50.0
+    p_gain: float = 1.9
+    joint_limit: float = math.pi / 2
+    spawn: tuple[float, float] = (5.0, 7.0)
+    prune_height: float = PRUNE_HEIGHT
+
+    def module_shape_friction(self, ground_friction: float) -> float:
+        """pymunk friction of a module so that module-ground friction is Box2D's mix."""
+        if ground_friction <= 0:
+            return 0.0
+        return math.sqrt(self.module_friction * ground_friction) / ground_friction
+
+
+@dataclass
+class Joint:
+    """One built joint: which bodies it links, its reference angle and its motor."""
+
+    parent: int  # index into BuiltBody.bodies
+    child: int
+    ref: float
+    oscillator: int
+    motor: pymunk.SimpleMotor
+    limit: pymunk.RotaryLimitJoint
+    pivot: pymunk.PivotJoint
+
+
+@dataclass
+class BuiltBody:
+    """The creature as built: bodies in build order (root first) and joints in build order.
+
+    ``node_of_body[k]`` is the spec node index of body ``k``; joint ``k`` hangs body ``k + 1``
+    from its parent and is driven by the oscillator of that node (spec 2.5).
+    """
+
+    spec: BodySpec
+    bodies: list[pymunk.Body] = field(default_factory=list)
+    shapes: list[pymunk.Shape] = field(default_factory=list)
+    node_of_body: list[int] = field(default_factory=list)
+    joints: list[Joint] = field(default_factory=list)
+
+    @property
+    def root(self) -> pymunk.Body:
+        return self.bodies[0]
+
+    def counts(self) -> dict[str, int]:
+        """Tree nodes in the spec, bodies actually built, joints built (cf. the reference CSV's
+        ``n_tree_nodes, n_bodies, n_joints``)."""
+        return {
+            "n_tree_nodes": len(self.spec.nodes),
+            "n_bodies": len(self.bodies),
+            "n_joints": len(self.joints),
+        }
+
+
+def make_space(params: PhysicsParams) -> pymunk.Space:
+    """An empty space with the world's gravity, solver settings and no sleeping or damping."""
+    space = pymunk.Space()
+    space.gravity = params.gravity
+    space.iterations = params.iterations
+    space.damping = 1.0
+    space.collision_slop = params.collision_slop
+    space.collision_bias = _bias_per_step(params.contact_correction, params.dt)
+    return space
+
+
+def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """Fill the ground below the terrain polyline with one convex quad per non-vertical piece.
+
+    Each quad's top edge is the exact surface segment; it reaches ``fill_depth`` below its lower
+    end, so a module moving fast enough to cross a thin segment in one step still lands inside
+    solid ground and is pushed back up. Vertical risers are the side of the next quad.
+    """
+    pts = terrain.points
+    body = space.static_body
+    shapes = []
+    for i in range(len(pts) - 1):
+        (x0, y0), (x1, y1) = pts[i], pts[i + 1]
+        if x1 <= x0:
+            continue
+        bottom = min(y0, y1) - terrain.fill_depth
+        quad = pymunk.Poly(
+            body,
+            [(float(x0), float(y0)), (float(x0), bottom), (float(x1), bottom), (float(x1), float(y1))],
+            radius=params.ground_skin,
+        )
+        quad.friction = terrain.friction
+        quad.elasticity = 0.0
+        quad.filter = GROUND_FILTER
+        shapes.append(quad)
+    space.add(*shapes)
+    return shapes
+
+
+def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: float):
+    if m.kind == "rect":
+        mass = params.density * m.width * m.height
+        body = pymunk.Body(mass, pymunk.moment_for_box(mass, (m.width, m.height)))
+    else:
+        mass = params.density * math.pi * m.radius**2
+        body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0.0, m.radius))
+    body.position = (pose.x, pose.y)
+    body.angle = pose.theta
+    if m.kind == "rect":
+        shape: pymunk.Shape = pymunk.Poly.create_box(body, (m.width, m.height), radius=params.skin)
+    else:
+        shape = pymunk.Circle(body, m.radius)
+    shape.friction = friction
+    shape.elasticity = 0.0
+    shape.filter = MODULE_FILTER
+    return body, shape
+
+
+def build_body(
+    space: pymunk.Space,
+    spec: BodySpec,
+    params: PhysicsParams,
+    ground_friction: float,
+) -> BuiltBody:
+    """Add the creature to ``space`` in depth-first order, pruning as the original did.
+
+    A node is built when its parent was built and its own centre passes the pruning rule; a
+    pruned node drops its whole subtree. Each joint is a pivot at the attachment site, a rotary
+    limit of +-``joint_limit`` around the attach pose and a torque-capped motor, added in the
+    order motor, limit, pivot (Box2D's order inside one revolute joint).
+    """
+    built = BuiltBody(spec)
+    friction = params.module_shape_friction(ground_friction)
+    poses: dict[int, Pose] = {}
+    body_of_node: dict[int, int] = {}
+    items: list[object] = []
+    for i, node in enumerate(spec.nodes):
+        if i == 0:
+            pose = Pose(params.spawn[0], params.spawn[1], 0.0)
+        else:
+            if node.parent not in body_of_node:
+                continue  # parent pruned: the subtree goes with it
+            parent_mod = spec.nodes[node.parent].module
+            att = attach(poses[node.parent], parent_mod, node.site or "top", node.module)
+            pose = att.child
+            if is_pruned(node.module, pose, params.prune_height):
+                continue
+        body, shape = _module_body(node.module, pose, params, friction)
+        k = len(built.bodies)
+        built.bodies.append(body)
+        built.shapes.append(shape)
+        built.node_of_body.append(i)
+        poses[i] = pose
+        body_of_node[i] = k
+        items += [body, shape]
+        if i == 0:
+            continue
+        pk = body_of_node[node.parent]
+        parent = built.bodies[pk]
+        motor = pymunk.SimpleMotor(parent, body, 0.0)
+        motor.max_force = params.motor_max_torque
+        limit = pymunk.RotaryLimitJoint(
+            parent, body, att.ref - params.joint_limit, att.ref + params.joint_limit
+        )
+        pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
+        bias = _bias_per_step(params.joint_correction, params.dt)
+        for c in (motor, limit, pivot):
+            c.collide_bodies = False
+        for c in (limit, pivot):
+            c.error_bias = bias
+        built.joints.append(Joint(pk, k, att.ref, node.oscillator, motor, limit, pivot))
+        items += [motor, limit, pivot]
+    space.add(*items)
+    return built

@@ -1,0 +1,345 @@
+"""``Modular2DEnv``: the 2D modular-creature world (a pymunk rebuild of gym_rem2D).
+
+One episode drops a creature built from a :class:`BodySpec` at (5, 7) onto a terrain and runs
+one 1/50 s physics step per ``env.step``. Before each step every oscillator advances once and
+sets its joints' motor speeds through the original P-servo; after it, ``info["objective"]`` is
+the root module's x (spec 1.3). The wall of death is *not* here: it is a stopper
+(``ProgressRate(0.04)``) so every stopping rule sees the same world.
+
+Modes:
+    ``mode="train"`` (default): ``t_max`` 4800 frames; the episode terminates when the root's
+    x < 0, as the original's did. ``mode="test"``: the re-evaluation of spec 6.4, 10000 frames
+    and no kill.
+
+Control:
+    ``control="open_loop"`` (default): the body's oscillators drive the joints; the action is
+    ignored and the observation is the constant 0 (as in the original), so a step does no
+    Python work beyond the servo loop. ``control="closed_loop"``: the action is the vector of
+    joint targets (rad, relative to the attach pose) and the observation is the joint angles
+    followed by the joint speeds, for learned controllers.
+
+Solver choice (``PhysicsParams.iterations = 30``): Box2D ran 180 velocity + 60 position
+iterations. Chipmunk's cost grows linearly with iterations (a 10-module body steps at ~19k/s
+with 60, ~34k/s with 30), while joint-limit overshoot under motors driving into the limits
+falls from ~0.2 rad at 10 iterations to a few hundredths at 30 once joint errors are corrected
+at 20 % per step (Box2D's Baumgarte factor) and each joint's constraints are solved in Box2D's
+order (motor, limit, pivot). 30 keeps overshoot well inside the 0.1 rad test bound with room to
+spare and meets the 20k frames/s target for 10 modules; pass ``iterations=`` to trade back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from gesp_evo.controllers.oscillator import OscillatorBank
+from gesp_evo.environments.modular2d.body import (
+    BodySpec,
+    BodySpecError,
+    ModuleParams,
+    Node,
+    Oscillator,
+)
+from gesp_evo.environments.modular2d.builder import (
+    BuiltBody,
+    PhysicsParams,
+    add_ground,
+    build_body,
+    make_space,
+)
+from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
+
+try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python properties.
+    from pymunk._chipmunk_cffi import lib as _cp
+
+    _GET_ANGLE = _cp.cpBodyGetAngle
+    _GET_AVEL = _cp.cpBodyGetAngularVelocity
+    _GET_POS = _cp.cpBodyGetPosition
+    _SET_RATE = _cp.cpSimpleMotorSetRate
+    _SPACE_STEP = _cp.cpSpaceStep
+    _RAW = True
+except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
+    _RAW = False
+
+TRAIN_T_MAX = 4800
+TEST_T_MAX = 10000
+MODES = ("train", "test")
+CONTROLS = ("open_loop", "closed_loop")
+
+
+def default_body() -> BodySpec:
+    """A small three-module creature (a torso with two legs in anti-phase), used when no body
+    is given so that ``gym.make("gesp_evo/Modular2D-v0")`` works out of the box."""
+    torso = ModuleParams("rect", width=0.5, height=0.5, angle=math.pi / 2)
+    leg = ModuleParams("rect", width=0.2, height=0.8, angle=math.pi / 2)
+    return BodySpec(
+        (
+            Node(torso),
+            Node(leg, parent=0, site="left", oscillator=1),
+            Node(leg, parent=0, site="right", oscillator=2),
+        ),
+        (
+            Oscillator(),
+            Oscillator(amplitude=0.8, phase=0.0, frequency=0.1, offset=0.0),
+            Oscillator(amplitude=0.8, phase=math.pi, frequency=0.1, offset=0.0),
+        ),
+    )
+
+
+def coerce_body(body: BodySpec | dict | str | Path | None) -> BodySpec:
+    """A BodySpec from a spec, a mapping, a JSON string or a JSON file path (None: default)."""
+    if body is None:
+        return default_body()
+    if isinstance(body, BodySpec):
+        return body
+    if isinstance(body, dict):
+        return BodySpec.from_dict(body)
+    if isinstance(body, str) and body.lstrip().startswith("{"):
+        return BodySpec.from_json(body)
+    if isinstance(body, str | Path):
+        return BodySpec.load(body)
+    raise BodySpecError(
+        f"body must be a BodySpec, a mapping, JSON or a path, got {type(body).__name__}"
+    )
+
+
+class Modular2DEnv(gym.Env):
+    """The 2D modular-creature world as a gymnasium environment (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        body: BodySpec | dict | str | Path | None = None,
+        terrain: str | Path | Terrain | dict = "rough_seed4",
+        *,
+        mode: str = "train",
+        t_max: int | None = None,
+        control: str = "open_loop",
+        render_mode: str | None = None,
+        physics: PhysicsParams | None = None,
+        iterations: int | None = None,
+        render_size: tuple[int, int] = (640, 360),
+    ) -> None:
+        """Create the world.
+
+        Args:
+            body: the creature (None: :func:`default_body`).
+            terrain: a terrain name from ``configs/terrains`` (default the paper's), a YAML
+                path, a config mapping or a :class:`Terrain`.
+            mode: ``"train"`` (x < 0 ends the episode) or ``"test"`` (no kill).
+            t_max: frames per episode before truncation (default 4800 train, 10000 test).
+            control: ``"open_loop"`` (the body's oscillators) or ``"closed_loop"``.
+            render_mode: None or ``"rgb_array"`` (drawn with PIL, headless).
+            physics: simulation constants; ``iterations`` overrides only the solver iterations.
+            render_size: (width, height) of rendered frames in pixels.
+        """
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if control not in CONTROLS:
+            raise ValueError(f"control must be one of {CONTROLS}, got {control!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.mode = mode
+        self.control = control
+        self.render_mode = render_mode
+        self.render_size = render_size
+        self.t_max = int(t_max) if t_max is not None else (
+            TRAIN_T_MAX if mode == "train" else TEST_T_MAX
+        )
+        if self.t_max < 1:
+            raise ValueError(f"t_max must be >= 1, got {t_max}")
+        params = physics or PhysicsParams()
+        if iterations is not None:
+            params = replace(params, iterations=int(iterations))
+        if params.iterations < 1:
+            raise ValueError(f"iterations must be >= 1, got {params.iterations}")
+        self.params = params
+        self.terrain = load_terrain(terrain)
+        self.space = None
+        self.built: BuiltBody | None = None
+        self._t = 0
+        self._x = math.nan
+        self.set_body(body)
+
+    # -- body ----------------------------------------------------------------------------------
+    def set_body(self, body: BodySpec | dict | str | Path | None) -> None:
+        """Use another creature from the next ``reset`` on (one env can evaluate many bodies).
+
+        In closed-loop mode the action and observation spaces follow the new joint count.
+        """
+        self.body = coerce_body(body)
+        self._joint_count = self._count_joints(self.body)
+        n = self._joint_count
+        if self.control == "open_loop":
+            self.action_space = spaces.Discrete(1)
+            self.observation_space = spaces.Discrete(1)
+        else:
+            self.action_space = spaces.Box(-math.pi, math.pi, (n,), dtype=np.float32)
+            self.observation_space = spaces.Box(-np.inf, np.inf, (2 * n,), dtype=np.float32)
+        self.built = None
+
+    def _count_joints(self, spec: BodySpec) -> int:
+        return body_counts(spec, self.params)["n_joints"]
+
+    def body_counts(self) -> dict[str, int]:
+        """Tree nodes, built bodies and joints of the current body (after pruning)."""
+        return body_counts(self.body, self.params)
+
+    # -- gymnasium API -------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Build a fresh world (the world is deterministic; ``seed`` changes nothing in it).
+
+        ``options={"body": ...}`` swaps the creature first (see :meth:`set_body`).
+        """
+        super().reset(seed=seed)
+        if options and "body" in options:
+            self.set_body(options["body"])
+        space = make_space(self.params)
+        add_ground(space, self.terrain, self.params)
+        built = build_body(space, self.body, self.params, self.terrain.friction)
+        self.space = space
+        self.built = built
+        self._bank = OscillatorBank(
+            self.body.oscillators or (Oscillator(),),
+            [j.oscillator for j in built.joints],
+        )
+        self._targets = self._bank.targets
+        self._t = 0
+        root = built.root
+        self._x = float(root.position.x)
+        self._first_step = True
+        if _RAW:
+            self._hbodies = [b._body for b in built.bodies]
+            self._hroot = root._body
+            self._hspace = space._space
+            self._jtab = [
+                (j.parent, j.child, j.ref, j.oscillator, j.motor._constraint) for j in built.joints
+            ]
+        else:  # pragma: no cover
+            self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
+        self._gain = self.params.p_gain
+        self._dt = self.params.dt
+        self._kill = self.mode == "train"
+        return self._observe(), {"objective": self._x}
+
+    def _observe(self) -> Any:
+        if self.control == "open_loop":
+            return 0
+        bodies = self.built.bodies
+        n = len(self.built.joints)
+        obs = np.empty(2 * n, dtype=np.float32)
+        for k, j in enumerate(self.built.joints):
+            p, c = bodies[j.parent], bodies[j.child]
+            obs[k] = c.angle - p.angle - j.ref
+            obs[n + k] = c.angular_velocity - p.angular_velocity
+        return obs
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        if self.built is None:
+            raise RuntimeError("call reset() before step()")
+        t = self._t + 1
+        self._t = t
+        if self.control == "open_loop":
+            targets = self._bank.step()
+        else:
+            act = np.asarray(action, dtype=np.float64).reshape(-1)
+            if act.shape[0] != len(self._jtab):
+                raise ValueError(f"expected {len(self._jtab)} joint targets, got {act.shape}")
+            targets = [0.0] * (len(self._jtab))
+            self._targets = targets
+            act = act.tolist()
+            self._jtab_cl = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
+            targets = act
+        jtab = self._jtab if self.control == "open_loop" else self._jtab_cl
+        gain = self._gain
+        if _RAW and not self._first_step:
+            if jtab:
+                ga = _GET_ANGLE
+                ang = [ga(h) for h in self._hbodies]
+                sr = _SET_RATE
+                for pk, ck, ref, oi, m in jtab:
+                    sr(m, gain * (ang[ck] - ang[pk] - ref - targets[oi]))
+            _SPACE_STEP(self._hspace, self._dt)
+            x = _GET_POS(self._hroot).x
+        else:
+            self._slow_drive(jtab, targets, gain)
+            self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
+            self._first_step = False
+            x = self.built.root.position.x
+        self._x = x
+        obs = 0 if self.control == "open_loop" else self._observe()
+        if x - x != 0.0:  # NaN or inf: the simulation broke; rollout records it as failed
+            return obs, math.nan, True, False, {"objective": math.nan, "failed": True}
+        terminated = self._kill and x < 0.0
+        return obs, x, terminated, t >= self.t_max, {"objective": x}
+
+    def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
+        bodies = self.built.bodies
+        for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
+            angle = bodies[ck].angle - bodies[pk].angle - ref
+            j.motor.rate = gain * (angle - targets[oi])
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from gesp_evo.environments.modular2d.render import draw_frame
+
+        if self.built is None:
+            self.reset()
+        return draw_frame(self.built, self.terrain, size=self.render_size)
+
+    def close(self) -> None:
+        self.space = None
+        self.built = None
+
+    # -- cheap accessors for rollouts, renderers and tests ------------------------------------
+    @property
+    def frame(self) -> int:
+        """Frames simulated since the last reset."""
+        return self._t
+
+    @property
+    def root_x(self) -> float:
+        """The objective: x of the root module's centre after the last step."""
+        return self._x
+
+    def joint_angles(self) -> np.ndarray:
+        """Joint angles relative to the attach pose (rad), in joint order."""
+        b = self.built.bodies
+        return np.array([b[j.child].angle - b[j.parent].angle - j.ref for j in self.built.joints])
+
+    def body_states(self) -> np.ndarray:
+        """(n_bodies, 6) array: x, y, angle, vx, vy, angular velocity of every built body."""
+        return np.array(
+            [
+                (b.position.x, b.position.y, b.angle, b.velocity.x, b.velocity.y,
+                 b.angular_velocity)
+                for b in self.built.bodies
+            ]
+        )
+
+
+def body_counts(spec: BodySpec, params: PhysicsParams | None = None) -> dict[str, int]:
+    """How many tree nodes, built bodies and joints ``spec`` gives after build-time pruning.
+
+    Builds the creature in a scratch space without ground, so it costs a fraction of a
+    millisecond; the counts match the reference CSV's ``n_tree_nodes, n_bodies, n_joints``.
+    """
+    params = params or PhysicsParams()
+    space = make_space(params)
+    return build_body(space, spec, params, 2.5).counts()
+
+
+def body_from_json_file(path: str | Path) -> BodySpec:
+    """Read a BodySpec JSON file (a thin wrapper kept for the CLI)."""
+    return BodySpec.from_dict(json.loads(Path(path).read_text()))

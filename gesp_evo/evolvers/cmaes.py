@@ -1,0 +1,156 @@
+"""CMA-ES (pycma) as an ask/tell learner over flat parameter vectors.
+
+pycma does the algorithm; this class adds what the project needs around it:
+
+- maximisation and the censoring policy for stopped evaluations (``evolvers.censoring``): pycma
+  is told *ranks*, which is all its default recombination uses, so both policies are exact;
+- randomness from a private numpy ``Generator`` through pycma's ``randn`` option (pycma then
+  never touches numpy's global state);
+- the best *eligible* solution seen (an evaluation GESP cut short is never the best);
+- restarts from the current mean when pycma's own termination criteria fire, so a fixed budget
+  of simulated steps is always spent.
+"""
+
+from __future__ import annotations
+
+import base64
+import logging
+import math
+import pickle
+from collections.abc import Sequence
+from typing import Any
+
+import cma
+import numpy as np
+
+from gesp_evo.evolvers.censoring import Censoring, check_censoring, ranks
+
+log = logging.getLogger(__name__)
+
+
+class GeneratorRandn:
+    """pycma's ``randn(lam, N)`` drawn from a numpy Generator (picklable, unlike a lambda)."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
+class CMAES:
+    """CMA-ES learner.
+
+    Args:
+        n_params: dimension of the search space.
+        rng: the learner's own Generator (spawned from the run's SeedSequence).
+        sigma0: initial step size.
+        popsize: lambda (pycma's default ``4 + 3 ln n`` when None).
+        x0: initial mean (zeros when None).
+        censoring: ``value_at_stop`` or ``rank_below_completed``.
+        direction: ``maximize`` or ``minimize``.
+    """
+
+    def __init__(
+        self,
+        n_params: int,
+        rng: np.random.Generator,
+        *,
+        sigma0: float = 0.5,
+        popsize: int | None = None,
+        x0: Sequence[float] | None = None,
+        censoring: Censoring = "value_at_stop",
+        direction: str = "maximize",
+    ) -> None:
+        if n_params < 1:
+            raise ValueError(f"n_params must be >= 1, got {n_params}")
+        if not sigma0 > 0:
+            raise ValueError(f"sigma0 must be > 0, got {sigma0}")
+        self.n_params = int(n_params)
+        self.rng = rng
+        self.sigma0 = float(sigma0)
+        self.popsize = popsize
+        self.censoring = check_censoring(censoring)
+        self.sign = 1.0 if direction == "maximize" else -1.0
+        x0 = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
+        self._es = self._new_es(x0)
+        self.generation = 0
+        self.restarts = 0
+        self.best_candidate: np.ndarray | None = None
+        self.best_fitness: float | None = None
+        self._pending: list[np.ndarray] | None = None
+
+    def _new_es(self, x0: np.ndarray) -> cma.CMAEvolutionStrategy:
+        opts: dict[str, Any] = {
+            "randn": GeneratorRandn(self.rng),
+            "seed": math.nan,  # with a custom randn pycma must not seed numpy's global RNG
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+            "maxiter": math.inf,
+            "maxfevals": math.inf,
+        }
+        if self.popsize is not None:
+            opts["popsize"] = int(self.popsize)
+        return cma.CMAEvolutionStrategy(list(map(float, x0)), self.sigma0, opts)
+
+    @property
+    def done(self) -> bool:
+        """CMA-ES never finishes by itself: it restarts; the run's budget ends it."""
+        return False
+
+    @property
+    def best(self) -> tuple[np.ndarray, float] | None:
+        """Best eligible candidate seen and its fitness (None before any)."""
+        if self.best_candidate is None or self.best_fitness is None:
+            return None
+        return self.best_candidate, self.best_fitness
+
+    def ask(self) -> list[np.ndarray]:
+        """The next generation of parameter vectors."""
+        self._pending = [np.asarray(x, dtype=float) for x in self._es.ask()]
+        return list(self._pending)
+
+    def tell(self, candidates: Sequence[np.ndarray], evaluations: Sequence[Any]) -> None:
+        """Rank the generation (censoring policy applied) and update the distribution."""
+        if self._pending is None or len(candidates) != len(self._pending):
+            raise ValueError("tell() must get the candidates of the last ask(), in order")
+        if len(evaluations) != len(candidates):
+            raise ValueError("tell() needs one evaluation per candidate")
+        for x, ev in zip(candidates, evaluations, strict=True):
+            if ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness):
+                if self.best_fitness is None or self.sign * ev.fitness > self.sign * self.best_fitness:
+                    self.best_fitness = float(ev.fitness)
+                    self.best_candidate = np.array(x, dtype=float)
+        r = ranks(evaluations, self.censoring, self.sign)
+        self._es.tell(list(self._pending), r)
+        self._pending = None
+        self.generation += 1
+        if self._es.stop():
+            log.info("CMA-ES restart after %d generations: %s", self.generation, self._es.stop())
+            self.restarts += 1
+            self._es = self._new_es(np.asarray(self._es.mean))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue identically (pycma state is pickled, base64)."""
+        return {
+            "es": base64.b64encode(pickle.dumps(self._es)).decode("ascii"),
+            "rng": self.rng.bit_generator.state,
+            "generation": self.generation,
+            "restarts": self.restarts,
+            "best_candidate": None if self.best_candidate is None else self.best_candidate.tolist(),
+            "best_fitness": self.best_fitness,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self._es = pickle.loads(base64.b64decode(state["es"]))
+        randn = self._es.opts["randn"]
+        if isinstance(randn, GeneratorRandn):
+            self.rng = randn.rng
+        self.rng.bit_generator.state = state["rng"]
+        self.generation = int(state["generation"])
+        self.restarts = int(state["restarts"])
+        bc = state.get("best_candidate")
+        self.best_candidate = None if bc is None else np.asarray(bc, dtype=float)
+        self.best_fitness = state.get("best_fitness")
+        self._pending = None

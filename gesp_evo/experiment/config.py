@@ -1,0 +1,358 @@
+"""Experiment and suite configuration: YAML files validated by pydantic models.
+
+Every model forbids unknown fields, so a typo is an error that names the field and the file.
+``load_experiment(path, overrides)`` and ``load_suite(path)`` are the entry points; both raise
+``UserError`` with a one-line message.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.stopping import StopperError, resolve_grace
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# -- stoppers --------------------------------------------------------------------------------
+class NeverConfig(Strict):
+    type: Literal["never"]
+
+
+class GESPConfig(Strict):
+    type: Literal["gesp"]
+    t_grace: int | None = Field(default=None, ge=0)
+    grace_fraction: float | None = Field(default=None, ge=0.0, lt=1.0)
+    rule: Literal["paper", "simple"] = "paper"
+    k: float = Field(default=0.0, ge=0.0)
+    require_eligible: bool = True
+
+    @model_validator(mode="after")
+    def _one_grace(self) -> GESPConfig:
+        if (self.t_grace is None) == (self.grace_fraction is None):
+            raise ValueError("give exactly one of t_grace and grace_fraction")
+        return self
+
+
+class ProgressRateConfig(Strict):
+    type: Literal["progress_rate"]
+    rate: float
+    offset: float = 0.0
+
+
+class NoProgressConfig(Strict):
+    type: Literal["no_progress"]
+    window: int = Field(gt=0)
+    min_delta: float = Field(default=0.0, ge=0.0)
+
+
+class ThresholdConfig(Strict):
+    type: Literal["threshold"]
+    bound: float
+    after: int = Field(default=0, ge=0)
+
+
+class NoMovementConfig(Strict):
+    type: Literal["no_movement"]
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class AnyOfConfig(Strict):
+    type: Literal["any_of"]
+    stoppers: list[LeafStopperConfig] = Field(min_length=1)
+
+
+LeafStopperConfig = Annotated[
+    NeverConfig
+    | GESPConfig
+    | ProgressRateConfig
+    | NoProgressConfig
+    | ThresholdConfig
+    | NoMovementConfig,
+    Field(discriminator="type"),
+]
+StopperConfig = Annotated[
+    NeverConfig
+    | GESPConfig
+    | ProgressRateConfig
+    | NoProgressConfig
+    | ThresholdConfig
+    | NoMovementConfig
+    | AnyOfConfig,
+    Field(discriminator="type"),
+]
+AnyOfConfig.model_rebuild()
+
+
+# -- tasks -----------------------------------------------------------------------------------
+class PolicyConfig(Strict):
+    type: Literal["linear", "mlp"] = "linear"
+    hidden: list[Annotated[int, Field(gt=0)]] = Field(default_factory=lambda: [16])
+
+
+class GymTask(Strict):
+    """A gymnasium control task with a parametric policy (classic control)."""
+
+    type: Literal["gym"]
+    env_id: str
+    t_max: int = Field(gt=0)
+    env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    random_starts: bool = True
+
+
+class GenomeConfig(Strict):
+    type: Literal["lsystem", "direct", "cppn"] = "lsystem"
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class Modular2DTask(Strict):
+    """Evolve 2D modular creatures (body + oscillators) in the pymunk world."""
+
+    type: Literal["modular2d"]
+    terrain: str = "rough_seed4"
+    t_max: int = Field(default=4800, gt=0)
+    reeval_t_max: int = Field(default=10000, gt=0)
+    genome: GenomeConfig = Field(default_factory=GenomeConfig)
+    env_kwargs: dict[str, Any] = Field(default_factory=dict)
+
+
+class ArenaTask(Strict):
+    """Learn an Elman controller for the wheeled robot in an exploration arena."""
+
+    type: Literal["arena"]
+    arena: str = "obstacles"
+    t_max: int = Field(default=300, gt=0)
+    controller: Literal["elman", "feedforward"] = "elman"
+    env_kwargs: dict[str, Any] = Field(default_factory=dict)
+
+
+TaskConfig = Annotated[GymTask | Modular2DTask | ArenaTask, Field(discriminator="type")]
+
+
+# -- learners --------------------------------------------------------------------------------
+Censoring = Literal["value_at_stop", "rank_below_completed"]
+
+
+class CMAESConfig(Strict):
+    type: Literal["cmaes"]
+    sigma0: float = Field(default=0.5, gt=0)
+    popsize: int | None = Field(default=None, gt=1)
+    censoring: Censoring = "value_at_stop"
+
+
+class GenerationalConfig(Strict):
+    type: Literal["generational"]
+    population: int = Field(default=100, gt=1)
+    tournament: int = Field(default=4, gt=0)
+    censoring: Censoring = "value_at_stop"
+
+
+class MuLambdaConfig(Strict):
+    type: Literal["mu_lambda"]
+    mu: int = Field(default=10, gt=0)
+    lambda_: int = Field(default=40, gt=0, alias="lambda")
+    censoring: Censoring = "value_at_stop"
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+LearnerConfig = Annotated[
+    CMAESConfig | GenerationalConfig | MuLambdaConfig, Field(discriminator="type")
+]
+
+
+# -- run controls ----------------------------------------------------------------------------
+class BudgetConfig(Strict):
+    """When a run ends: whichever limit is reached first (checked between generations)."""
+
+    steps: int | None = Field(default=None, gt=0)
+    evaluations: int | None = Field(default=None, gt=0)
+    wall_seconds: float | None = Field(default=None, gt=0)
+    generations: int | None = Field(default=None, gt=0)
+
+    @model_validator(mode="after")
+    def _some_limit(self) -> BudgetConfig:
+        if all(v is None for v in (self.steps, self.evaluations, self.wall_seconds, self.generations)):
+            raise ValueError("set at least one of steps, evaluations, wall_seconds, generations")
+        return self
+
+
+class ExecutorConfig(Strict):
+    type: Literal["serial", "process", "ray"] = "serial"
+    workers: int = Field(default=1, gt=0)
+    address: str | None = None
+
+
+class OutputConfig(Strict):
+    keep_curves: bool = False
+    checkpoint_every: int = Field(default=1, gt=0)
+
+
+class ReevaluationConfig(Strict):
+    """Re-evaluate without any stopper: each generation's best and/or the final best."""
+
+    each_generation: bool = False
+    final_episodes: int = Field(default=0, ge=0)
+
+
+class ExperimentConfig(Strict):
+    name: str = "experiment"
+    seed: int = Field(default=0, ge=0)
+    direction: Literal["maximize", "minimize"] = "maximize"
+    task: TaskConfig
+    learner: LearnerConfig
+    stopper: StopperConfig = Field(default_factory=lambda: NeverConfig(type="never"))
+    budget: BudgetConfig
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
+    output: OutputConfig = Field(default_factory=OutputConfig)
+    reevaluate: ReevaluationConfig = Field(default_factory=ReevaluationConfig)
+
+    @model_validator(mode="after")
+    def _grace_fits(self) -> ExperimentConfig:
+        stoppers = self.stopper.stoppers if isinstance(self.stopper, AnyOfConfig) else [self.stopper]
+        for s in stoppers:
+            if isinstance(s, GESPConfig):
+                try:
+                    resolve_grace(self.task.t_max, s.t_grace, s.grace_fraction)
+                except StopperError as exc:
+                    raise ValueError(f"stopper: {exc}") from None
+        return self
+
+
+class SuiteConfig(Strict):
+    """A grid of experiments: every combination of one variant per axis, for every seed."""
+
+    name: str = "suite"
+    base: str
+    seeds: list[Annotated[int, Field(ge=0)]] = Field(min_length=1)
+    axes: dict[str, dict[str, dict[str, Any]]] = Field(min_length=1)
+    set: dict[str, Any] = Field(default_factory=dict)
+
+
+# -- loading ---------------------------------------------------------------------------------
+def _read_yaml(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    if not p.is_file():
+        raise UserError(f"config file not found: {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark is not None else ""
+        raise UserError(f"{p}: not valid YAML{where}") from None
+    if not isinstance(data, dict):
+        raise UserError(f"{p}: the top level must be a mapping")
+    return data
+
+
+_UNION_TAGS = {
+    "never", "gesp", "progress_rate", "no_progress", "threshold", "no_movement", "any_of",
+    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda",
+}
+
+
+def _format_error(exc: ValidationError, source: str) -> str:
+    """One line: ``file: field.path: what is wrong``. Union tags are dropped from the path."""
+    errors = exc.errors()
+    err = errors[0]
+    loc = ".".join(str(x) for x in err["loc"] if x not in _UNION_TAGS)
+    msg = err["msg"].removeprefix("Value error, ")
+    if err["type"] == "extra_forbidden":
+        msg = "unknown field"
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    return f"{source}: {loc}: {msg}{more}" if loc else f"{source}: {msg}{more}"
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """``a.b=c`` -> ("a.b", c), with c parsed as a YAML scalar (numbers, booleans, lists)."""
+    if "=" not in item:
+        raise UserError(f"--set expects key=value, got {item!r}")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if not key:
+        raise UserError(f"--set expects key=value, got {item!r}")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError:
+        value = raw
+    return key, value
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Set dotted keys in a nested dict (a copy is returned). A value that is a mapping under a
+    key whose current value is a mapping with a different ``type`` replaces it whole."""
+    out = copy.deepcopy(data)
+    for dotted, value in overrides.items():
+        node = out
+        parts = dotted.split(".")
+        for part in parts[:-1]:
+            nxt = node.get(part)
+            if not isinstance(nxt, dict):
+                nxt = {}
+                node[part] = nxt
+            node = nxt
+        node[parts[-1]] = copy.deepcopy(value)
+    return out
+
+
+def validate_experiment(data: dict[str, Any], source: str) -> ExperimentConfig:
+    try:
+        return ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(_format_error(exc, source)) from None
+
+
+def load_experiment(
+    path: str | Path, overrides: dict[str, Any] | None = None
+) -> tuple[ExperimentConfig, dict[str, Any]]:
+    """Read, override and validate an experiment file; returns the model and the raw dict."""
+    data = apply_overrides(_read_yaml(path), overrides or {})
+    return validate_experiment(data, str(path)), data
+
+
+def load_suite(path: str | Path) -> tuple[SuiteConfig, Path]:
+    """Read and validate a suite file; returns it and the resolved base experiment path."""
+    data = _read_yaml(path)
+    try:
+        suite = SuiteConfig.model_validate(data)
+    except ValidationError as exc:
+        raise UserError(_format_error(exc, str(path))) from None
+    base = (Path(path).parent / suite.base).resolve()
+    if not base.is_file():
+        raise UserError(f"{path}: base: experiment file not found: {base}")
+    return suite, base
+
+
+def expand_suite(
+    suite: SuiteConfig, base: Path, source: str
+) -> list[tuple[str, dict[str, str], ExperimentConfig, dict[str, Any]]]:
+    """Every (run name, variant labels, config, raw dict) of the grid, validated up front so a
+    bad cell fails before anything runs."""
+    base_data = _read_yaml(base)
+    cells: list[list[tuple[str, str, dict[str, Any]]]] = [[]]
+    for axis, variants in suite.axes.items():
+        if not variants:
+            raise UserError(f"{source}: axes.{axis}: needs at least one variant")
+        cells = [c + [(axis, label, ov)] for c in cells for label, ov in variants.items()]
+    runs = []
+    for cell in cells:
+        labels = {axis: label for axis, label, _ in cell}
+        for seed in suite.seeds:
+            data = base_data
+            for _, _, ov in cell:
+                data = apply_overrides(data, ov)
+            data = apply_overrides(data, {**suite.set, "seed": seed})
+            name = "__".join(f"{label}" for label in labels.values()) + f"__seed{seed}"
+            data["name"] = name
+            cfg = validate_experiment(data, f"{source} [{name}]")
+            runs.append((name, labels, cfg, data))
+    return runs

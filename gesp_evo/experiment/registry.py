@@ -1,0 +1,112 @@
+"""Names to objects: stoppers, learners and problems, built from validated config models.
+
+Adding a stopper, learner or task type means adding a config model in ``config.py`` and one
+entry here; nothing else in the platform changes.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from gesp_evo.experiment import config as C
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.stopping import (
+    GESP,
+    AnyOf,
+    NeverStop,
+    NoProgress,
+    ProgressRate,
+    Stopper,
+    StopperError,
+    Threshold,
+)
+
+
+def _no_movement(cfg: C.NoMovementConfig, t_max: int, direction: str) -> Stopper:
+    try:
+        from gesp_evo.stopping.no_movement import NoMovement
+    except ImportError:  # pragma: no cover - arrives with the arena
+        raise UserError("stopper.type=no_movement is not available in this build") from None
+    try:
+        return NoMovement(**cfg.params)
+    except TypeError as exc:
+        raise UserError(f"stopper.params: {exc}") from None
+
+
+_LEAVES: dict[type, Callable[[Any, int, str], Stopper]] = {
+    C.NeverConfig: lambda c, t_max, d: NeverStop(direction=d),
+    C.GESPConfig: lambda c, t_max, d: GESP(
+        t_max, c.t_grace, grace_fraction=c.grace_fraction, rule=c.rule, direction=d, k=c.k,
+        require_eligible=c.require_eligible,
+    ),
+    C.ProgressRateConfig: lambda c, t_max, d: ProgressRate(c.rate, c.offset, direction=d),
+    C.NoProgressConfig: lambda c, t_max, d: NoProgress(c.window, c.min_delta, direction=d),
+    C.ThresholdConfig: lambda c, t_max, d: Threshold(c.bound, c.after, direction=d),
+    C.NoMovementConfig: _no_movement,
+}
+
+
+def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:
+    """A stopper from its config (``AnyOf`` for ``type: any_of``)."""
+    try:
+        if isinstance(cfg, C.AnyOfConfig):
+            return AnyOf(*(build_stopper(c, t_max, direction) for c in cfg.stoppers))
+        return _LEAVES[type(cfg)](cfg, t_max, direction)
+    except StopperError as exc:
+        raise UserError(f"stopper: {exc}") from None
+
+
+def stopper_label(cfg: Any) -> str:
+    """A short human label: ``standard``, ``gesp``, ``progress_rate`` ..."""
+    if isinstance(cfg, C.AnyOfConfig):
+        return "+".join(stopper_label(c) for c in cfg.stoppers)
+    return "standard" if cfg.type == "never" else cfg.type
+
+
+#: task type -> "module:Class" of its Problem (imported lazily: simulators load on demand)
+PROBLEMS: dict[str, str] = {
+    "gym": "gesp_evo.experiment.problems:GymProblem",
+    "modular2d": "gesp_evo.experiment.problems_modular2d:Modular2DProblem",
+    "arena": "gesp_evo.experiment.problems_arena:ArenaProblem",
+}
+
+
+def problem_class(task_type: str) -> type:
+    try:
+        target = PROBLEMS[task_type]
+    except KeyError:
+        raise UserError(f"task.type: unknown task {task_type!r}") from None
+    module, name = target.split(":")
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise UserError(f"task.type={task_type!r} is not available: {exc}") from None
+
+
+def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
+                  genome_cls: type | None = None) -> Any:
+    """A learner from its config: CMA-ES over vectors, or the genome-based evolvers."""
+    if isinstance(cfg, C.CMAESConfig):
+        if n_params is None:
+            raise UserError("learner.type=cmaes needs a task with a parameter vector")
+        from gesp_evo.evolvers.cmaes import CMAES
+
+        return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
+                     censoring=cfg.censoring, direction=direction)
+    if genome_cls is None:
+        raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
+    if isinstance(cfg, C.GenerationalConfig):
+        from gesp_evo.evolvers.generational import GenerationalEA
+
+        return GenerationalEA(genome_cls, rng, population=cfg.population,
+                              tournament=cfg.tournament, censoring=cfg.censoring)
+    if isinstance(cfg, C.MuLambdaConfig):
+        from gesp_evo.evolvers.mu_lambda import MuPlusLambda
+
+        return MuPlusLambda(genome_cls, rng, mu=cfg.mu, lambda_=cfg.lambda_,
+                            censoring=cfg.censoring)
+    raise UserError(f"learner.type: unknown learner {cfg!r}")

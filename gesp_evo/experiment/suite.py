@@ -1,0 +1,82 @@
+"""Run every cell of a suite (a grid of experiments), then report.
+
+Cells run in separate processes (``jobs``), each on its own serial executor, so a suite uses all
+cores without nesting pools. A cell whose store says ``done`` is skipped and an interrupted one
+is resumed, so re-running a suite after a failure loses nothing.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+from gesp_evo.experiment.config import expand_suite, load_suite, validate_experiment
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.experiment.store import DB_NAME, Store
+
+log = logging.getLogger(__name__)
+
+
+def _status(out: Path) -> str | None:
+    db = out / DB_NAME
+    if not db.is_file():
+        return None
+    store = Store.open(db)
+    try:
+        return store.meta().get("status")
+    finally:
+        store.close()
+
+
+def _run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
+              progress: bool) -> tuple[str, str]:
+    cfg = validate_experiment(raw, name)
+    status = _status(Path(out))
+    if status == "done":
+        return name, "skipped (done)"
+    has_checkpoint = False
+    if status is not None:
+        store = Store.open(Path(out))
+        try:
+            has_checkpoint = store.last_checkpoint() is not None
+        finally:
+            store.close()
+        if not has_checkpoint:
+            (Path(out) / DB_NAME).unlink()
+    summary = run_experiment(cfg, raw, out, labels=labels, progress=progress,
+                             resume=has_checkpoint)
+    return name, f"{summary.evaluations} evaluations, {summary.steps} steps, best {summary.best_fitness}"
+
+
+def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
+              overrides: dict[str, Any] | None = None, progress: bool = True) -> list[str]:
+    """Run all cells of the suite at ``path`` into ``out_dir/<cell>/``; returns the cell dirs."""
+    suite, base = load_suite(path)
+    if overrides:
+        suite = suite.model_copy(update={"set": {**suite.set, **overrides}})
+    cells = expand_suite(suite, base, str(path))
+    out = Path(out_dir)
+    if jobs < 1:
+        raise UserError(f"--jobs must be >= 1, got {jobs}")
+    dirs = [str(out / name) for name, *_ in cells]
+    if jobs == 1:
+        for (name, labels, _cfg, raw), d in zip(cells, dirs, strict=True):
+            _, msg = _run_cell(name, raw, labels, d, progress)
+            log.info("%s: %s", name, msg)
+        return dirs
+    from rich.progress import Progress
+
+    ctx = mp.get_context("spawn")
+    with Progress(disable=not progress) as bar, ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
+        task = bar.add_task(f"{suite.name}: {len(cells)} runs", total=len(cells))
+        futures = [pool.submit(_run_cell, name, raw, labels, d, False)
+                   for (name, labels, _cfg, raw), d in zip(cells, dirs, strict=True)]
+        for fut in as_completed(futures):
+            name, msg = fut.result()
+            bar.console.print(f"{name}: {msg}") if progress else log.info("%s: %s", name, msg)
+            bar.advance(task)
+    return dirs
