@@ -1,0 +1,289 @@
+"""The ask/tell learner contract and what every learner shares (DESIGN section 3).
+
+A learner proposes candidates (``ask``), is told how each one scored (``tell``) and keeps the
+best *eligible* one seen (``best``). Candidates are genomes: immutable values with ``mutate``,
+``decode`` and ``to_dict`` (``gesp_evo.encodings.base.Genome``), so a learner never copies them
+defensively and its state is plain JSON (genomes via ``to_dict``, the numpy RNG via
+``Generator.bit_generator.state``).
+
+Ranking a generation when some evaluations were cut short follows a named censoring policy:
+
+- ``value_at_stop`` (default, the paper's): a stopped evaluation's partial fitness enters the
+  ranking as if it were final;
+- ``rank_below_completed``: every stopped evaluation ranks below every evaluation of the same
+  ranking pool that was not stopped; stopped ones are ordered among themselves by their partial
+  fitness.
+
+A failed evaluation (the simulation broke) always ranks last. ``best`` ignores evaluations that
+are not eligible (GESP's stops, Modification 1) and failed ones, whatever the policy.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Literal, Protocol
+
+import numpy as np
+
+from gesp_evo.encodings import genome_from_dict
+
+Censoring = Literal["value_at_stop", "rank_below_completed"]
+CENSORING_POLICIES: tuple[str, ...] = ("value_at_stop", "rank_below_completed")
+Direction = Literal["maximize", "minimize"]
+
+
+class LearnerError(ValueError):
+    """A learner was misconfigured or driven out of order (the message says which)."""
+
+
+class Scored(Protocol):
+    """What a learner reads from an evaluation (``gesp_evo.evaluation.Evaluation`` fits)."""
+
+    fitness: float
+    steps: int
+    outcome: str
+    eligible: bool
+
+
+class Candidate(Protocol):
+    """What a learner needs from a genome."""
+
+    def mutate(self, rng: np.random.Generator) -> Candidate: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+
+#: A record of one told evaluation, as kept by learners (and stored in their state).
+Record = dict[str, Any]
+
+
+def record_of(ev: Scored) -> Record:
+    """The parts of an evaluation a learner keeps: enough to rank and to report."""
+    return {
+        "fitness": float(ev.fitness),
+        "outcome": str(ev.outcome),
+        "eligible": bool(ev.eligible),
+        "steps": int(ev.steps),
+    }
+
+
+def rank_key(rec: Record, policy: Censoring, sign: float) -> tuple[int, float]:
+    """Sort key, larger is better: ``(tier, sign * fitness)``.
+
+    Tier 0: failed (or NaN fitness); tier 1: stopped, under ``rank_below_completed``;
+    tier 2: everything else.
+    """
+    value = sign * rec["fitness"]
+    if rec["outcome"] == "failed" or math.isnan(value):
+        return (0, -math.inf)
+    if rec["outcome"] == "stopped" and policy == "rank_below_completed":
+        return (1, value)
+    return (2, value)
+
+
+def check_censoring(policy: str) -> Censoring:
+    if policy not in CENSORING_POLICIES:
+        raise LearnerError(f"censoring must be one of {CENSORING_POLICIES}, got {policy!r}")
+    return policy  # type: ignore[return-value]
+
+
+def _enc_float(x: float) -> float | str:
+    """JSON has no infinities or NaN; store them as strings so the state stays strict JSON."""
+    return x if math.isfinite(x) else repr(x)
+
+
+def _dec_float(x: float | str) -> float:
+    return float(x)
+
+
+def encode_record(rec: Record) -> Record:
+    return {**rec, "fitness": _enc_float(rec["fitness"])}
+
+
+def decode_record(rec: Mapping[str, Any]) -> Record:
+    return {**rec, "fitness": _dec_float(rec["fitness"])}
+
+
+GenomeFactory = Callable[[np.random.Generator], Any]
+
+
+class Learner(ABC):
+    """Base class: batch bookkeeping, the best-so-far, censoring and checkpoints.
+
+    Subclasses implement ``_initial_batch``, ``_next_batch`` (both given the RNG) and
+    ``_absorb(candidates, records)``, and add their own fields to ``state_dict``.
+
+    Driving a learner::
+
+        while not learner.done:
+            batch = learner.ask()
+            learner.tell(batch, [evaluate(genome) for genome in batch])
+        genome, fitness = learner.best
+
+    ``ask`` is idempotent until ``tell``: asking twice returns the same pending batch, so a
+    checkpoint taken between the two calls resumes cleanly. ``tell`` must receive exactly the
+    pending batch, in order, with one evaluation per candidate.
+    """
+
+    name: str = "learner"
+
+    def __init__(
+        self,
+        genome_factory: GenomeFactory,
+        rng: np.random.Generator,
+        *,
+        generations: int | None = None,
+        censoring: Censoring = "value_at_stop",
+        direction: Direction = "maximize",
+        initial_population: Sequence[Any] | None = None,
+    ) -> None:
+        if not isinstance(rng, np.random.Generator):
+            raise LearnerError("rng must be a numpy.random.Generator (no global random state)")
+        if generations is not None and generations < 0:
+            raise LearnerError(f"generations must be >= 0 or None, got {generations}")
+        if direction not in ("maximize", "minimize"):
+            raise LearnerError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
+        # A genome class is accepted as well as a factory: its ``random`` classmethod is used.
+        self.genome_factory: GenomeFactory = getattr(genome_factory, "random", genome_factory)
+        self.rng = rng
+        self.generations = generations
+        self.censoring = check_censoring(censoring)
+        self.direction: Direction = direction
+        self.sign = 1.0 if direction == "maximize" else -1.0
+        self._initial = list(initial_population) if initial_population is not None else None
+        #: Batches told so far; batch 0 is the initial population.
+        self.generation = 0
+        self.evaluations = 0
+        self._pending: list[Any] | None = None
+        self._best: tuple[Any, Record] | None = None
+
+    # -- the contract ------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        """True once the initial batch and ``generations`` offspring batches have been told."""
+        return self.generations is not None and self.generation > self.generations
+
+    @property
+    def best(self) -> tuple[Any, float] | None:
+        """The best eligible candidate told so far and its fitness (None before any)."""
+        if self._best is None:
+            return None
+        return self._best[0], self._best[1]["fitness"]
+
+    @property
+    def best_record(self) -> Record | None:
+        """Fitness, outcome, eligibility and steps of ``best``'s evaluation."""
+        return None if self._best is None else dict(self._best[1])
+
+    def ask(self) -> list[Any]:
+        if self._pending is None:
+            if self.done:
+                raise LearnerError(f"{self.name}: done; no more batches to ask")
+            if self.generation == 0:
+                batch = self._initial_batch()
+            else:
+                batch = self._next_batch()
+            self._pending = list(batch)
+        return list(self._pending)
+
+    def tell(self, candidates: Sequence[Any], evaluations: Sequence[Scored]) -> None:
+        if self._pending is None:
+            raise LearnerError(f"{self.name}: tell() without a pending ask()")
+        if len(candidates) != len(self._pending) or any(
+            a is not b for a, b in zip(candidates, self._pending, strict=False)
+        ):
+            raise LearnerError(f"{self.name}: tell() must receive the batch that ask() returned")
+        if len(evaluations) != len(candidates):
+            raise LearnerError(
+                f"{self.name}: {len(candidates)} candidates but {len(evaluations)} evaluations"
+            )
+        records = [record_of(ev) for ev in evaluations]
+        for cand, rec in zip(candidates, records, strict=True):
+            self._consider_best(cand, rec)
+        self._absorb(list(candidates), records)
+        self._pending = None
+        self.generation += 1
+        self.evaluations += len(candidates)
+
+    # -- helpers for subclasses --------------------------------------------------------------
+    def key(self, rec: Record) -> tuple[int, float]:
+        return rank_key(rec, self.censoring, self.sign)
+
+    def _consider_best(self, cand: Any, rec: Record) -> None:
+        if not rec["eligible"] or rec["outcome"] == "failed" or math.isnan(rec["fitness"]):
+            return
+        if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]["fitness"]:
+            self._best = (cand, rec)
+
+    def _fresh(self, n: int) -> list[Any]:
+        if self._initial is not None:
+            if len(self._initial) != n:
+                raise LearnerError(
+                    f"{self.name}: initial_population has {len(self._initial)} genomes, needs {n}"
+                )
+            return list(self._initial)
+        return [self.genome_factory(self.rng) for _ in range(n)]
+
+    @abstractmethod
+    def _initial_batch(self) -> list[Any]: ...
+
+    @abstractmethod
+    def _next_batch(self) -> list[Any]: ...
+
+    @abstractmethod
+    def _absorb(self, candidates: list[Any], records: list[Record]) -> None: ...
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """JSON-safe state; with ``load_state_dict`` the run continues identically."""
+        return {
+            "learner": self.name,
+            "rng": self.rng.bit_generator.state,
+            "generation": self.generation,
+            "evaluations": self.evaluations,
+            "censoring": self.censoring,
+            "direction": self.direction,
+            "generations": self.generations,
+            "pending": None if self._pending is None else [g.to_dict() for g in self._pending],
+            "best": None
+            if self._best is None
+            else {"genome": self._best[0].to_dict(), "record": encode_record(self._best[1])},
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        if state.get("learner") != self.name:
+            raise LearnerError(f"state is for {state.get('learner')!r}, not {self.name!r}")
+        self.rng.bit_generator.state = state["rng"]
+        self.generation = int(state["generation"])
+        self.evaluations = int(state["evaluations"])
+        self.censoring = check_censoring(state["censoring"])
+        self.direction = state["direction"]
+        self.sign = 1.0 if self.direction == "maximize" else -1.0
+        self.generations = state["generations"]
+        pending = state.get("pending")
+        self._pending = None if pending is None else [genome_from_dict(g) for g in pending]
+        best = state.get("best")
+        self._best = (
+            None
+            if best is None
+            else (genome_from_dict(best["genome"]), decode_record(best["record"]))
+        )
+
+
+def tournament(
+    keys: Sequence[tuple[int, float]], rng: np.random.Generator, n: int, size: int
+) -> list[int]:
+    """``n`` tournament winners (indices) as DEAP's ``selTournament``: each tournament draws
+    ``size`` aspirants uniformly *with replacement*; the best key wins and a tie goes to the
+    aspirant drawn first (``max`` keeps the first maximal element)."""
+    winners = []
+    for _ in range(n):
+        aspirants = rng.integers(0, len(keys), size=size)
+        best = int(aspirants[0])
+        for a in aspirants[1:]:
+            if keys[int(a)] > keys[best]:
+                best = int(a)
+        winners.append(best)
+    return winners

@@ -1,0 +1,102 @@
+"""A (mu + lambda) evolution strategy over genomes: the elitist alternative to the paper's EA.
+
+Each generation draws ``lambda_`` parents uniformly (with replacement) from the ``mu`` survivors,
+mutates each once, evaluates the offspring, and keeps the best ``mu`` of parents and offspring
+together. So the best solution found is never lost, unlike in ``GenerationalEA``. Survivors keep
+their old evaluation (they are not re-evaluated). Ties prefer parents, then earlier offspring,
+so a neutral mutation does not displace its parent.
+
+Under ``rank_below_completed`` the pool ranked is parents plus offspring: a stopped
+evaluation ranks below every non-stopped one in it. Failed evaluations rank last.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from gesp_evo.encodings import genome_from_dict
+from gesp_evo.evolvers.base import (
+    Censoring,
+    Direction,
+    GenomeFactory,
+    Learner,
+    LearnerError,
+    Record,
+    decode_record,
+    encode_record,
+)
+
+
+class MuPlusLambda(Learner):
+    """(mu + lambda) ES with mutation only.
+
+    Args:
+        genome_factory: a genome class (its ``random`` is used) or a callable ``rng -> genome``
+            for the initial ``mu`` individuals.
+        rng: the learner's only source of randomness.
+        mu: survivors per generation.
+        lambda_: offspring per generation.
+        generations: offspring generations before ``done`` (None = unbounded).
+        censoring, direction, initial_population: as for ``GenerationalEA``.
+    """
+
+    name = "mu_plus_lambda"
+
+    def __init__(
+        self,
+        genome_factory: GenomeFactory,
+        rng: np.random.Generator,
+        *,
+        mu: int = 10,
+        lambda_: int = 20,
+        generations: int | None = None,
+        censoring: Censoring = "value_at_stop",
+        direction: Direction = "maximize",
+        initial_population: Sequence[Any] | None = None,
+    ) -> None:
+        super().__init__(
+            genome_factory, rng, generations=generations, censoring=censoring,
+            direction=direction, initial_population=initial_population,
+        )
+        if mu < 1 or lambda_ < 1:
+            raise LearnerError("mu and lambda_ must be >= 1")
+        self.mu = mu
+        self.lambda_ = lambda_
+        self.parents: list[Any] = []
+        self.records: list[Record] = []
+
+    def _initial_batch(self) -> list[Any]:
+        return self._fresh(self.mu)
+
+    def _next_batch(self) -> list[Any]:
+        picks = self.rng.integers(0, len(self.parents), size=self.lambda_)
+        return [self.parents[int(i)].mutate(self.rng) for i in picks]
+
+    def _absorb(self, candidates: list[Any], records: list[Record]) -> None:
+        pool = self.parents + candidates
+        pool_records = self.records + records
+        # Python's sort is stable: among equal keys, parents (listed first) stay first.
+        order = sorted(range(len(pool)), key=lambda i: self.key(pool_records[i]), reverse=True)
+        keep = order[: self.mu]
+        self.parents = [pool[i] for i in keep]
+        self.records = [pool_records[i] for i in keep]
+
+    def state_dict(self) -> dict[str, Any]:
+        state = super().state_dict()
+        state.update(
+            mu=self.mu,
+            lambda_=self.lambda_,
+            parents=[g.to_dict() for g in self.parents],
+            records=[encode_record(r) for r in self.records],
+        )
+        return state
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.mu = int(state["mu"])
+        self.lambda_ = int(state["lambda_"])
+        self.parents = [genome_from_dict(g) for g in state["parents"]]
+        self.records = [decode_record(r) for r in state["records"]]
