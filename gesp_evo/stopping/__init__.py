@@ -16,6 +16,7 @@ from gesp_evo.stopping.base import (
 )
 from gesp_evo.stopping.compose import AnyOf
 from gesp_evo.stopping.gesp import GESP, resolve_grace
+from gesp_evo.stopping.no_movement import NoMovement
 from gesp_evo.stopping.problem_specific import NoProgress, ProgressRate, Threshold
 
 __all__ = [
@@ -28,6 +29,7 @@ __all__ = [
     "Direction",
     "FinishedEvaluation",
     "NeverStop",
+    "NoMovement",
     "NoProgress",
     "ProgressRate",
     "Stopper",

@@ -1,0 +1,142 @@
+"""The experiment platform end to end on classic control: configs, CLI errors, store, resume,
+determinism across executors, report."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gesp_evo.cli import main
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.experiment.store import Store
+
+ROOT = Path(__file__).resolve().parents[1]
+PENDULUM = ROOT / "configs" / "classic" / "pendulum_gesp.yaml"
+
+
+def small(tmp_path: Path, **over) -> Path:
+    data = yaml.safe_load(PENDULUM.read_text())
+    data["budget"] = {"steps": 6000}
+    data["reevaluate"] = {"final_episodes": 2}
+    for k, v in over.items():
+        data[k] = v
+    p = tmp_path / "exp.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def table(db: Path) -> dict[str, np.ndarray]:
+    s = Store.open(db)
+    try:
+        return s.evaluations()
+    finally:
+        s.close()
+
+
+def test_run_writes_a_store_with_stops_references_and_reevaluations(tmp_path, capsys):
+    assert main(["run", str(small(tmp_path)), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    assert "run.db" in capsys.readouterr().out
+    s = Store.open(tmp_path / "run")
+    ev = s.evaluations()
+    assert ev["cum_steps"][-1] >= 6000
+    assert np.array_equal(np.cumsum(ev["steps"]), ev["cum_steps"])
+    stopped = ev["outcome"] == "stopped"
+    assert stopped.any() and not ev["eligible"][stopped].any()
+    assert all(ev["steps"][stopped] > 40)  # never at or before t_grace = 0.2 * 200
+    assert len(s.references()) >= 1 and s.best_genome() is not None
+    assert len(s.reevaluations("final")) == 2
+    assert s.meta()["status"] == "done"
+    s.close()
+
+
+def test_same_seed_same_store_across_executors(tmp_path):
+    cfg_path = small(tmp_path)
+    runs = []
+    for name, over in [("a", {}), ("b", {}),
+                       ("c", {"executor.type": "process", "executor.workers": 2})]:
+        cfg, raw = load_experiment(cfg_path, over)
+        run_experiment(cfg, raw, tmp_path / name, progress=False)
+        runs.append(table(tmp_path / name / "run.db"))
+    for other in runs[1:]:
+        for col in ("fitness", "steps", "outcome", "eligible"):
+            assert np.array_equal(runs[0][col], other[col]), col
+    cfg, raw = load_experiment(cfg_path, {"seed": 1})
+    run_experiment(cfg, raw, tmp_path / "d", progress=False)
+    assert not np.array_equal(table(tmp_path / "d" / "run.db")["fitness"][:20],
+                              runs[0]["fitness"][:20])
+
+
+def test_resume_continues_identically(tmp_path):
+    cfg_path = small(tmp_path)
+    cfg, raw = load_experiment(cfg_path)
+    run_experiment(cfg, raw, tmp_path / "full", progress=False)
+    # a run cut after 3000 steps, then resumed with the full budget, matches the full run
+    short, raw_s = load_experiment(cfg_path, {"budget.steps": 3000})
+    run_experiment(short, raw_s, tmp_path / "cut", progress=False)
+    run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
+    a, b = table(tmp_path / "full" / "run.db"), table(tmp_path / "cut" / "run.db")
+    for col in ("fitness", "steps", "outcome"):
+        assert np.array_equal(a[col], b[col]), col
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "gesp_evo.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize(
+    "mutate, needle",
+    [
+        (lambda d: d["learner"].update(sigmaa=1.0), "learner.sigmaa: unknown field"),
+        (lambda d: d["task"].update(t_max="long"), "task.t_max"),
+        (lambda d: d.update(stopper={"type": "gesp", "t_grace": 200}), "t_grace"),
+        (lambda d: d.update(budget={"steps": -10}), "budget.steps"),
+        (lambda d: d.update(stopper={"type": "gesp"}), "t_grace"),
+        (lambda d: d["task"].update(env_id="NoSuchEnv-v9"), "task.env_id"),
+    ],
+)
+def test_bad_config_is_one_line_exit_2_and_writes_nothing(tmp_path, mutate, needle):
+    data = yaml.safe_load(PENDULUM.read_text())
+    mutate(data)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    r = cli("run", str(bad), "--out", str(out), cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+    if "env_id" not in needle:
+        assert str(bad) in lines[0]
+    assert not out.exists()
+
+
+def test_missing_file_and_bad_override(tmp_path):
+    r = cli("run", str(tmp_path / "nope.yaml"), cwd=tmp_path)
+    assert r.returncode == 2 and "not found" in r.stderr and "nope.yaml" in r.stderr
+    r = cli("run", str(PENDULUM), "--set", "budget", cwd=tmp_path)
+    assert r.returncode == 2 and "key=value" in r.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+def test_compare_and_report(tmp_path):
+    suite = {
+        "name": "tiny", "base": str(small(tmp_path)), "seeds": [0, 1],
+        "axes": {"stopper": {"standard": {"stopper": {"type": "never"}},
+                             "gesp": {"stopper": {"type": "gesp", "grace_fraction": 0.2}}}},
+        "set": {"budget.steps": 3000},
+    }
+    sp = tmp_path / "suite.yaml"
+    sp.write_text(yaml.safe_dump(suite))
+    assert main(["compare", str(sp), "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
+    md = (tmp_path / "cmp" / "report" / "report.md").read_text()
+    assert "| standard | 2 |" in md and "| gesp | 2 |" in md
+    assert (tmp_path / "cmp" / "report" / "attainment.png").stat().st_size > 10_000
+    # re-running skips finished cells and gives the same report
+    assert main(["compare", str(sp), "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
+    assert (tmp_path / "cmp" / "report" / "report.md").read_text() == md
