@@ -112,7 +112,7 @@ def test_wrapper_truncates_and_teaches_gesp():
     assert g.reference == [float(t) for t in range(1, 11)]  # learned at the end of the episode
     env = StopperWrapper(gym.wrappers.TimeLimit(Scripted([0.0] * 10), 10), g)
     env.reset()
-    for t in range(1, 11):
+    for t in range(1, 11):  # noqa: B007  (t is read after the loop)
         _, _, term, trunc, info = env.step(np.zeros(1))
         if trunc:
             break
@@ -125,7 +125,7 @@ def test_wrapper_on_pendulum_learns_from_a_time_limited_episode():
     env = StopperWrapper(gym.make("Pendulum-v1"), g)
     for episode in range(2):
         env.reset(seed=episode)
-        for t in range(1, 201):
+        for t in range(1, 201):  # noqa: B007
             *_, term, trunc, info = env.step(np.zeros(1, dtype=np.float32))
             if term or trunc:
                 break
