@@ -25,6 +25,9 @@ from gesp_evo.environments.modular2d.terrain import Terrain
 GROUND_CATEGORY = 0x0001
 MODULE_CATEGORY = 0x0020
 GROUND_FILTER = pymunk.ShapeFilter(categories=GROUND_CATEGORY)
+#: Collision types used to hook the module-ground "begin" event (impact boost, see make_space).
+MODULE_TYPE = 1
+GROUND_TYPE = 2
 MODULE_FILTER = pymunk.ShapeFilter(categories=MODULE_CATEGORY, mask=GROUND_CATEGORY)
 
 
@@ -44,6 +47,11 @@ class PhysicsParams:
         iterations: Chipmunk solver iterations per step (contacts and joints share them). The
             original ran 180 velocity + 60 position iterations in Box2D; see ``env.py`` for why
             this default is lower and what it costs in joint-limit overshoot.
+        impact_iterations: iterations used instead on a step where a module starts touching
+            the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
+            hard landing solved with few iterations leaves an asymmetric impulse that slides a
+            dropped box by ~5e-4 m; solving only those steps with many iterations removes it
+            at a small average cost (landings are rare frames).
         collision_slop: allowed overlap before contacts push apart (Box2D's linearSlop).
         contact_correction: share of contact overlap removed per step (Box2D's Baumgarte 0.2).
         joint_correction: share of joint error (pivot drift, limit overshoot) removed per step.
@@ -56,6 +64,11 @@ class PhysicsParams:
         motor_max_torque: torque cap of every joint motor (N m).
         p_gain: servo gain: motor speed = p_gain * (target - joint angle) in rad/s.
         joint_limit: joints move within +-joint_limit of their attach pose.
+        speculative_limits: cap each motor's speed so it cannot carry its joint past a limit
+            within one step. Chipmunk's rotary limit only acts once a joint is already past
+            it, so a motor arriving at ~9 rad/s overshoots by up to speed*dt (~0.15 rad at any
+            iteration count), where Box2D's limit engages just before; the cap brings the
+            overshoot of motor-driven joints down to what the solver leaves.
         spawn: centre of the root module at reset (angle 0).
         prune_height: children whose centre sits too low are not built (spec 2.2).
     """
@@ -63,6 +76,7 @@ class PhysicsParams:
     dt: float = 1.0 / 50.0
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
+    impact_iterations: int = 120
     collision_slop: float = 0.005
     contact_correction: float = 0.2
     joint_correction: float = 0.2
@@ -73,6 +87,7 @@ class PhysicsParams:
     motor_max_torque: float = 50.0
     p_gain: float = 1.9
     joint_limit: float = math.pi / 2
+    speculative_limits: bool = True
     spawn: tuple[float, float] = (5.0, 7.0)
     prune_height: float = PRUNE_HEIGHT
 
@@ -124,15 +139,48 @@ class BuiltBody:
         }
 
 
-def make_space(params: PhysicsParams) -> pymunk.Space:
-    """An empty space with the world's gravity, solver settings and no sleeping or damping."""
+class ImpactBoost:
+    """Raises ``space.iterations`` for the current step when a module first touches the ground.
+
+    The ``begin`` callback runs inside ``cpSpaceStep`` after collision detection and before
+    the solver loop reads the iteration count, so the boost applies to the landing step itself.
+    Whoever steps the space calls :meth:`restore` afterwards when :attr:`boosted` is set.
+    """
+
+    __slots__ = ("space", "base", "high", "boosted", "count")
+
+    def __init__(self, space: pymunk.Space, base: int, high: int) -> None:
+        self.space = space
+        self.base = base
+        self.high = high
+        self.boosted = False
+        self.count = 0  # boosted steps so far (for benchmarks)
+
+    def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        if not self.boosted:
+            self.boosted = True
+            self.count += 1
+            space.iterations = self.high
+
+    def restore(self) -> None:
+        self.boosted = False
+        self.space.iterations = self.base
+
+
+def make_space(params: PhysicsParams) -> tuple[pymunk.Space, ImpactBoost | None]:
+    """An empty space with the world's gravity, solver settings and no sleeping or damping,
+    plus its impact boost (None when ``impact_iterations`` does not exceed ``iterations``)."""
     space = pymunk.Space()
     space.gravity = params.gravity
     space.iterations = params.iterations
     space.damping = 1.0
     space.collision_slop = params.collision_slop
     space.collision_bias = _bias_per_step(params.contact_correction, params.dt)
-    return space
+    boost = None
+    if params.impact_iterations > params.iterations:
+        boost = ImpactBoost(space, params.iterations, params.impact_iterations)
+        space.on_collision(MODULE_TYPE, GROUND_TYPE, begin=boost.begin)
+    return space, boost
 
 
 def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
@@ -150,14 +198,13 @@ def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> 
         if x1 <= x0:
             continue
         bottom = min(y0, y1) - terrain.fill_depth
-        quad = pymunk.Poly(
-            body,
-            [(float(x0), float(y0)), (float(x0), bottom), (float(x1), bottom), (float(x1), float(y1))],
-            radius=params.ground_skin,
-        )
+        x0, y0, x1, y1 = float(x0), float(y0), float(x1), float(y1)
+        verts = [(x0, y0), (x0, bottom), (x1, bottom), (x1, y1)]
+        quad = pymunk.Poly(body, verts, radius=params.ground_skin)
         quad.friction = terrain.friction
         quad.elasticity = 0.0
         quad.filter = GROUND_FILTER
+        quad.collision_type = GROUND_TYPE
         shapes.append(quad)
     space.add(*shapes)
     return shapes
@@ -179,6 +226,7 @@ def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: f
     shape.friction = friction
     shape.elasticity = 0.0
     shape.filter = MODULE_FILTER
+    shape.collision_type = MODULE_TYPE
     return body, shape
 
 
@@ -192,14 +240,16 @@ def build_body(
 
     A node is built when its parent was built and its own centre passes the pruning rule; a
     pruned node drops its whole subtree. Each joint is a pivot at the attachment site, a rotary
-    limit of +-``joint_limit`` around the attach pose and a torque-capped motor, added in the
-    order motor, limit, pivot (Box2D's order inside one revolute joint).
+    limit of +-``joint_limit`` around the attach pose and a torque-capped motor.
     """
     built = BuiltBody(spec)
     friction = params.module_shape_friction(ground_friction)
     poses: dict[int, Pose] = {}
     body_of_node: dict[int, int] = {}
     items: list[object] = []
+    motors: list[object] = []
+    limits: list[object] = []
+    pivots: list[object] = []
     for i, node in enumerate(spec.nodes):
         if i == 0:
             pose = Pose(params.spawn[0], params.spawn[1], 0.0)
@@ -235,6 +285,12 @@ def build_body(
         for c in (limit, pivot):
             c.error_bias = bias
         built.joints.append(Joint(pk, k, att.ref, node.oscillator, motor, limit, pivot))
-        items += [motor, limit, pivot]
-    space.add(*items)
+        motors.append(motor)
+        limits.append(limit)
+        pivots.append(pivot)
+    # Chipmunk solves constraints in the order they were added, once per iteration: all motors
+    # first, then all limits, then all pivots, so the hard constraints have the last word in
+    # every iteration (this halved pivot drift at 30 iterations in a probe against per-joint
+    # motor/limit/pivot order, at equal cost).
+    space.add(*items, *motors, *limits, *pivots)
     return built

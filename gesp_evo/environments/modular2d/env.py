@@ -29,7 +29,6 @@ spare and meets the 20k frames/s target for 10 modules; pass ``iterations=`` to 
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -204,7 +203,8 @@ class Modular2DEnv(gym.Env):
         super().reset(seed=seed)
         if options and "body" in options:
             self.set_body(options["body"])
-        space = make_space(self.params)
+        space, boost = make_space(self.params)
+        self._boost = boost
         add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
         self.space = space
@@ -227,8 +227,12 @@ class Modular2DEnv(gym.Env):
             ]
         else:  # pragma: no cover
             self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
+        if self.control == "closed_loop":  # target k drives joint k
+            self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
         self._gain = self.params.p_gain
         self._dt = self.params.dt
+        self._idt = 1.0 / self.params.dt
+        self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
         self._kill = self.mode == "train"
         return self._observe(), {"objective": self._x}
 
@@ -252,28 +256,39 @@ class Modular2DEnv(gym.Env):
         if self.control == "open_loop":
             targets = self._bank.step()
         else:
-            act = np.asarray(action, dtype=np.float64).reshape(-1)
-            if act.shape[0] != len(self._jtab):
-                raise ValueError(f"expected {len(self._jtab)} joint targets, got {act.shape}")
-            targets = [0.0] * (len(self._jtab))
-            self._targets = targets
-            act = act.tolist()
-            self._jtab_cl = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
-            targets = act
-        jtab = self._jtab if self.control == "open_loop" else self._jtab_cl
+            targets = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
+            if len(targets) != len(self._jtab):
+                raise ValueError(f"expected {len(self._jtab)} joint targets, got {len(targets)}")
+        jtab = self._jtab
         gain = self._gain
+        boost = self._boost
         if _RAW and not self._first_step:
             if jtab:
                 ga = _GET_ANGLE
                 ang = [ga(h) for h in self._hbodies]
                 sr = _SET_RATE
+                lim = self._lim
+                idt = self._idt
                 for pk, ck, ref, oi, m in jtab:
-                    sr(m, gain * (ang[ck] - ang[pk] - ref - targets[oi]))
+                    a = ang[ck] - ang[pk] - ref
+                    r = gain * (a - targets[oi])
+                    lo = (a - lim) * idt
+                    if r < lo:
+                        r = lo
+                    else:
+                        hi = (a + lim) * idt
+                        if r > hi:
+                            r = hi
+                    sr(m, r)
             _SPACE_STEP(self._hspace, self._dt)
+            if boost is not None and boost.boosted:
+                boost.restore()
             x = _GET_POS(self._hroot).x
         else:
             self._slow_drive(jtab, targets, gain)
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
+            if boost is not None and boost.boosted:
+                boost.restore()
             self._first_step = False
             x = self.built.root.position.x
         self._x = x
@@ -285,9 +300,10 @@ class Modular2DEnv(gym.Env):
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
+        lim, idt = self._lim, self._idt
         for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
-            angle = bodies[ck].angle - bodies[pk].angle - ref
-            j.motor.rate = gain * (angle - targets[oi])
+            a = bodies[ck].angle - bodies[pk].angle - ref
+            j.motor.rate = min(max(gain * (a - targets[oi]), (a - lim) * idt), (a + lim) * idt)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -336,10 +352,6 @@ def body_counts(spec: BodySpec, params: PhysicsParams | None = None) -> dict[str
     millisecond; the counts match the reference CSV's ``n_tree_nodes, n_bodies, n_joints``.
     """
     params = params or PhysicsParams()
-    space = make_space(params)
+    space, _ = make_space(params)
     return build_body(space, spec, params, 2.5).counts()
 
-
-def body_from_json_file(path: str | Path) -> BodySpec:
-    """Read a BodySpec JSON file (a thin wrapper kept for the CLI)."""
-    return BodySpec.from_dict(json.loads(Path(path).read_text()))
