@@ -14,8 +14,10 @@ distance sensors (arena_nipes.md sections 1-2).
   ``position`` ((x, y) of the root), ``yaw``, ``time`` (simulated s).
 
 Each env owns one ``BulletClient`` in DIRECT mode, so several envs coexist in one process. The
-world is built once; ``reset`` restores a saved Bullet state (including contact caches), so
-every episode of a given controller is bit-identical to the first one in a fresh process.
+static world is built once; ``reset`` removes the robot and spawns a fresh one (no contact
+caches, same broadphase order), so every episode of a given controller is bit-identical to the
+first one in a fresh process. (Bullet's ``restoreState`` was not enough: after other steps it
+left solver-order differences.)
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import numpy as np
 
 from gesp_evo.environments.arena import geometry
 from gesp_evo.environments.arena.coverage import CoverageGrid
-from gesp_evo.environments.arena.robot import RobotSpec, build_robot
+from gesp_evo.environments.arena.robot import RobotBuilder, RobotSpec
 from gesp_evo.environments.arena.sensors import RaySensors
 from gesp_evo.environments.arena.spec import ArenaSpec, ArenaSpecError, load_arena
 from gesp_evo.environments.arena.world import build_world, yaw_of
@@ -139,10 +141,10 @@ class ExploreArenaEnv(gym.Env):
             visual = self.render_mode is not None
             self.world_ids = build_world(p, self.arena, visual=visual)
             s = self.arena.start
-            self._body, self._wheels = build_robot(p, self.robot_spec, (s.x, s.y, s.yaw),
-                                                   visual=visual)
+            self._builder = RobotBuilder(p, self.robot_spec, visual=visual)
+            self._wheels = self._builder.wheels
+            self._body = self._builder.spawn((s.x, s.y, s.yaw))
             self._sensors = RaySensors(p, self._body, self.robot_spec.sensors)
-            self._state0 = p.saveState()
         except BaseException:
             p.disconnect()
             raise
@@ -163,17 +165,14 @@ class ExploreArenaEnv(gym.Env):
         super().reset(seed=seed)
         if self._p is None:
             raise RuntimeError("the environment is closed")
-        p = self._p
-        p.restoreState(stateId=self._state0)
+        s = self.arena.start
+        pose = (s.x, s.y, s.yaw)
         if options and options.get("start") is not None:
-            x, y, yaw = (float(v) for v in options["start"])
-            check_start(self.arena, self.robot_spec, (x, y, yaw))
-            p.resetBasePositionAndOrientation(
-                self._body, [x, y, self.robot_spec.ride_height + 1e-4],
-                p.getQuaternionFromEuler([0, 0, yaw]))
-            p.resetBaseVelocity(self._body, [0, 0, 0], [0, 0, 0])
-            for j in self._wheels:
-                p.resetJointState(self._body, j, 0.0, 0.0)
+            pose = tuple(float(v) for v in options["start"])  # type: ignore[assignment]
+            check_start(self.arena, self.robot_spec, pose)
+        self._p.removeBody(self._body)
+        self._body = self._builder.spawn(pose)
+        self._sensors.body = self._body
         self._coverage.reset()
         self._t = 0
         pos, orn = self._base_pose(self._body)

@@ -152,75 +152,79 @@ class RobotSpec:
         return cls(**d)
 
 
-def build_robot(p: Any, spec: RobotSpec, pose: tuple[float, float, float], *,
-                visual: bool = False) -> tuple[int, list[int]]:
-    """Create the robot in the bullet client ``p`` at ``pose`` (x, y, yaw), resting on the floor.
+class RobotBuilder:
+    """Creates the robot in one bullet client: collision shapes once, bodies on demand.
 
-    Returns the body id and the wheel joint indices (action order). The wheels are links on
-    revolute joints about the chassis y axis; the caster, if any, is a fixed link with no friction.
+    Spawning a fresh body for every episode (instead of restoring a saved state) is what makes
+    episodes bit-identical to a fresh process: a new body has no contact caches, and its
+    broadphase proxies sort after every static one, as in the first build.
     """
-    hx, hy, hz = (s / 2 for s in spec.chassis_size)
-    base_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, hz])
-    base_vis = (p.createVisualShape(p.GEOM_BOX, halfExtents=[hx, hy, hz],
-                                    rgbaColor=[0.2, 0.4, 0.8, 1]) if visual else -1)
-    # cylinders are along z in their own frame: turn them so the axis lies along y
-    axis_y = p.getQuaternionFromEuler([math.pi / 2, 0, 0])
-    masses, cols, viss, positions, orients, inertial_pos, inertial_orn = [], [], [], [], [], [], []
-    parents, joint_types, axes = [], [], []
-    for w in spec.wheels:
-        cols.append(p.createCollisionShape(p.GEOM_CYLINDER, radius=w.radius, height=w.width,
-                                           collisionFrameOrientation=axis_y))
-        viss.append(p.createVisualShape(p.GEOM_CYLINDER, radius=w.radius, length=w.width,
-                                        visualFrameOrientation=axis_y,
-                                        rgbaColor=[0.1, 0.1, 0.1, 1]) if visual else -1)
-        masses.append(w.mass)
-        positions.append(list(w.position))
-        orients.append([0, 0, 0, 1])
-        inertial_pos.append([0, 0, 0])
-        inertial_orn.append([0, 0, 0, 1])
-        parents.append(0)
-        joint_types.append(p.JOINT_REVOLUTE)
-        axes.append([0, 1, 0])
-    if spec.caster:
-        cz = -(spec.ride_height - spec.caster_radius)
-        cols.append(p.createCollisionShape(p.GEOM_SPHERE, radius=spec.caster_radius))
-        viss.append(p.createVisualShape(p.GEOM_SPHERE, radius=spec.caster_radius,
-                                        rgbaColor=[0.6, 0.6, 0.6, 1]) if visual else -1)
-        masses.append(0.017)
-        positions.append([spec.caster_position[0], spec.caster_position[1], cz])
-        orients.append([0, 0, 0, 1])
-        inertial_pos.append([0, 0, 0])
-        inertial_orn.append([0, 0, 0, 1])
-        parents.append(0)
-        joint_types.append(p.JOINT_FIXED)
-        axes.append([0, 0, 1])
-    x, y, yaw = pose
-    body = p.createMultiBody(
-        baseMass=spec.chassis_mass,
-        baseCollisionShapeIndex=base_col,
-        baseVisualShapeIndex=base_vis,
-        basePosition=[x, y, spec.ride_height + 1e-4],
-        baseOrientation=p.getQuaternionFromEuler([0, 0, yaw]),
-        linkMasses=masses,
-        linkCollisionShapeIndices=cols,
-        linkVisualShapeIndices=viss,
-        linkPositions=positions,
-        linkOrientations=orients,
-        linkInertialFramePositions=inertial_pos,
-        linkInertialFrameOrientations=inertial_orn,
-        linkParentIndices=parents,
-        linkJointTypes=joint_types,
-        linkJointAxis=axes,
-    )
-    wheels = list(range(spec.n_wheels))
-    for j, w in zip(wheels, spec.wheels, strict=True):
-        p.changeDynamics(body, j, lateralFriction=w.friction, rollingFriction=0.0,
-                         spinningFriction=0.0, linearDamping=0.0, angularDamping=0.0)
-    if spec.caster:
-        p.changeDynamics(body, spec.n_wheels, lateralFriction=0.0, rollingFriction=0.0,
-                         spinningFriction=0.0)
-    p.changeDynamics(body, -1, lateralFriction=0.5, linearDamping=0.0, angularDamping=0.0)
-    # release the default joint motors; the env commands every wheel every control step
-    p.setJointMotorControlArray(body, wheels, p.VELOCITY_CONTROL,
-                                targetVelocities=[0.0] * len(wheels), forces=[0.0] * len(wheels))
-    return body, wheels
+
+    def __init__(self, p: Any, spec: RobotSpec, *, visual: bool = False) -> None:
+        self.p = p
+        self.spec = spec
+        hx, hy, hz = (s / 2 for s in spec.chassis_size)
+        self._base_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[hx, hy, hz])
+        self._base_vis = (p.createVisualShape(p.GEOM_BOX, halfExtents=[hx, hy, hz],
+                                              rgbaColor=[0.2, 0.4, 0.8, 1]) if visual else -1)
+        # cylinders are along z in their own frame: turn them so the axis lies along y
+        axis_y = p.getQuaternionFromEuler([math.pi / 2, 0, 0])
+        links: dict[str, list[Any]] = {k: [] for k in (
+            "linkMasses", "linkCollisionShapeIndices", "linkVisualShapeIndices", "linkPositions",
+            "linkOrientations", "linkInertialFramePositions", "linkInertialFrameOrientations",
+            "linkParentIndices", "linkJointTypes", "linkJointAxis")}
+
+        def add(mass: float, col: int, vis: int, pos: list[float], joint: int,
+                axis: list[float]) -> None:
+            links["linkMasses"].append(mass)
+            links["linkCollisionShapeIndices"].append(col)
+            links["linkVisualShapeIndices"].append(vis)
+            links["linkPositions"].append(pos)
+            links["linkOrientations"].append([0, 0, 0, 1])
+            links["linkInertialFramePositions"].append([0, 0, 0])
+            links["linkInertialFrameOrientations"].append([0, 0, 0, 1])
+            links["linkParentIndices"].append(0)
+            links["linkJointTypes"].append(joint)
+            links["linkJointAxis"].append(axis)
+
+        for w in spec.wheels:
+            col = p.createCollisionShape(p.GEOM_CYLINDER, radius=w.radius, height=w.width,
+                                         collisionFrameOrientation=axis_y)
+            vis = (p.createVisualShape(p.GEOM_CYLINDER, radius=w.radius, length=w.width,
+                                       visualFrameOrientation=axis_y,
+                                       rgbaColor=[0.1, 0.1, 0.1, 1]) if visual else -1)
+            add(w.mass, col, vis, list(w.position), p.JOINT_REVOLUTE, [0, 1, 0])
+        if spec.caster:
+            cz = -(spec.ride_height - spec.caster_radius)
+            col = p.createCollisionShape(p.GEOM_SPHERE, radius=spec.caster_radius)
+            vis = (p.createVisualShape(p.GEOM_SPHERE, radius=spec.caster_radius,
+                                       rgbaColor=[0.6, 0.6, 0.6, 1]) if visual else -1)
+            add(0.017, col, vis, [spec.caster_position[0], spec.caster_position[1], cz],
+                p.JOINT_FIXED, [0, 0, 1])
+        self._links = links
+        self.wheels = list(range(spec.n_wheels))
+
+    def spawn(self, pose: tuple[float, float, float]) -> int:
+        """A new robot body resting on the floor at ``pose`` (x, y, yaw); returns its id."""
+        p, spec = self.p, self.spec
+        x, y, yaw = pose
+        body = p.createMultiBody(
+            baseMass=spec.chassis_mass,
+            baseCollisionShapeIndex=self._base_col,
+            baseVisualShapeIndex=self._base_vis,
+            basePosition=[x, y, spec.ride_height + 1e-4],
+            baseOrientation=p.getQuaternionFromEuler([0, 0, yaw]),
+            **self._links,
+        )
+        for j, w in zip(self.wheels, spec.wheels, strict=True):
+            p.changeDynamics(body, j, lateralFriction=w.friction, rollingFriction=0.0,
+                             spinningFriction=0.0, linearDamping=0.0, angularDamping=0.0)
+        if spec.caster:
+            p.changeDynamics(body, spec.n_wheels, lateralFriction=0.0, rollingFriction=0.0,
+                             spinningFriction=0.0)
+        p.changeDynamics(body, -1, lateralFriction=0.5, linearDamping=0.0, angularDamping=0.0)
+        # release the default joint motors; the env commands every wheel every control step
+        n = len(self.wheels)
+        p.setJointMotorControlArray(body, self.wheels, p.VELOCITY_CONTROL,
+                                    targetVelocities=[0.0] * n, forces=[0.0] * n)
+        return body

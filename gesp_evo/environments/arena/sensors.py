@@ -15,10 +15,12 @@ from gesp_evo.environments.arena.robot import DistanceSensorSpec
 
 
 class RaySensors:
-    """Reads every distance sensor of one robot; ``read()`` returns a float32 vector."""
+    """Reads every distance sensor of one robot; ``read()`` returns a float32 vector.
+
+    ``body`` may be reassigned when the robot is respawned (the rays are in its frame)."""
 
     def __init__(self, p: Any, body: int, sensors: tuple[DistanceSensorSpec, ...]) -> None:
-        self._body = body
+        self.body = body
         self._ray = p.rayTestBatch  # bound once: BulletClient builds a partial per attribute access
         froms, tos, owner, ranges = [], [], [], []
         for k, s in enumerate(sensors):
@@ -28,7 +30,8 @@ class RaySensors:
                 tos.append((origin + s.range * d).tolist())
                 owner.append(k)
                 ranges.append(s.range)
-        self._froms, self._tos = froms, tos
+        self._froms = np.asarray(froms, dtype=float).reshape(-1, 3)
+        self._tos = np.asarray(tos, dtype=float).reshape(-1, 3)
         self._owner = np.asarray(owner, dtype=np.int64)
         self._ranges = np.asarray(ranges, dtype=float)
         self.n = len(sensors)
@@ -40,11 +43,11 @@ class RaySensors:
         out = np.zeros(self.n, dtype=np.float32)
         if self.n == 0:
             return out
-        hits = self._ray(self._froms, self._tos, parentObjectUniqueId=self._body,
+        hits = self._ray(self._froms, self._tos, parentObjectUniqueId=self.body,
                          parentLinkIndex=-1, numThreads=1)
         dist = np.full(len(hits), np.inf)
         for r, h in enumerate(hits):
-            if h[0] >= 0 and h[0] != self._body:
+            if h[0] >= 0 and h[0] != self.body:
                 dist[r] = h[2] * self._ranges[r]
         for k, idx in enumerate(self._per_sensor):
             d = dist[idx].min()

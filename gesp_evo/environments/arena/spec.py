@@ -12,6 +12,7 @@ needs a YAML file and nothing else::
     control_dt: 0.1      # s between controller updates
     physics_dt: 0.005    # s per Bullet step (control_dt must be a multiple)
     floor_friction: 1.0
+    solver_iterations: 10  # Bullet constraint-solver iterations per step
     start: {x: 0.0, y: 0.0, yaw: 0.0}
     walls:
       - {from: [-1.0, 0.985], to: [1.0, 0.985], thickness: 0.03, height: 0.15}
@@ -199,6 +200,7 @@ class ArenaSpec(_Model):
     control_dt: Positive = 0.1
     physics_dt: Positive = 0.005
     floor_friction: NonNegative = 1.0
+    solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 10
     start: StartPose = StartPose()
     walls: tuple[Wall, ...] = ()
     obstacles: tuple[Obstacle, ...] = ()

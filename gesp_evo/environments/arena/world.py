@@ -27,6 +27,7 @@ def build_world(p: Any, arena: ArenaSpec, *, visual: bool = False) -> dict[str, 
     """Create the arena's static bodies; returns their ids by kind (floor, walls, obstacles)."""
     p.setGravity(0, 0, -9.81)
     p.setPhysicsEngineParameter(fixedTimeStep=arena.physics_dt, numSubSteps=0,
+                                numSolverIterations=arena.solver_iterations,
                                 deterministicOverlappingPairs=1)
     ids: dict[str, list[int]] = {"floor": [], "walls": [], "obstacles": []}
     plane = p.createCollisionShape(p.GEOM_PLANE)
