@@ -28,7 +28,8 @@ class Problem:
     t_max: int
     reeval_t_max: int
     n_params: int | None = None
-    genome_cls: type | None = None
+    #: ``rng -> genome`` for genome-based learners (None for vector candidates)
+    genome_factory: Any = None
 
     def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
         self.task = task
@@ -40,6 +41,10 @@ class Problem:
     ) -> Evaluation:
         raise NotImplementedError
 
+    def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
+        """The no-stopping re-evaluation (``reeval_t_max`` steps, fixed start)."""
+        return self.evaluate(candidate, None, seed, t_max=self.reeval_t_max, keep_curve=False)
+
     def to_json(self, candidate: Any) -> Any:
         """A JSON-safe form of a candidate (for the store)."""
         if isinstance(candidate, np.ndarray):
@@ -49,8 +54,9 @@ class Problem:
     def from_json(self, data: Any) -> Any:
         if "vector" in data:
             return np.asarray(data["vector"], dtype=float)
-        assert self.genome_cls is not None
-        return self.genome_cls.from_dict(data["genome"])
+        from gesp_evo.encodings import genome_from_dict
+
+        return genome_from_dict(data["genome"])
 
 
 class GymProblem(Problem):

@@ -88,7 +88,7 @@ def problem_class(task_type: str) -> type:
 
 
 def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
-                  genome_cls: type | None = None) -> Any:
+                  genome_factory: Any = None) -> Any:
     """A learner from its config: CMA-ES over vectors, or the genome-based evolvers."""
     if isinstance(cfg, C.CMAESConfig):
         if n_params is None:
@@ -97,16 +97,17 @@ def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, dire
 
         return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
                      censoring=cfg.censoring, direction=direction)
-    if genome_cls is None:
+    if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     if isinstance(cfg, C.GenerationalConfig):
         from gesp_evo.evolvers.generational import GenerationalEA
 
-        return GenerationalEA(genome_cls, rng, population=cfg.population,
-                              tournament=cfg.tournament, censoring=cfg.censoring)
+        return GenerationalEA(genome_factory, rng, population=cfg.population,
+                              tournament=cfg.tournament, censoring=cfg.censoring,
+                              direction=direction)
     if isinstance(cfg, C.MuLambdaConfig):
         from gesp_evo.evolvers.mu_lambda import MuPlusLambda
 
-        return MuPlusLambda(genome_cls, rng, mu=cfg.mu, lambda_=cfg.lambda_,
-                            censoring=cfg.censoring)
+        return MuPlusLambda(genome_factory, rng, mu=cfg.mu, lambda_=cfg.lambda_,
+                            censoring=cfg.censoring, direction=direction)
     raise UserError(f"learner.type: unknown learner {cfg!r}")

@@ -25,7 +25,7 @@ from gesp_evo.experiment.executors import make_executor
 from gesp_evo.experiment.problems import EvalTask, get_problem
 from gesp_evo.experiment.registry import build_learner, build_stopper, stopper_label
 from gesp_evo.experiment.store import Store
-from gesp_evo.stopping import GESP, AnyOf, NeverStop, Stopper
+from gesp_evo.stopping import GESP, AnyOf, Stopper
 
 log = logging.getLogger(__name__)
 
@@ -106,7 +106,7 @@ def run_experiment(
     problem = get_problem(task, direction)
     sign = 1.0 if direction == "maximize" else -1.0
     rng = learner_rng(cfg.seed)
-    learner = build_learner(cfg.learner, problem.n_params, rng, direction, problem.genome_cls)
+    learner = build_learner(cfg.learner, problem.n_params, rng, direction, problem.genome_factory)
     stopper = build_stopper(cfg.stopper, problem.t_max, direction)
     label = stopper_label(cfg.stopper)
 
@@ -196,9 +196,7 @@ def run_experiment(
             learner.tell(candidates, evaluations)
             reevals = []
             if cfg.reevaluate.each_generation and gen_best is not None:
-                ev = problem.evaluate(candidates[gen_best[0]], NeverStop(direction),
-                                      REEVAL_SEED_BASE, t_max=problem.reeval_t_max,
-                                      keep_curve=False)
+                ev = problem.reevaluate(candidates[gen_best[0]], REEVAL_SEED_BASE)
                 reevals.append({"idx": gen_best[0], "kind": "generation_best", "episode": 0,
                                 "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
             checkpoint = None
@@ -220,8 +218,7 @@ def run_experiment(
         if cfg.reevaluate.final_episodes and (bg := store.best_genome()) is not None:
             cand = problem.from_json(bg[1])
             for e in range(cfg.reevaluate.final_episodes):
-                ev = problem.evaluate(cand, NeverStop(direction), REEVAL_SEED_BASE + e,
-                                      t_max=problem.reeval_t_max, keep_curve=False)
+                ev = problem.reevaluate(cand, REEVAL_SEED_BASE + e)
                 final_rows.append({"kind": "final", "episode": e, "fitness": ev.fitness,
                                    "steps": ev.steps, "outcome": ev.outcome, "genome": bg[1]})
             store.write_generation(generation - 1, [], reevaluations=final_rows)

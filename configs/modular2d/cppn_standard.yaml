@@ -1,0 +1,16 @@
+# 2D modular creatures, cppn encoding, on the paper's rough terrain (seed 4).
+# Standard: every evaluation runs the full 4800 frames (or until x < 0).
+# The paper's EA: population 100, tournament 4, no crossover, no elitism; each generation's
+# best is re-evaluated without stopping for 10000 frames.
+name: cppn_standard
+seed: 2
+task:
+  type: modular2d
+  terrain: rough_seed4
+  t_max: 4800
+  reeval_t_max: 10000
+  genome: {type: cppn}
+learner: {type: generational, population: 100, tournament: 4}
+stopper: {type: never}
+budget: {steps: 2000000}
+reevaluate: {each_generation: true}

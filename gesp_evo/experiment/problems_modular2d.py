@@ -1,0 +1,60 @@
+"""The 2D creature problem: a candidate is a body genome (body and oscillator genes together).
+
+Training runs the pymunk world in ``train`` mode (``t_max`` frames, x < 0 ends the episode);
+the no-stopping re-evaluation runs it in ``test`` mode for ``reeval_t_max`` frames with no kill,
+as the original's ``ev_best`` did. The environment is built once per process and each candidate
+only swaps the body.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+from gesp_evo.encodings import GENOMES, genome_from_dict
+from gesp_evo.evaluation import Evaluation, rollout
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.experiment.problems import Problem
+from gesp_evo.stopping import Stopper
+
+
+class Modular2DProblem(Problem):
+    """Evolve bodies of one encoding on one terrain."""
+
+    def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
+        super().__init__(task, direction)
+        from gesp_evo.environments.modular2d.env import Modular2DEnv
+
+        self.t_max = int(task["t_max"])
+        self.reeval_t_max = int(task["reeval_t_max"])
+        genome = task.get("genome") or {"type": "lsystem"}
+        cls = GENOMES.get(genome["type"])
+        if cls is None:
+            raise UserError(f"task.genome.type: unknown encoding {genome['type']!r}")
+        params = dict(genome.get("params") or {})
+        try:
+            self.genome_factory = functools.partial(cls.random, **params)
+        except TypeError as exc:
+            raise UserError(f"task.genome.params: {exc}") from None
+        kwargs = dict(task.get("env_kwargs") or {})
+        self._make = functools.partial(Modular2DEnv, None, task.get("terrain", "rough_seed4"),
+                                       **kwargs)
+        self.train_env = self._make(mode="train", t_max=self.t_max)
+        self._test_env: Any = None
+
+    def evaluate(
+        self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
+        keep_curve: bool = True,
+    ) -> Evaluation:
+        env = self.train_env
+        env.set_body(candidate.decode())
+        return rollout(env, None, stopper, t_max or self.t_max, seed=seed, keep_curve=keep_curve)
+
+    def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
+        if self._test_env is None:
+            self._test_env = self._make(mode="test", t_max=self.reeval_t_max)
+        self._test_env.set_body(candidate.decode())
+        return rollout(self._test_env, None, None, self.reeval_t_max, seed=seed, keep_curve=False)
+
+    def from_json(self, data: Any) -> Any:
+        return genome_from_dict(data["genome"])

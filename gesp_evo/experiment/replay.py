@@ -1,0 +1,69 @@
+"""What ``gesp-evo replay`` and ``gesp-evo arena show`` do: pictures of bodies and arenas."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.experiment.store import DB_NAME, Store
+
+
+def _body_from(source: str | Path) -> tuple[Any, str | None]:
+    """A BodySpec from a body/genome JSON file or a run's best genome, and the run's terrain."""
+    from gesp_evo.encodings import genome_from_dict
+    from gesp_evo.environments.modular2d.body import BodySpec
+
+    p = Path(source)
+    if p.is_dir() or p.name == DB_NAME or p.suffix == ".db":
+        store = Store.open(p)
+        try:
+            meta = store.meta()
+            best = store.best_genome()
+        finally:
+            store.close()
+        task = meta.get("config", {}).get("task", {})
+        if task.get("type") != "modular2d":
+            raise UserError(f"{p}: replay draws 2D creatures; this run's task is "
+                            f"{task.get('type')!r}")
+        if best is None or "genome" not in best[1]:
+            raise UserError(f"{p}: the run has no eligible best genome yet")
+        return genome_from_dict(best[1]["genome"]).decode(), task.get("terrain")
+    if not p.is_file():
+        raise UserError(f"replay source not found: {p}")
+    try:
+        data = json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    if isinstance(data, dict) and "kind" in data:
+        return genome_from_dict(data).decode(), None
+    if isinstance(data, dict) and "genome" in data:
+        return genome_from_dict(data["genome"]).decode(), None
+    return BodySpec.from_dict(data), None
+
+
+def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
+           frames: int = 1000, fps: int = 25, snapshot: str | None = None) -> list[Path]:
+    """Write a GIF/MP4 (and optionally a PNG snapshot) of a body's no-stopping rollout."""
+    from gesp_evo.environments.modular2d.render import save_replay, save_snapshot
+
+    if frames < 1:
+        raise UserError(f"--frames must be >= 1, got {frames}")
+    body, run_terrain = _body_from(source)
+    terrain = terrain or run_terrain or "rough_seed4"
+    try:
+        written = [save_replay(body, terrain, out, frames=frames, fps=fps)]
+        if snapshot:
+            written.append(save_snapshot(body, terrain, snapshot, frame=frames))
+    except (ValueError, RuntimeError) as exc:
+        raise UserError(str(exc)) from None
+    return written
+
+
+def show_arena(file: str | Path, out: str | Path | None = None) -> Path:
+    """Render an arena YAML file top-down to PNG (default: beside the file)."""
+    from gesp_evo.environments.arena.render import render_arena_png
+
+    target = Path(out) if out else Path(file).with_suffix(".png").name
+    return Path(render_arena_png(file, target))
