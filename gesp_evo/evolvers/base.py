@@ -83,6 +83,20 @@ def rank_key(rec: Record, policy: Censoring, sign: float) -> tuple[int, float]:
     return (2, value)
 
 
+def ranks(evaluations: Sequence[Scored], policy: Censoring = "value_at_stop",
+          sign: float = 1.0) -> list[float]:
+    """Rank of each evaluation under ``policy``, 0 for the best; ties share the lower rank.
+
+    For learners that are told ranks rather than fitness values (CMA-ES).
+    """
+    check_censoring(policy)
+    keys = [rank_key(record_of(ev), policy, sign) for ev in evaluations]
+    position: dict[tuple[int, float], float] = {}
+    for i, key in enumerate(sorted(keys, reverse=True)):
+        position.setdefault(key, float(i))
+    return [position[k] for k in keys]
+
+
 def check_censoring(policy: str) -> Censoring:
     if policy not in CENSORING_POLICIES:
         raise LearnerError(f"censoring must be one of {CENSORING_POLICIES}, got {policy!r}")

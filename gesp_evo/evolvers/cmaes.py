@@ -2,7 +2,7 @@
 
 pycma does the algorithm; this class adds what the project needs around it:
 
-- maximisation and the censoring policy for stopped evaluations (``evolvers.censoring``): pycma
+- maximisation and the censoring policy for stopped evaluations (``evolvers.base``): pycma
   is told *ranks*, which is all its default recombination uses, so both policies are exact;
 - randomness from a private numpy ``Generator`` through pycma's ``randn`` option (pycma then
   never touches numpy's global state);
@@ -23,7 +23,7 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.censoring import Censoring, check_censoring, ranks
+from gesp_evo.evolvers.base import Censoring, check_censoring, ranks
 
 log = logging.getLogger(__name__)
 
