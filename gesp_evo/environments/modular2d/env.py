@@ -18,6 +18,13 @@ Control:
     joint targets (rad, relative to the attach pose) and the observation is the joint angles
     followed by the joint speeds, for learned controllers.
 
+Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
+the previous velocities first and then solves. Both detect contacts at the same positions, so
+the schemes are the same, but right after ``space.step`` a Chipmunk body is one position update
+behind what Box2D would report. The world therefore reads every position one update ahead
+(``x + vx*dt``, ``angle + w*dt``, the values the next step starts from): the objective, the
+joint angles fed to the servo and the observations are the ones the original would have seen.
+
 Solver choice (``PhysicsParams.iterations = 30``): Box2D ran 180 velocity + 60 position
 iterations. Chipmunk's cost grows linearly with iterations (a 10-module body steps at ~19k/s
 with 60, ~34k/s with 30), while joint-limit overshoot under motors driving into the limits
@@ -61,12 +68,26 @@ try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python proper
     _GET_ANGLE = _cp.cpBodyGetAngle
     _GET_AVEL = _cp.cpBodyGetAngularVelocity
     _GET_POS = _cp.cpBodyGetPosition
+    _GET_VEL = _cp.cpBodyGetVelocity
     _SET_RATE = _cp.cpSimpleMotorSetRate
     _SPACE_STEP = _cp.cpSpaceStep
     _RAW = True
 except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
     _RAW = False
 
+#: Look-ahead of one step (see the module docstring, "Step order").
+_DT = 1.0 / 50.0
+
+
+def _ahead(body, dt: float = _DT) -> float:
+    """A body's angle as Box2D would report it at this point of the step (angle + w*dt)."""
+    return body.angle + body.angular_velocity * dt
+
+
+#: Observation bounds in closed loop: joint angles (rad, limits are +-pi/2) and joint speeds
+#: (rad/s; the servo asks for at most ~9); values beyond are clipped.
+OBS_MAX_ANGLE = math.pi
+OBS_MAX_SPEED = 100.0
 TRAIN_T_MAX = 4800
 TEST_T_MAX = 10000
 MODES = ("train", "test")
@@ -182,7 +203,9 @@ class Modular2DEnv(gym.Env):
             self.observation_space = spaces.Discrete(1)
         else:
             self.action_space = spaces.Box(-math.pi, math.pi, (n,), dtype=np.float32)
-            self.observation_space = spaces.Box(-np.inf, np.inf, (2 * n,), dtype=np.float32)
+            high = np.array([OBS_MAX_ANGLE] * n + [OBS_MAX_SPEED] * n, dtype=np.float32)
+            self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+            self._obs_high = high
         self.built = None
 
     def _count_joints(self, spec: BodySpec) -> int:
@@ -216,7 +239,7 @@ class Modular2DEnv(gym.Env):
         self._targets = self._bank.targets
         self._t = 0
         root = built.root
-        self._x = float(root.position.x)
+        self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
         self._first_step = True
         if _RAW:
             self._hbodies = [b._body for b in built.bodies]
@@ -244,9 +267,9 @@ class Modular2DEnv(gym.Env):
         obs = np.empty(2 * n, dtype=np.float32)
         for k, j in enumerate(self.built.joints):
             p, c = bodies[j.parent], bodies[j.child]
-            obs[k] = c.angle - p.angle - j.ref
+            obs[k] = _ahead(c, self._dt) - _ahead(p, self._dt) - j.ref
             obs[n + k] = c.angular_velocity - p.angular_velocity
-        return obs
+        return np.clip(obs, -self._obs_high, self._obs_high, out=obs)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         if self.built is None:
@@ -265,7 +288,9 @@ class Modular2DEnv(gym.Env):
         if _RAW and not self._first_step:
             if jtab:
                 ga = _GET_ANGLE
-                ang = [ga(h) for h in self._hbodies]
+                gw = _GET_AVEL
+                dt = self._dt
+                ang = [ga(h) + gw(h) * dt for h in self._hbodies]
                 sr = _SET_RATE
                 lim = self._lim
                 idt = self._idt
@@ -283,14 +308,15 @@ class Modular2DEnv(gym.Env):
             _SPACE_STEP(self._hspace, self._dt)
             if boost is not None and boost.boosted:
                 boost.restore()
-            x = _GET_POS(self._hroot).x
+            x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
             self._slow_drive(jtab, targets, gain)
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
             if boost is not None and boost.boosted:
                 boost.restore()
             self._first_step = False
-            x = self.built.root.position.x
+            root = self.built.root
+            x = root.position.x + root.velocity.x * self._dt
         self._x = x
         obs = 0 if self.control == "open_loop" else self._observe()
         if x - x != 0.0:  # NaN or inf: the simulation broke; rollout records it as failed
@@ -302,7 +328,7 @@ class Modular2DEnv(gym.Env):
         bodies = self.built.bodies
         lim, idt = self._lim, self._idt
         for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
-            a = bodies[ck].angle - bodies[pk].angle - ref
+            a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
             j.motor.rate = min(max(gain * (a - targets[oi]), (a - lim) * idt), (a + lim) * idt)
 
     def render(self) -> np.ndarray | None:
@@ -332,7 +358,10 @@ class Modular2DEnv(gym.Env):
     def joint_angles(self) -> np.ndarray:
         """Joint angles relative to the attach pose (rad), in joint order."""
         b = self.built.bodies
-        return np.array([b[j.child].angle - b[j.parent].angle - j.ref for j in self.built.joints])
+        dt = self.params.dt
+        return np.array(
+            [_ahead(b[j.child], dt) - _ahead(b[j.parent], dt) - j.ref for j in self.built.joints]
+        )
 
     def body_states(self) -> np.ndarray:
         """(n_bodies, 6) array: x, y, angle, vx, vy, angular velocity of every built body."""

@@ -1,0 +1,199 @@
+"""Modular2DEnv: gymnasium contract, determinism, modes, inputs, failures, rendering."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import gesp_evo  # noqa: F401  (registers the envs)
+from gesp_evo.environments.modular2d.body import (
+    BodySpec,
+    BodySpecError,
+    ModuleParams,
+    Node,
+    Oscillator,
+    single_module_body,
+)
+from gesp_evo.environments.modular2d.builder import PhysicsParams
+from gesp_evo.environments.modular2d.env import Modular2DEnv, body_counts, default_body
+from gesp_evo.environments.modular2d.random_bodies import random_body
+from gesp_evo.evaluation import rollout
+from gesp_evo.stopping import FAILED, ProgressRate
+
+ENV_ID = "gesp_evo/Modular2D-v0"
+
+
+def _curve(body, frames=300, terrain="rough_seed4", **kw) -> np.ndarray:
+    env = gym.make(ENV_ID, body=body, terrain=terrain, mode="test", t_max=frames, **kw)
+    ev = rollout(env, None, None, frames)
+    env.close()
+    return ev.curve
+
+
+def test_check_env_open_loop():
+    env = gym.make(ENV_ID).unwrapped
+    check_env(env, skip_render_check=True)
+
+
+def test_check_env_closed_loop_and_render():
+    body = random_body(np.random.default_rng(5), 4)
+    env = Modular2DEnv(body, "flat", control="closed_loop", render_mode="rgb_array")
+    check_env(env)
+    obs, _ = env.reset()
+    assert env.action_space.shape == (3,) and obs.shape == (6,)
+    obs, _r, _te, _tr, info = env.step(np.zeros(3, dtype=np.float32))
+    assert obs.dtype == np.float32 and isinstance(info["objective"], float)
+    with pytest.raises(ValueError, match="joint targets"):
+        env.step(np.zeros(2))
+
+
+def test_default_body_and_objective_is_root_x():
+    env = gym.make(ENV_ID)
+    obs, info = env.reset()
+    assert obs == 0 and info["objective"] == 5.0
+    _obs, reward, terminated, truncated, info = env.step(0)
+    assert isinstance(info["objective"], float) and reward == info["objective"]
+    assert not terminated and not truncated
+    assert env.unwrapped.body == default_body()
+
+
+def test_same_curve_twice_in_one_process():
+    body = random_body(np.random.default_rng(11), 8)
+    a = _curve(body)
+    b = _curve(body)
+    env = Modular2DEnv(body, "rough_seed4", mode="test", t_max=300)
+    c = rollout(env, None, None, 300).curve  # same env object, reset twice
+    d = rollout(env, None, None, 300).curve
+    for other in (b, c, d):
+        assert np.array_equal(a, other)
+
+
+def test_same_curve_in_a_fresh_process():
+    body = random_body(np.random.default_rng(12), 6)
+    here = _curve(body, frames=200)
+    code = (
+        "import sys, json, numpy as np, gymnasium as gym, gesp_evo\n"
+        "from gesp_evo.environments.modular2d.body import BodySpec\n"
+        "from gesp_evo.evaluation import rollout\n"
+        "b = BodySpec.from_json(sys.stdin.read())\n"
+        "env = gym.make('gesp_evo/Modular2D-v0', body=b, mode='test', t_max=200)\n"
+        "print(json.dumps(rollout(env, None, None, 200).curve.astype(float).tolist()))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], input=body.to_json(), capture_output=True, text=True,
+        check=True, timeout=120,
+    )
+    there = np.array(json.loads(out.stdout), dtype=np.float32)
+    assert np.array_equal(here, there)
+
+
+def test_body_inputs(tmp_path):
+    body = random_body(np.random.default_rng(2), 3)
+    path = tmp_path / "body.json"
+    path.write_text(body.to_json())
+    for given in (body, body.to_dict(), str(path), path, body.to_json()):
+        assert Modular2DEnv(given, "flat").body == body
+    env = Modular2DEnv(None, "flat")
+    env.reset(options={"body": body})
+    assert env.body == body and len(env.built.joints) == 2
+
+
+def test_modes_and_truncation():
+    env = Modular2DEnv(single_module_body(), "flat")
+    assert env.t_max == 4800 and Modular2DEnv(None, "flat", mode="test").t_max == 10000
+    env = Modular2DEnv(single_module_body(), "flat", t_max=5)
+    env.reset()
+    flags = [env.step(0)[3] for _ in range(5)]
+    assert flags == [False] * 4 + [True]
+    with pytest.raises(ValueError):
+        Modular2DEnv(None, "flat", mode="race")
+    with pytest.raises(ValueError):
+        Modular2DEnv(None, "flat", control="brain")
+
+
+def test_train_mode_terminates_when_root_x_below_zero():
+    off_ground = PhysicsParams(spawn=(-1.0, 7.0))
+    env = Modular2DEnv(single_module_body(), "flat", physics=off_ground)
+    env.reset()
+    _obs, _r, terminated, _tr, info = env.step(0)
+    assert terminated and info["objective"] < 0
+    test_env = Modular2DEnv(single_module_body(), "flat", physics=off_ground, mode="test")
+    ev = rollout(test_env, None, None, 100)
+    assert ev.steps == 100 and ev.outcome == "completed"
+
+
+def test_nan_simulation_is_a_failed_evaluation_not_a_crash():
+    env = Modular2DEnv(random_body(np.random.default_rng(0), 3), "flat")
+
+    class Saboteur:
+        n = 0
+
+        def reset(self):
+            self.n = 0
+
+        def __call__(self, obs):
+            self.n += 1
+            if self.n == 10:
+                env.built.bodies[1].velocity = (math.nan, 0.0)
+            return 0
+
+    ev = rollout(env, Saboteur(), None, 100)
+    assert ev.outcome == FAILED and ev.steps <= 12
+
+
+@pytest.mark.parametrize(
+    ("mutate", "needle"),
+    [
+        (lambda d: d["nodes"][1]["module"].update(kind="triangle"), "kind"),
+        (lambda d: d["nodes"][1]["module"].update(width=-0.5), "positive"),
+        (lambda d: d["nodes"][1].update(parent=2), "parent"),  # a cycle / forward reference
+        (lambda d: d["nodes"].extend([d["nodes"][-1]] * 40), "limit"),
+    ],
+)
+def test_bad_bodies_raise_body_spec_error(mutate, needle):
+    d = random_body(np.random.default_rng(1), 3).to_dict()
+    mutate(d)
+    with pytest.raises(BodySpecError, match=needle):
+        gym.make(ENV_ID, body=d)
+
+
+def test_body_counts_prune_low_children():
+    # alpha = pi turns the root's "left" site into its bottom face, so this chain hangs down:
+    # node 1 (centre y 6.2) is built, node 2 (centre y 5.4, minus the 0.82 diagonal < 5) is
+    # pruned, and node 3 goes with it although it would sit high enough on its own.
+    down = ModuleParams("rect", width=0.2, height=0.8, angle=math.pi)
+    spec = BodySpec(
+        (
+            Node(down),
+            Node(down, parent=0, site="left"),
+            Node(down, parent=1, site="top"),  # node 1 is upside down: its top points down
+            Node(down, parent=2, site="left"),
+        ),
+        (Oscillator(),),
+    )
+    expected = {"n_tree_nodes": 4, "n_bodies": 2, "n_joints": 1}
+    assert body_counts(spec) == expected
+    assert Modular2DEnv(spec, "flat").body_counts() == expected
+
+
+def test_x_equiv_5_robot_is_killed_at_frame_125():
+    # Appendix B, seed 2 individual #1: a single 0.2 x 0.8 box, f = 5.0, PS kill frame 125.
+    env = gym.make(ENV_ID, body=single_module_body())
+    ev = rollout(env, None, ProgressRate(0.04), 4800)
+    assert ev.steps == 125 and ev.outcome == "stopped"
+    assert ev.fitness == pytest.approx(5.0, abs=1e-4)
+
+
+def test_render_rgb_array():
+    env = gym.make(ENV_ID, render_mode="rgb_array", render_size=(160, 90))
+    env.reset()
+    frame = env.render()
+    assert frame.shape == (90, 160, 3) and frame.dtype == np.uint8
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # sky, ground and modules
