@@ -197,3 +197,14 @@ def test_render_rgb_array():
     frame = env.render()
     assert frame.shape == (90, 160, 3) and frame.dtype == np.uint8
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # sky, ground and modules
+
+
+def test_vectorised_servo_is_bit_identical_to_scalar():
+    body = random_body(np.random.default_rng(21), 12)
+    curves = []
+    for threshold in (10**6, 1):
+        env = Modular2DEnv(body, "rough_seed4", mode="test", t_max=300)
+        env.VECTOR_MIN_JOINTS = threshold
+        curves.append(rollout(env, None, None, 300).curve)
+        assert env._vec == (threshold == 1)
+    assert np.array_equal(curves[0], curves[1])

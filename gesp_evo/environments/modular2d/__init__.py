@@ -1,4 +1,11 @@
-"""The 2D modular-creature world on pymunk (a rebuild of gym_rem2D)."""
+"""The 2D modular-creature world on pymunk (a rebuild of gym_rem2D).
+
+``BodySpec`` and friends import nothing heavy; the world itself (``Modular2DEnv``, the builder,
+the renderer) loads pymunk on first access, so encodings can use body specs cheaply.
+"""
+
+from importlib import import_module
+from typing import Any
 
 from gesp_evo.environments.modular2d.body import (
     NODE_LIMIT,
@@ -10,6 +17,33 @@ from gesp_evo.environments.modular2d.body import (
     Oscillator,
     single_module_body,
 )
+from gesp_evo.environments.modular2d.terrain import (
+    Terrain,
+    TerrainError,
+    available_terrains,
+    load_terrain,
+)
+
+_LAZY = {
+    "Modular2DEnv": "env",
+    "body_counts": "env",
+    "default_body": "env",
+    "PhysicsParams": "builder",
+    "BuiltBody": "builder",
+    "build_body": "builder",
+    "draw_frame": "render",
+    "save_replay": "render",
+    "save_snapshot": "render",
+    "render_rollout": "render",
+    "random_body": "random_bodies",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "NODE_LIMIT",
@@ -19,5 +53,10 @@ __all__ = [
     "ModuleParams",
     "Node",
     "Oscillator",
+    "Terrain",
+    "TerrainError",
+    "available_terrains",
+    "load_terrain",
     "single_module_body",
+    *_LAZY,
 ]

@@ -74,6 +74,13 @@ try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python proper
     _RAW = True
 except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
     _RAW = False
+try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
+    from pymunk import batch as _batch
+
+    _SPIN_FIELDS = _batch.BodyFields.ANGLE | _batch.BodyFields.ANGULAR_VELOCITY
+    _BATCH = _RAW
+except (ImportError, AttributeError):  # pragma: no cover
+    _BATCH = False
 
 #: Look-ahead of one step (see the module docstring, "Step order").
 _DT = 1.0 / 50.0
@@ -134,6 +141,10 @@ class Modular2DEnv(gym.Env):
     """The 2D modular-creature world as a gymnasium environment (see the module docstring)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    #: From this many joints on, the servo runs vectorised with numpy on one batched read of
+    #: all bodies (cheaper than per-body C calls for big bodies; the same arithmetic, so the
+    #: results are bit-identical either way).
+    VECTOR_MIN_JOINTS = 30
 
     def __init__(
         self,
@@ -252,6 +263,20 @@ class Modular2DEnv(gym.Env):
             self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
         if self.control == "closed_loop":  # target k drives joint k
             self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
+        self._vec = _BATCH and len(self._jtab) >= self.VECTOR_MIN_JOINTS
+        if self._vec:
+            cols = list(zip(*self._jtab, strict=True))
+            self._vp = np.array(cols[0], dtype=np.intp)
+            self._vc = np.array(cols[1], dtype=np.intp)
+            self._vref = np.array(cols[2], dtype=np.float64)
+            self._vosc = np.array(cols[3], dtype=np.intp)
+            self._vmotors = list(cols[4])
+            self._vbuf = _batch.Buffer()
+            ids = _batch.Buffer()
+            _batch.get_space_bodies(space, _batch.BodyFields.BODY_ID, ids)
+            order = list(memoryview(ids.int_buf()).cast("P"))
+            if order != [b.id for b in built.bodies]:  # pragma: no cover - pymunk changed
+                self._vec = False
         self._gain = self.params.p_gain
         self._dt = self.params.dt
         self._idt = 1.0 / self.params.dt
@@ -286,7 +311,9 @@ class Modular2DEnv(gym.Env):
         gain = self._gain
         boost = self._boost
         if _RAW and not self._first_step:
-            if jtab:
+            if self._vec:
+                self._drive_vectorised(targets, gain)
+            elif jtab:
                 ga = _GET_ANGLE
                 gw = _GET_AVEL
                 dt = self._dt
@@ -323,6 +350,20 @@ class Modular2DEnv(gym.Env):
             return obs, math.nan, True, False, {"objective": math.nan, "failed": True}
         terminated = self._kill and x < 0.0
         return obs, x, terminated, t >= self.t_max, {"objective": x}
+
+    def _drive_vectorised(self, targets: list[float], gain: float) -> None:
+        buf = self._vbuf
+        buf.clear()
+        _batch.get_space_bodies(self.space, _SPIN_FIELDS, buf)
+        f = np.frombuffer(buf.float_buf(), dtype=np.float64)
+        ang = f[0::2] + f[1::2] * self._dt
+        a = ang[self._vc] - ang[self._vp] - self._vref
+        r = gain * (a - np.array(targets)[self._vosc])
+        lim, idt = self._lim, self._idt
+        r = np.minimum(np.maximum(r, (a - lim) * idt), (a + lim) * idt)
+        sr = _SET_RATE
+        for m, v in zip(self._vmotors, r.tolist(), strict=True):
+            sr(m, v)
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
