@@ -274,8 +274,8 @@ class Modular2DEnv(gym.Env):
             self._vbuf = _batch.Buffer()
             ids = _batch.Buffer()
             _batch.get_space_bodies(space, _batch.BodyFields.BODY_ID, ids)
-            order = list(memoryview(ids.int_buf()).cast("P"))
-            if order != [b.id for b in built.bodies]:  # pragma: no cover - pymunk changed
+            order = list(memoryview(ids.int_buf()).cast("P"))  # the static body comes last
+            if order[: len(built.bodies)] != [b.id for b in built.bodies]:  # pragma: no cover
                 self._vec = False
         self._gain = self.params.p_gain
         self._dt = self.params.dt
