@@ -7,6 +7,10 @@ rollout with ``cpSpaceStep`` timed from inside to get the share of the frame spe
 physics engine. The two runs are side by side in one process, so machine load affects both.
 
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
+
+Columns: frames simulated, wall seconds, frames/s, microseconds per frame, of which inside
+``cpSpaceStep``, that share, the rest (Python: servo, env, wrappers, rollout loop), and the
+share of frames solved with the impact boost.
 """
 
 from __future__ import annotations
@@ -14,8 +18,10 @@ from __future__ import annotations
 import argparse
 import time
 
+import gymnasium as gym
 import numpy as np
 
+import gesp_evo  # noqa: F401  (registers the envs)
 import gesp_evo.environments.modular2d.env as env_mod
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.random_bodies import random_body
@@ -40,23 +46,34 @@ class _TimedStep:
         self.calls += 1
 
 
-def measure(body, frames: int, terrain: str, iterations: int | None) -> dict[str, float]:
-    env = Modular2DEnv(body, terrain, mode="test", t_max=frames, iterations=iterations)
-    ev = rollout(env, None, NeverStop(), frames, keep_curve=False)
-    wall = ev.wall_seconds
-    boosts = env._boost.count if env._boost is not None else 0
+def measure(
+    body, frames: int, terrain: str, iterations: int | None, direct: bool, repeats: int = 3
+) -> dict[str, float]:
+    kw = {"mode": "test", "t_max": frames, "iterations": iterations}
+    if direct:
+        env = Modular2DEnv(body, terrain, **kw)
+    else:  # as experiments build it, with gymnasium's default wrappers
+        env = gym.make("gesp_evo/Modular2D-v0", body=body, terrain=terrain, **kw)
+    # best of `repeats` identical rollouts: the least disturbed by other processes
+    runs = [rollout(env, None, NeverStop(), frames, keep_curve=False) for _ in range(repeats)]
+    ev = runs[0]
+    wall = min(r.wall_seconds for r in runs)
+    boost = env.unwrapped._boost
+    boosts = boost.count // repeats if boost is not None else 0
     raw = env_mod._SPACE_STEP
-    timed = _TimedStep(raw)
-    env_mod._SPACE_STEP = timed
-    try:
-        ev2 = rollout(env, None, NeverStop(), frames, keep_curve=False)
-    finally:
-        env_mod._SPACE_STEP = raw
-    assert ev2.steps == ev.steps and ev2.fitness == ev.fitness  # same trajectory
-    # the first frame goes through pymunk's public step, which the wrapper does not see
-    inside = timed.seconds * ev.steps / max(timed.calls, 1)
+    inside = float("inf")
+    for _ in range(repeats):
+        timed = _TimedStep(raw)
+        env_mod._SPACE_STEP = timed
+        try:
+            ev2 = rollout(env, None, NeverStop(), frames, keep_curve=False)
+        finally:
+            env_mod._SPACE_STEP = raw
+        assert ev2.steps == ev.steps and ev2.fitness == ev.fitness  # same trajectory
+        # the first frame goes through pymunk's public step, which the wrapper does not see
+        inside = min(inside, timed.seconds * ev.steps / max(timed.calls, 1))
     return {
-        "bodies": env.body_counts()["n_bodies"],
+        "bodies": env.unwrapped.body_counts()["n_bodies"],
         "frames": ev.steps,
         "seconds": wall,
         "inside": inside,
@@ -72,18 +89,24 @@ def main() -> None:
     ap.add_argument("--terrain", default="rough_seed4")
     ap.add_argument("--iterations", type=int, default=None, help="solver iterations")
     ap.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
+    ap.add_argument("--direct", action="store_true", help="skip gym.make's wrappers")
+    ap.add_argument("--repeats", type=int, default=3, help="best-of repeats per body")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     iters = args.iterations or env_mod.PhysicsParams().iterations
     print(f"solver iterations {iters}, {args.frames} frames x {args.bodies} bodies per size, "
-          f"terrain {args.terrain}, empty stopper, test mode")
+          f"terrain {args.terrain}, empty stopper, test mode, "
+          f"{'direct env' if args.direct else 'gym.make'}")
     head = (f"{'modules':>7} {'frames':>8} {'seconds':>8} {'frames/s':>9} {'us/frame':>9} "
             f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8}")
     print(head)
     print("-" * len(head))
     for n in args.sizes:
-        rows = [measure(random_body(rng, n), args.frames, args.terrain, args.iterations)
-                for _ in range(args.bodies)]
+        rows = [
+            measure(random_body(rng, n), args.frames, args.terrain, args.iterations, args.direct,
+                    args.repeats)
+            for _ in range(args.bodies)
+        ]
         frames = sum(r["frames"] for r in rows)
         secs = sum(r["seconds"] for r in rows)
         inside = sum(r["inside"] for r in rows)

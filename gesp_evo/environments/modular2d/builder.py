@@ -52,6 +52,8 @@ class PhysicsParams:
             hard landing solved with few iterations leaves an asymmetric impulse that slides a
             dropped box by ~5e-4 m; solving only those steps with many iterations removes it
             at a small average cost (landings are rare frames).
+        impact_speed: the boost applies only when the touching module moves at least this fast
+            (m/s): gentle touch-downs of walking feet converge without it.
         collision_slop: allowed overlap before contacts push apart (Box2D's linearSlop).
         contact_correction: share of contact overlap removed per step (Box2D's Baumgarte 0.2).
         joint_correction: share of joint error (pivot drift, limit overshoot) removed per step.
@@ -77,6 +79,7 @@ class PhysicsParams:
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
     impact_iterations: int = 120
+    impact_speed: float = 1.0
     collision_slop: float = 0.005
     contact_correction: float = 0.2
     joint_correction: float = 0.2
@@ -147,17 +150,22 @@ class ImpactBoost:
     Whoever steps the space calls :meth:`restore` afterwards when :attr:`boosted` is set.
     """
 
-    __slots__ = ("space", "base", "high", "boosted", "count")
+    __slots__ = ("space", "base", "high", "min_speed_sq", "boosted", "count")
 
-    def __init__(self, space: pymunk.Space, base: int, high: int) -> None:
+    def __init__(self, space: pymunk.Space, base: int, high: int, min_speed: float = 0.0) -> None:
         self.space = space
+        self.min_speed_sq = min_speed * min_speed
         self.base = base
         self.high = high
         self.boosted = False
         self.count = 0  # boosted steps so far (for benchmarks)
 
     def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
-        if not self.boosted:
+        if self.boosted:
+            return
+        # only hard landings need it: a walking foot touching down gently converges anyway
+        v = arbiter.bodies[0].velocity
+        if v.x * v.x + v.y * v.y >= self.min_speed_sq:
             self.boosted = True
             self.count += 1
             space.iterations = self.high
@@ -178,7 +186,9 @@ def make_space(params: PhysicsParams) -> tuple[pymunk.Space, ImpactBoost | None]
     space.collision_bias = _bias_per_step(params.contact_correction, params.dt)
     boost = None
     if params.impact_iterations > params.iterations:
-        boost = ImpactBoost(space, params.iterations, params.impact_iterations)
+        boost = ImpactBoost(
+            space, params.iterations, params.impact_iterations, params.impact_speed
+        )
         space.on_collision(MODULE_TYPE, GROUND_TYPE, begin=boost.begin)
     return space, boost
 

@@ -180,6 +180,7 @@ class Modular2DEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.mode = mode
         self.control = control
+        self._open = control == "open_loop"
         self.render_mode = render_mode
         self.render_size = render_size
         self.t_max = int(t_max) if t_max is not None else (
@@ -281,6 +282,7 @@ class Modular2DEnv(gym.Env):
         self._dt = self.params.dt
         self._idt = 1.0 / self.params.dt
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
+        self._cap = self._lim * self._idt
         self._kill = self.mode == "train"
         return self._observe(), {"objective": self._x}
 
@@ -301,7 +303,8 @@ class Modular2DEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         t = self._t + 1
         self._t = t
-        if self.control == "open_loop":
+        open_loop = self._open
+        if open_loop:
             targets = self._bank.step()
         else:
             targets = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
@@ -319,18 +322,17 @@ class Modular2DEnv(gym.Env):
                 dt = self._dt
                 ang = [ga(h) + gw(h) * dt for h in self._hbodies]
                 sr = _SET_RATE
-                lim = self._lim
+                cap = self._cap
                 idt = self._idt
                 for pk, ck, ref, oi, m in jtab:
                     a = ang[ck] - ang[pk] - ref
                     r = gain * (a - targets[oi])
-                    lo = (a - lim) * idt
-                    if r < lo:
-                        r = lo
-                    else:
-                        hi = (a + lim) * idt
-                        if r > hi:
-                            r = hi
+                    # speculative limit: |a - r*dt| <= lim, i.e. r within a/dt -+ lim/dt
+                    s = a * idt
+                    if r < s - cap:
+                        r = s - cap
+                    elif r > s + cap:
+                        r = s + cap
                     sr(m, r)
             _SPACE_STEP(self._hspace, self._dt)
             if boost is not None and boost.boosted:
@@ -345,7 +347,7 @@ class Modular2DEnv(gym.Env):
             root = self.built.root
             x = root.position.x + root.velocity.x * self._dt
         self._x = x
-        obs = 0 if self.control == "open_loop" else self._observe()
+        obs = 0 if open_loop else self._observe()
         if x - x != 0.0:  # NaN or inf: the simulation broke; rollout records it as failed
             return obs, math.nan, True, False, {"objective": math.nan, "failed": True}
         terminated = self._kill and x < 0.0
@@ -359,18 +361,19 @@ class Modular2DEnv(gym.Env):
         ang = f[0::2] + f[1::2] * self._dt
         a = ang[self._vc] - ang[self._vp] - self._vref
         r = gain * (a - np.array(targets)[self._vosc])
-        lim, idt = self._lim, self._idt
-        r = np.minimum(np.maximum(r, (a - lim) * idt), (a + lim) * idt)
+        s = a * self._idt
+        r = np.minimum(np.maximum(r, s - self._cap), s + self._cap)
         sr = _SET_RATE
         for m, v in zip(self._vmotors, r.tolist(), strict=True):
             sr(m, v)
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
-        lim, idt = self._lim, self._idt
+        idt, cap = self._idt, self._cap
         for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
             a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
-            j.motor.rate = min(max(gain * (a - targets[oi]), (a - lim) * idt), (a + lim) * idt)
+            s = a * idt
+            j.motor.rate = min(max(gain * (a - targets[oi]), s - cap), s + cap)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
