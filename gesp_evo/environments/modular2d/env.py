@@ -25,13 +25,23 @@ behind what Box2D would report. The world therefore reads every position one upd
 (``x + vx*dt``, ``angle + w*dt``, the values the next step starts from): the objective, the
 joint angles fed to the servo and the observations are the ones the original would have seen.
 
-Solver choice (``PhysicsParams.iterations = 30``): Box2D ran 180 velocity + 60 position
-iterations. Chipmunk's cost grows linearly with iterations (a 10-module body steps at ~19k/s
-with 60, ~34k/s with 30), while joint-limit overshoot under motors driving into the limits
-falls from ~0.2 rad at 10 iterations to a few hundredths at 30 once joint errors are corrected
-at 20 % per step (Box2D's Baumgarte factor) and each joint's constraints are solved in Box2D's
-order (motor, limit, pivot). 30 keeps overshoot well inside the 0.1 rad test bound with room to
-spare and meets the 20k frames/s target for 10 modules; pass ``iterations=`` to trade back.
+Solver choice (``PhysicsParams.iterations = 30``). Box2D ran 180 velocity + 60 position
+iterations; Chipmunk's cost grows linearly with iterations (a 10-module chain steps ~73k/s at
+10, ~34k/s at 30, ~19k/s at 60 on one core). What more iterations buy, measured:
+
+- joint limits: a 6-box chain driven into its limits (targets +-pi) overshoots 0.19 rad at 10
+  iterations; at 20 to 60 only the landing impact leaves 0.02-0.03 rad, and the driven joints
+  then sit on their limits (< 0.001 rad). That needs the speculative cap on motor speed
+  (``PhysicsParams.speculative_limits``): Chipmunk's limit acts only once a joint is past it,
+  so without the cap driven joints sit 0.06 rad past their limits at any iteration count.
+- trajectories: against a converged 200-iteration run (60 reference robots, 1500 frames), the
+  final x differs by 2.0 m on average at 20 iterations (big bodies diverge in the air), 0.7 at
+  30, 1.5 at 40 and 0.8 at 60: beyond 30 the differences are chaos, not convergence.
+- hard landings get 120 iterations for that one step (``impact_iterations``), which keeps a
+  dropped box at x = 5.0 to 2e-5 m, as Box2D's two-point block solver does.
+
+So 30 iterations: the cheapest setting that is converged in these senses, leaving a 10-module
+body at well over 20k frames/s. Pass ``iterations=`` (or ``physics=``) to trade differently.
 """
 
 from __future__ import annotations
