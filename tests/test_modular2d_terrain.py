@@ -128,3 +128,12 @@ def test_unknown_name_lists_known():
         load_terrain("no_such_terrain")
     with pytest.raises(TerrainError):
         terrain_from_config({"kind": "flat", "length": 0})
+
+
+def test_names_resolve_from_package_data_without_a_checkout(monkeypatch, tmp_path):
+    import gesp_evo.environments.modular2d.terrain as terrain_mod
+
+    monkeypatch.setattr(terrain_mod, "_checkout_dir", lambda: tmp_path / "nowhere")
+    path = terrain_mod.resolve_terrain_path("paper_points")
+    assert "data" in path.parts and path.parent.name == "terrains"
+    np.testing.assert_array_equal(load_terrain(path).points, _reference())
