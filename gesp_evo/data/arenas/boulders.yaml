@@ -1,12 +1,14 @@
 # Own design: a 3 m arena with a 12 x 12 grid and boulders given as a triangle mesh
-# (meshes/boulder.obj, a convex low-poly rock made with trimesh, seed 7), plus a wall spur.
+# (meshes/boulder.obj: a convex low-poly rock, vertical sides up to 7 cm then a bevelled top,
+# made with trimesh from a seeded Generator), plus a wall spur and a cylinder.
 name: boulders
 description: 'Mesh boulders in a larger arena (own design)'
 size: 3.0
 grid: 12
 t_max: 30.0
 control_dt: 0.1
-physics_dt: 0.005
+physics_dt: 0.01       # 10 Bullet steps per control step (paper: 0.005; see spec.py)
+solver_iterations: 10
 floor_friction: 1.0
 start: {x: -1.1, y: -1.1, yaw: 0.785398}
 walls:

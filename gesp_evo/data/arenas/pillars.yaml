@@ -5,7 +5,8 @@ size: 2.0
 grid: 8
 t_max: 30.0
 control_dt: 0.1
-physics_dt: 0.005
+physics_dt: 0.01       # 10 Bullet steps per control step (paper: 0.005; see spec.py)
+solver_iterations: 10
 floor_friction: 1.0
 start: {x: 0.0, y: 0.0, yaw: 0.785398}
 walls:

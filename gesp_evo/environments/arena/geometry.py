@@ -40,11 +40,13 @@ def _axes(poly: np.ndarray) -> np.ndarray:
 
 
 def convex_overlap(a: np.ndarray, b: np.ndarray, tol: float = 0.0) -> bool:
-    """True when convex polygons ``a`` and ``b`` overlap by more than ``tol`` (m) along every
-    separating-axis candidate, i.e. they interpenetrate deeper than ``tol``."""
+    """True when convex polygons ``a`` and ``b`` interpenetrate deeper than ``tol`` (m): along
+    every separating-axis candidate they would have to move more than ``tol`` to come apart
+    (a thin wall wholly inside a footprint counts as deep, not as its thickness)."""
     for axis in np.concatenate([_axes(a), _axes(b)]):
         pa, pb = a @ axis, b @ axis
-        if min(pa.max(), pb.max()) - max(pa.min(), pb.min()) <= tol:
+        # how far one would have to move along this axis to separate them
+        if min(pa.max() - pb.min(), pb.max() - pa.min()) <= tol:
             return False
     return True
 
@@ -61,7 +63,7 @@ def polygon_disc_overlap(poly: np.ndarray, centre: tuple[float, float], radius: 
     for axis in axes:
         pp = poly @ axis
         pc = float(c @ axis)
-        if min(pp.max(), pc + radius) - max(pp.min(), pc - radius) <= tol:
+        if min(pp.max() - (pc - radius), (pc + radius) - pp.min()) <= tol:
             return False
     return True
 

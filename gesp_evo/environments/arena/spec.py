@@ -10,7 +10,7 @@ needs a YAML file and nothing else::
     grid: 8              # coverage cells per side
     t_max: 30.0          # simulated seconds per episode
     control_dt: 0.1      # s between controller updates
-    physics_dt: 0.005    # s per Bullet step (control_dt must be a multiple)
+    physics_dt: 0.01     # s per Bullet step (control_dt must be a multiple)
     floor_friction: 1.0
     solver_iterations: 10  # Bullet constraint-solver iterations per step
     start: {x: 0.0, y: 0.0, yaw: 0.0}
@@ -20,6 +20,14 @@ needs a YAML file and nothing else::
       - {type: box, position: [0.5, 0.5], size: [0.1, 0.1, 0.1], yaw: 0.3}
       - {type: cylinder, position: [-0.5, 0.5], radius: 0.05, height: 0.1}
       - {type: mesh, file: meshes/boulder.obj, position: [0.0, -0.5], yaw: 0.0, scale: 1.0}
+
+Physics step. The paper's scene ran Bullet at 0.005 s (20 substeps per 0.1 s control step). The
+default here is 0.01 s (10 substeps) with 10 solver iterations: a 30 s evaluation then costs
+about 0.15-0.2 s of one core instead of 0.3-0.4 s, which keeps the 0.3 s budget on a loaded
+machine. The robot moves at most 3 mm per substep at its 0.3 m/s top speed, no more than the
+thinnest (3 mm) wall, and the wall tests (random controllers ramming walls at full speed) pass
+at both 0.005 and 0.01. Set ``physics_dt: 0.005`` (or the env's ``physics_dt=0.005``) for the
+paper's value; ``benchmarks/arena_throughput.py --compare`` measures both side by side.
 
 Every mistake is an ``ArenaSpecError`` whose one-line message names the file and the field, so
 the CLI can print it without a traceback. Validation reads mesh files (to reject missing files and
@@ -84,7 +92,7 @@ class Wall(_Model):
     @model_validator(mode="after")
     def _not_degenerate(self) -> Wall:
         if math.hypot(self.to[0] - self.from_[0], self.to[1] - self.from_[1]) <= 1e-9:
-            raise ValueError("wall has zero length ('from' equals 'to')")
+            raise ValueError("zero length ('from' equals 'to')")
         return self
 
     @property
@@ -198,7 +206,7 @@ class ArenaSpec(_Model):
     grid: Annotated[int, Field(gt=0, le=1024)] = 8
     t_max: Positive = 30.0
     control_dt: Positive = 0.1
-    physics_dt: Positive = 0.005
+    physics_dt: Positive = 0.01
     floor_friction: NonNegative = 1.0
     solver_iterations: Annotated[int, Field(ge=1, le=1000)] = 10
     start: StartPose = StartPose()
@@ -220,34 +228,34 @@ class ArenaSpec(_Model):
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) < 1:
             raise ValueError(
-                f"control_dt ({self.control_dt}) must be a whole multiple of physics_dt "
+                f"control_dt: {self.control_dt} must be a whole multiple of physics_dt "
                 f"({self.physics_dt})"
             )
         if self.t_max < self.control_dt:
-            raise ValueError(f"t_max ({self.t_max}) is shorter than control_dt ({self.control_dt})")
+            raise ValueError(f"t_max: {self.t_max} is shorter than control_dt ({self.control_dt})")
         for i, w in enumerate(self.walls):
             for end, p in (("from", w.from_), ("to", w.to)):
                 if abs(p[0]) > half or abs(p[1]) > half:
                     raise ValueError(
-                        f"walls[{i}].{end} {tuple(p)} lies outside the arena "
+                        f"walls[{i}].{end}: {tuple(p)} lies outside the arena "
                         f"(size {self.size}: |x|, |y| <= {self.size / 2})"
                     )
         for i, o in enumerate(self.obstacles):
             x, y = o.position
             if abs(x) > half or abs(y) > half:
                 raise ValueError(
-                    f"obstacles[{i}].position {tuple(o.position)} lies outside the arena "
+                    f"obstacles[{i}].position: {tuple(o.position)} lies outside the arena "
                     f"(size {self.size}: |x|, |y| <= {self.size / 2})"
                 )
         s = self.start
         if abs(s.x) > half or abs(s.y) > half:
-            raise ValueError(f"start ({s.x}, {s.y}) lies outside the arena (size {self.size})")
+            raise ValueError(f"start: ({s.x}, {s.y}) lies outside the arena (size {self.size})")
         for i, w in enumerate(self.walls):
             if geometry.point_in_convex(w.footprint(), (s.x, s.y)):
-                raise ValueError(f"start ({s.x}, {s.y}) lies inside walls[{i}]")
+                raise ValueError(f"start: ({s.x}, {s.y}) lies inside walls[{i}]")
         for i, o in enumerate(self.obstacles):
             if o.type != "mesh" and geometry.point_in_convex(o.footprint(), (s.x, s.y)):
-                raise ValueError(f"start ({s.x}, {s.y}) lies inside obstacles[{i}]")
+                raise ValueError(f"start: ({s.x}, {s.y}) lies inside obstacles[{i}]")
         return self
 
     # ------------------------------------------------------------------ derived quantities
