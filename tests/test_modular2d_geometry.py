@@ -81,3 +81,15 @@ def test_snapshot_and_gif(tmp_path):
         assert im.n_frames == 5  # spawn pose + frames 5, 10, 15, 20
     with pytest.raises(ValueError, match="gif or .mp4"):
         save_replay(body, "flat", tmp_path / "r.avi", frames=2)
+
+
+def test_collinear_ground_pieces_merge_without_moving_the_surface():
+    from gesp_evo.environments.modular2d.builder import surface_pieces
+    from gesp_evo.environments.modular2d.terrain import load_terrain
+
+    pts = load_terrain("rough_seed4").points
+    pieces = surface_pieces(pts)
+    assert pieces[0] == (0.0, 5.0, float(pts[20, 0]), 5.0)  # the flat pad is one piece
+    assert len(pieces) == len(pts) - 1 - 19
+    ends = {(p[0], p[1]) for p in pieces} | {(p[2], p[3]) for p in pieces}
+    assert ends <= {(float(x), float(y)) for x, y in pts}  # only original points are used

@@ -193,22 +193,40 @@ def make_space(params: PhysicsParams) -> tuple[pymunk.Space, ImpactBoost | None]
     return space, boost
 
 
+def surface_pieces(points) -> list[tuple[float, float, float, float]]:
+    """The non-vertical pieces of a polyline with exactly collinear runs merged.
+
+    Merging changes no point of the surface (the paper's flat start pad becomes one piece instead
+    of 20). It matters because a module landing across the junction of two filled quads can
+    touch the corner of the next quad and get a tilted contact normal, a sideways kick that
+    Box2D's edges (with continuous collision, so no deep penetration) do not give.
+    """
+    pieces: list[list[float]] = []
+    for i in range(len(points) - 1):
+        x0, y0 = float(points[i][0]), float(points[i][1])
+        x1, y1 = float(points[i + 1][0]), float(points[i + 1][1])
+        if x1 <= x0:
+            continue  # a riser: the side of the next quad
+        if pieces:
+            px0, py0, px1, py1 = pieces[-1]
+            if px1 == x0 and py1 == y0 and (px1 - px0) * (y1 - py0) == (py1 - py0) * (x1 - px0):
+                pieces[-1] = [px0, py0, x1, y1]
+                continue
+        pieces.append([x0, y0, x1, y1])
+    return [tuple(p) for p in pieces]
+
+
 def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
-    """Fill the ground below the terrain polyline with one convex quad per non-vertical piece.
+    """Fill the ground below the terrain polyline with one convex quad per straight piece.
 
     Each quad's top edge is the exact surface segment; it reaches ``fill_depth`` below its lower
     end, so a module moving fast enough to cross a thin segment in one step still lands inside
     solid ground and is pushed back up. Vertical risers are the side of the next quad.
     """
-    pts = terrain.points
     body = space.static_body
     shapes = []
-    for i in range(len(pts) - 1):
-        (x0, y0), (x1, y1) = pts[i], pts[i + 1]
-        if x1 <= x0:
-            continue
+    for x0, y0, x1, y1 in surface_pieces(terrain.points):
         bottom = min(y0, y1) - terrain.fill_depth
-        x0, y0, x1, y1 = float(x0), float(y0), float(x1), float(y1)
         verts = [(x0, y0), (x0, bottom), (x1, bottom), (x1, y1)]
         quad = pymunk.Poly(body, verts, radius=params.ground_skin)
         quad.friction = terrain.friction
