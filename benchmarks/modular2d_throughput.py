@@ -2,9 +2,10 @@
 
 For each body size (1, 5, 10, 20, 40 modules; random bodies from a seeded numpy Generator,
 every module built), it runs ``rollout`` with an empty stopper in test mode (no kill, so every
-body runs the full length) and reports frames/s, then repeats the identical (deterministic)
-rollout with ``cpSpaceStep`` timed from inside to get the share of the frame spent in the
-physics engine. The two runs are side by side in one process, so machine load affects both.
+body runs the full length) and reports frames/s (best of ``--repeats`` identical runs), then
+repeats the identical (deterministic) rollout with ``cpSpaceStep`` timed from inside: the share
+of the frame spent in the physics engine is inside/total of that same run (median over
+repeats), so machine load affects both sides of the ratio alike.
 
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
 
@@ -61,7 +62,7 @@ def measure(
     boost = env.unwrapped._boost
     boosts = boost.count // repeats if boost is not None else 0
     raw = env_mod._SPACE_STEP
-    inside = float("inf")
+    shares = []
     for _ in range(repeats):
         timed = _TimedStep(raw)
         env_mod._SPACE_STEP = timed
@@ -70,8 +71,10 @@ def measure(
         finally:
             env_mod._SPACE_STEP = raw
         assert ev2.steps == ev.steps and ev2.fitness == ev.fitness  # same trajectory
-        # the first frame goes through pymunk's public step, which the wrapper does not see
-        inside = min(inside, timed.seconds * ev.steps / max(timed.calls, 1))
+        # inside and total from the same run, so load hits both; the first frame goes through
+        # pymunk's public step, which the wrapper does not see
+        shares.append(timed.seconds * ev.steps / max(timed.calls, 1) / ev2.wall_seconds)
+    inside = float(np.median(shares)) * wall
     return {
         "bodies": env.unwrapped.body_counts()["n_bodies"],
         "frames": ev.steps,
