@@ -208,3 +208,10 @@ def test_vectorised_servo_is_bit_identical_to_scalar():
         curves.append(rollout(env, None, None, 300).curve)
         assert env._vec == (threshold == 1)
     assert np.array_equal(curves[0], curves[1])
+
+
+def test_body_without_oscillators_has_idle_joints():
+    box = ModuleParams("rect", width=0.5, height=0.5, angle=math.pi / 2)
+    spec = BodySpec((Node(box), Node(box, parent=0, site="top", oscillator=3)), ())
+    ev = rollout(Modular2DEnv(spec, "flat"), None, None, 200)
+    assert ev.outcome == "completed" and ev.fitness == pytest.approx(5.0, abs=1e-3)

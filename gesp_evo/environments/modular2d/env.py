@@ -254,10 +254,11 @@ class Modular2DEnv(gym.Env):
         built = build_body(space, self.body, self.params, self.terrain.friction)
         self.space = space
         self.built = built
-        self._bank = OscillatorBank(
-            self.body.oscillators or (Oscillator(),),
-            [j.oscillator for j in built.joints],
-        )
+        used = [j.oscillator for j in built.joints]
+        oscillators = tuple(self.body.oscillators)
+        if len(oscillators) <= max(used, default=0):  # a body without oscillators: idle joints
+            oscillators += (Oscillator(),) * (max(used, default=0) + 1 - len(oscillators))
+        self._bank = OscillatorBank(oscillators, used)
         self._targets = self._bank.targets
         self._t = 0
         root = built.root
