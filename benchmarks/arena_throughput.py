@@ -7,8 +7,11 @@ drawn from a seeded Generator, U[-1, 1] + N(0, 1) like NIPES' first samples) thr
 
     python benchmarks/arena_throughput.py [--evals 10] [--physics-dt 0.005] [--iterations 10]
 
-Target: one 30 s evaluation costs at most 0.3 s of wall time. Numbers on a shared machine are
-noisy; compare settings side by side in one run (``--compare`` interleaves physics settings).
+Target: one 30 s evaluation costs at most 0.3 s of wall time on one core. Wall numbers on a
+shared machine are noisy (other processes take the core); the CPU-seconds column counts this
+process only. Compare settings side by side in one run (``--compare`` runs 0.005/0.01 s x 10/50
+solver iterations arena by arena). "in stepSim" is the share of wall time spent inside Bullet's
+``stepSimulation``; the rest is ray casts, the controller, the env and the rollout loop.
 """
 
 from __future__ import annotations
@@ -52,17 +55,19 @@ def measure(arena: str, evals: int, seed: int, physics_dt: float | None,
     env._step_sim = timed
     rng = np.random.default_rng(seed)
     n = elman_n_params()
-    wall = sim = 0.0
+    wall = sim = cpu = 0.0
     fitness = []
     for _ in range(evals):
         theta = rng.uniform(-1, 1, n) + rng.normal(0, 1, n)
+        c0 = time.process_time()
         ev = rollout(env, Elman(theta), None, env.max_steps)
+        cpu += time.process_time() - c0
         wall += ev.wall_seconds
         sim += ev.steps * env.dt
         fitness.append(ev.fitness)
     env.close()
     return {"wall": wall, "sim": sim, "step_share": timed.seconds / wall, "evals": evals,
-            "per_eval": wall / evals, "mean_f": float(np.mean(fitness)),
+            "per_eval": wall / evals, "cpu_per_eval": cpu / evals, "mean_f": float(np.mean(fitness)),
             "cells": float(np.mean(fitness)) * env.arena.cells}
 
 
@@ -79,13 +84,14 @@ def main() -> None:
     if args.compare:
         settings = [(0.005, 10), (0.005, 50), (0.01, 10), (0.01, 50)]
     print(f"{'arena':<11} {'dt':>6} {'iters':>5} {'evals':>5} {'sim s/wall s':>12} "
-          f"{'wall s/30s eval':>15} {'in stepSimulation':>17} {'mean cells':>10}")
+          f"{'wall s/eval':>11} {'cpu s/eval':>10} {'in stepSim':>10} {'mean cells':>10}")
     for arena in shipped_arenas():
         for dt, it in settings:
             r = measure(arena, args.evals, args.seed, dt, it)
             print(f"{arena:<11} {dt or 'yaml':>6} {it or 'yaml':>5} {r['evals']:>5} "
-                  f"{r['sim'] / r['wall']:>12.1f} {r['per_eval']:>15.3f} "
-                  f"{100 * r['step_share']:>16.1f}% {r['cells']:>10.2f}")
+                  f"{r['sim'] / r['wall']:>12.1f} {r['per_eval']:>11.3f} "
+                  f"{r['cpu_per_eval']:>10.3f} {100 * r['step_share']:>9.1f}% "
+                  f"{r['cells']:>10.2f}")
 
 
 if __name__ == "__main__":

@@ -84,3 +84,10 @@ def test_in_env_a_still_robot_is_stopped_at_step_101():
         assert ev.outcome == "completed" and ev.steps == 120
     finally:
         env.close()
+
+
+def test_from_seconds():
+    assert NoMovement.from_seconds(0.1).after == 100
+    assert NoMovement.from_seconds(0.05, 10.0, max_moving_steps=3).after == 200
+    with pytest.raises(StopperError):
+        NoMovement.from_seconds(0.0)

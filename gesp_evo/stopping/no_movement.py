@@ -59,6 +59,15 @@ class NoMovement(Stopper):
         self.window = window
         self.begin()
 
+    @classmethod
+    def from_seconds(cls, control_dt: float, after_seconds: float = 10.0,
+                     **kwargs: Any) -> NoMovement:
+        """The rule with its grace period given in simulated seconds (``after`` in steps is
+        ``round(after_seconds / control_dt)``; 100 for the defaults at 0.1 s)."""
+        if not control_dt > 0:
+            raise StopperError(f"control_dt must be > 0, got {control_dt!r}")
+        return cls(after=int(round(after_seconds / control_dt)), **kwargs)
+
     def begin(self) -> None:
         self._moves = 0
         self._ring = [False] * self.window if self.window else None

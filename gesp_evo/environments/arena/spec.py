@@ -59,9 +59,6 @@ from gesp_evo.environments.arena import geometry
 
 log = logging.getLogger(__name__)
 
-#: Package folder holding the shipped arenas (copies of ``configs/arenas``).
-SHIPPED_PACKAGE = "gesp_evo.data"
-SHIPPED_DIR = "arenas"
 #: Slack (m) allowed when checking that geometry lies inside the square, for rounded coordinates.
 _EDGE_TOL = 1e-6
 
@@ -366,10 +363,15 @@ def arena_from_dict(data: Any, source: Path | str | None = None) -> ArenaSpec:
     return spec
 
 
+def shipped_dir() -> Path:
+    """Folder of the arenas shipped inside the package (copies of ``configs/arenas``), so a
+    non-editable install finds them too."""
+    return Path(str(resources.files("gesp_evo").joinpath("data", "arenas")))
+
+
 def shipped_arenas() -> list[str]:
     """Names of the arenas shipped with the package (``gesp_evo/data/arenas/*.yaml``)."""
-    root = resources.files(SHIPPED_PACKAGE) / SHIPPED_DIR
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".yaml"))
+    return sorted(p.stem for p in shipped_dir().glob("*.yaml"))
 
 
 def resolve_arena_path(name_or_path: str | Path) -> Path:
@@ -377,12 +379,11 @@ def resolve_arena_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") or p.exists() or len(p.parts) > 1:
         return p
-    root = resources.files(SHIPPED_PACKAGE) / SHIPPED_DIR
-    candidate = root / f"{name_or_path}.yaml"
+    candidate = shipped_dir() / f"{name_or_path}.yaml"
     if not candidate.is_file():
         raise ArenaSpecError(f"arena: unknown arena {str(name_or_path)!r}; shipped arenas are "
                              f"{', '.join(shipped_arenas())}, or give a path to a YAML file")
-    return Path(str(candidate))
+    return candidate
 
 
 def load_arena(name_or_path: str | Path | ArenaSpec) -> ArenaSpec:
