@@ -93,3 +93,19 @@ def test_collinear_ground_pieces_merge_without_moving_the_surface():
     assert len(pieces) == len(pts) - 1 - 19
     ends = {(p[0], p[1]) for p in pieces} | {(p[2], p[3]) for p in pieces}
     assert ends <= {(float(x), float(y)) for x, y in pts}  # only original points are used
+
+
+@pytest.mark.parametrize("name", ["rough_seed4", "steps", "flat"])
+def test_ground_polygons_keep_every_surface_vertex_exactly(name):
+    from gesp_evo.environments.modular2d.builder import add_ground, make_space, surface_pieces
+    from gesp_evo.environments.modular2d.terrain import load_terrain
+
+    terrain = load_terrain(name)
+    params = PhysicsParams()
+    space, _ = make_space(params)
+    shapes = add_ground(space, terrain, params)
+    verts = {(v.x, v.y) for s in shapes for v in s.get_vertices()}
+    for x0, y0, x1, y1 in surface_pieces(terrain.points):
+        assert (x0, y0) in verts and (x1, y1) in verts
+    if name == "rough_seed4":
+        assert len(shapes) < 110  # convex stretches share one polygon

@@ -216,24 +216,57 @@ def surface_pieces(points) -> list[tuple[float, float, float, float]]:
     return [tuple(p) for p in pieces]
 
 
-def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
-    """Fill the ground below the terrain polyline with one convex quad per straight piece.
+def ground_polygons(terrain: Terrain) -> list[list[tuple[float, float]]]:
+    """Convex polygons that fill the ground under the surface, top edges exactly on it.
 
-    Each quad's top edge is the exact surface segment; it reaches ``fill_depth`` below its lower
-    end, so a module moving fast enough to cross a thin segment in one step still lands inside
-    solid ground and is pushed back up. Vertical risers are the side of the next quad.
+    Consecutive pieces are merged while the surface bends downwards (slopes not increasing),
+    since the region under such a stretch is convex; a valley starts a new polygon. This halves
+    the shape count of the paper's terrain (faster resets, fewer junction corners) without
+    moving any surface point. Each polygon reaches ``fill_depth`` below its lowest point.
     """
-    body = space.static_body
-    shapes = []
+    polys: list[list[tuple[float, float]]] = []
+    chain: list[tuple[float, float]] = []
+    slope = math.inf
+
+    def close() -> None:
+        if len(chain) >= 2:
+            bottom = min(y for _, y in chain) - terrain.fill_depth
+            polys.append([*chain, (chain[-1][0], bottom), (chain[0][0], bottom)])
+
     for x0, y0, x1, y1 in surface_pieces(terrain.points):
-        bottom = min(y0, y1) - terrain.fill_depth
-        verts = [(x0, y0), (x0, bottom), (x1, bottom), (x1, y1)]
-        quad = pymunk.Poly(body, verts, radius=params.ground_skin)
+        k = (y1 - y0) / (x1 - x0)
+        if chain and chain[-1] == (x0, y0) and k <= slope:
+            chain.append((x1, y1))
+        else:
+            close()
+            chain = [(x0, y0), (x1, y1)]
+        slope = k
+    close()
+    return polys
+
+
+_GROUND_CACHE: dict[int, tuple[Terrain, list[list[tuple[float, float]]]]] = {}
+
+
+def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """Fill the ground below the terrain polyline with convex polygons (see
+    :func:`ground_polygons`) whose top edges are the exact surface.
+
+    The filling reaches ``fill_depth`` below the surface, so a module moving fast enough to
+    cross a thin segment in one step still lands inside solid ground and is pushed back up.
+    Vertical risers are the side of the next polygon.
+    """
+    hit = _GROUND_CACHE.get(id(terrain))
+    if hit is None or hit[0] is not terrain:
+        hit = _GROUND_CACHE[id(terrain)] = (terrain, ground_polygons(terrain))
+        if len(_GROUND_CACHE) > 64:
+            _GROUND_CACHE.pop(next(iter(_GROUND_CACHE)))
+    body = space.static_body
+    shapes = [pymunk.Poly(body, verts, radius=params.ground_skin) for verts in hit[1]]
+    for quad in shapes:
         quad.friction = terrain.friction
-        quad.elasticity = 0.0
         quad.filter = GROUND_FILTER
         quad.collision_type = GROUND_TYPE
-        shapes.append(quad)
     space.add(*shapes)
     return shapes
 
