@@ -114,6 +114,12 @@ def test_render_rgb_array():
         assert frame.std() > 0
     finally:
         env.close()
+    made = gym.make("gesp_evo/ExploreArena-v0", arena="pillars", render_mode="rgb_array",
+                    render_size=(64, 48))
+    try:
+        check_env(made.unwrapped)  # with its render checks
+    finally:
+        made.close()
 
 
 def test_several_envs_in_one_process():
@@ -121,9 +127,10 @@ def test_several_envs_in_one_process():
     try:
         assert a.bullet_client._client != b.bullet_client._client
         a.reset(), b.reset()
-        a.step(np.ones(4)), b.step(-np.ones(4))
-        assert a.robot_pose()[0] > 0 > b.robot_pose()[1] + 0.85 - 0.05 or True
-        assert a.robot_pose() != b.robot_pose()
+        for _ in range(5):
+            a.step(np.ones(4)), b.step(-np.ones(4))
+        assert a.robot_pose()[0] > 0.05  # obstacles: start (0, 0) facing +x, drove forward
+        assert b.robot_pose()[1] < -0.85  # hard_race: start facing +y, reversed
     finally:
         a.close()
         b.close()
