@@ -21,6 +21,23 @@ from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams
 from gesp_evo.environments.modular2d.geometry import PRUNE_HEIGHT, Pose, attach, is_pruned
 from gesp_evo.environments.modular2d.terrain import Terrain
 
+try:  # Chipmunk's C setters: building ~100 shapes per reset through pymunk's properties is slow
+    from pymunk._chipmunk_cffi import lib as _cp
+except ImportError:  # pragma: no cover
+    _cp = None
+
+
+def _shape_props(shape: pymunk.Shape, friction: float, filt: pymunk.ShapeFilter, ctype: int):
+    """Set friction, filter and collision type (elasticity stays at its default, 0)."""
+    if _cp is not None:
+        h = shape._shape
+        _cp.cpShapeSetFriction(h, friction)
+        _cp.cpShapeSetFilter(h, filt)
+        _cp.cpShapeSetCollisionType(h, ctype)
+    else:  # pragma: no cover
+        shape.friction, shape.filter, shape.collision_type = friction, filt, ctype
+
+
 #: Collision categories of the original (spec 2.4): modules touch only the ground.
 GROUND_CATEGORY = 0x0001
 MODULE_CATEGORY = 0x0020
@@ -264,9 +281,7 @@ def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> 
     body = space.static_body
     shapes = [pymunk.Poly(body, verts, radius=params.ground_skin) for verts in hit[1]]
     for quad in shapes:
-        quad.friction = terrain.friction
-        quad.filter = GROUND_FILTER
-        quad.collision_type = GROUND_TYPE
+        _shape_props(quad, terrain.friction, GROUND_FILTER, GROUND_TYPE)
     space.add(*shapes)
     return shapes
 
@@ -284,10 +299,7 @@ def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: f
         shape: pymunk.Shape = pymunk.Poly.create_box(body, (m.width, m.height), radius=params.skin)
     else:
         shape = pymunk.Circle(body, m.radius)
-    shape.friction = friction
-    shape.elasticity = 0.0
-    shape.filter = MODULE_FILTER
-    shape.collision_type = MODULE_TYPE
+    _shape_props(shape, friction, MODULE_FILTER, MODULE_TYPE)
     return body, shape
 
 
@@ -305,6 +317,7 @@ def build_body(
     """
     built = BuiltBody(spec)
     friction = params.module_shape_friction(ground_friction)
+    bias = _bias_per_step(params.joint_correction, params.dt)
     poses: dict[int, Pose] = {}
     body_of_node: dict[int, int] = {}
     items: list[object] = []
@@ -335,16 +348,18 @@ def build_body(
         pk = body_of_node[node.parent]
         parent = built.bodies[pk]
         motor = pymunk.SimpleMotor(parent, body, 0.0)
-        motor.max_force = params.motor_max_torque
         limit = pymunk.RotaryLimitJoint(
             parent, body, att.ref - params.joint_limit, att.ref + params.joint_limit
         )
         pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
-        bias = _bias_per_step(params.joint_correction, params.dt)
-        for c in (motor, limit, pivot):
-            c.collide_bodies = False
-        for c in (limit, pivot):
-            c.error_bias = bias
+        # (collide_bodies is moot: the collision filter already keeps modules apart)
+        if _cp is not None:
+            _cp.cpConstraintSetMaxForce(motor._constraint, params.motor_max_torque)
+            _cp.cpConstraintSetErrorBias(limit._constraint, bias)
+            _cp.cpConstraintSetErrorBias(pivot._constraint, bias)
+        else:  # pragma: no cover
+            motor.max_force = params.motor_max_torque
+            limit.error_bias = pivot.error_bias = bias
         built.joints.append(Joint(pk, k, att.ref, node.oscillator, motor, limit, pivot))
         motors.append(motor)
         limits.append(limit)
