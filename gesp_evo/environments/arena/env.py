@@ -34,7 +34,12 @@ from gesp_evo.environments.arena import geometry
 from gesp_evo.environments.arena.coverage import CoverageGrid
 from gesp_evo.environments.arena.robot import RobotBuilder, RobotSpec
 from gesp_evo.environments.arena.sensors import RaySensors
-from gesp_evo.environments.arena.spec import ArenaSpec, ArenaSpecError, load_arena
+from gesp_evo.environments.arena.spec import (
+    ArenaSpec,
+    ArenaSpecError,
+    arena_from_dict,
+    load_arena,
+)
 from gesp_evo.environments.arena.world import build_world, yaw_of
 
 log = logging.getLogger(__name__)
@@ -103,8 +108,6 @@ class ExploreArenaEnv(gym.Env):
         if physics_dt is not None:
             overrides["physics_dt"] = physics_dt
         if overrides:
-            from gesp_evo.environments.arena.spec import arena_from_dict
-
             data = spec.model_dump(by_alias=True)
             data.update(overrides)
             spec = arena_from_dict(data, spec.source)
