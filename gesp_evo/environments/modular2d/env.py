@@ -218,12 +218,11 @@ class Modular2DEnv(gym.Env):
         In closed-loop mode the action and observation spaces follow the new joint count.
         """
         self.body = coerce_body(body)
-        self._joint_count = self._count_joints(self.body)
-        n = self._joint_count
         if self.control == "open_loop":
             self.action_space = spaces.Discrete(1)
             self.observation_space = spaces.Discrete(1)
         else:
+            n = self._count_joints(self.body)
             self.action_space = spaces.Box(-math.pi, math.pi, (n,), dtype=np.float32)
             high = np.array([OBS_MAX_ANGLE] * n + [OBS_MAX_SPEED] * n, dtype=np.float32)
             self.observation_space = spaces.Box(-high, high, dtype=np.float32)
