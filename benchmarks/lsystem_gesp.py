@@ -69,7 +69,8 @@ def main() -> None:
         "name": "bench_lsystem", "base": str(ROOT / "configs" / "modular2d" /
                                              "lsystem_standard.yaml"),
         "seeds": list(range(2, 2 + args.seeds)), "axes": {"stopper": VARIANTS},
-        "set": {"budget.steps": args.frames, "learner.population": args.population},
+        "set": {"budget.steps": args.frames, "learner.population": args.population,
+                "stopper_sync": 1},
     }
     path = out / "suite.yaml"
     path.write_text(yaml.safe_dump(suite, sort_keys=False))

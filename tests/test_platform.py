@@ -140,3 +140,18 @@ def test_compare_and_report(tmp_path):
     # re-running skips finished cells and gives the same report
     assert main(["compare", str(sp), "--out", str(tmp_path / "cmp"), "--quiet"]) == 0
     assert (tmp_path / "cmp" / "report" / "report.md").read_text() == md
+
+
+def test_stopper_sync_sets_when_the_reference_may_change(tmp_path):
+    cfg_path = small(tmp_path)
+    stops_in_first_generation = {}
+    for sync in (None, 1):
+        cfg, raw = load_experiment(cfg_path, {"stopper_sync": sync, "budget.steps": 8000,
+                                              "learner.popsize": 30})
+        run_experiment(cfg, raw, tmp_path / f"sync{sync}", progress=False)
+        ev = table(tmp_path / f"sync{sync}" / "run.db")
+        first = ev["generation"] == 0
+        stops_in_first_generation[sync] = int((ev["outcome"][first] == "stopped").sum())
+    # a whole generation shares one frozen stopper: no reference exists during generation 0
+    assert stops_in_first_generation[None] == 0
+    assert stops_in_first_generation[1] > 0

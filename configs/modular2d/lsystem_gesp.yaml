@@ -14,3 +14,5 @@ learner: {type: generational, population: 100, tournament: 4}
 stopper: {type: gesp, t_grace: 130}
 budget: {steps: 2000000}
 reevaluate: {each_generation: true}
+# update GESP's reference after every evaluation, as the original (sequential) runs did
+stopper_sync: 1

@@ -1,5 +1,7 @@
 # The README's main job: the L-System comparison grid (3 encodings x 3 stoppers, 2 seeds) at a
-# small budget (300 k frames per run, population 20) so it finishes in minutes on 2 cores.
+# small budget so it finishes in minutes on 2 cores: 200 k training frames per run, population
+# 20, and each generation's best re-evaluated without stopping for 4800 frames (the paper used
+# 10000; configs/suites/lsystem_stoppers.yaml keeps that).
 # It shows GESP at work: how many more creatures it evaluates for the same simulated frames.
 name: quickstart
 base: ../modular2d/lsystem_standard.yaml
@@ -14,5 +16,6 @@ axes:
     problem_specific: {stopper: {type: progress_rate, rate: 0.04}}
     gesp: {stopper: {type: gesp, t_grace: 130}}
 set:
-  budget.steps: 300000
+  budget.steps: 200000
   learner.population: 20
+  task.reeval_t_max: 4800

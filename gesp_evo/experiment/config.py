@@ -215,6 +215,10 @@ class ExperimentConfig(Strict):
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
     output: OutputConfig = Field(default_factory=OutputConfig)
     reevaluate: ReevaluationConfig = Field(default_factory=ReevaluationConfig)
+    #: evaluations between stopper updates: None = once per generation (most parallel); 1 =
+    #: after every evaluation, as the original sequential experiments did. Results depend on
+    #: this number, never on the executor or its number of workers.
+    stopper_sync: int | None = Field(default=None, gt=0)
 
     @model_validator(mode="after")
     def _grace_fits(self) -> ExperimentConfig:

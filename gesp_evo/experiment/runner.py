@@ -1,9 +1,11 @@
 """The experiment loop: ask a generation, evaluate it under a frozen stopper, tell the results.
 
-One generation is one batch. Every candidate of a batch is evaluated against the stopper as it
-stood when the batch began (a frozen copy, whatever executor runs it), then ``stopper.end`` is
-applied to each evaluation in submission order. That is what makes a seed give identical results
-for any number of workers. Seeds: ``SeedSequence(seed, spawn_key=(0,))`` drives the learner and
+A generation is cut into batches of ``stopper_sync`` evaluations (default: the whole
+generation). Every candidate of a batch is evaluated against the stopper as it stood when the
+batch began (a frozen copy, whatever executor runs it), then ``stopper.end`` is applied to each
+evaluation in submission order. That is what makes a seed give identical results for any number
+of workers; ``stopper_sync: 1`` updates GESP's reference after every evaluation, as the original
+sequential experiments did. Seeds: ``SeedSequence(seed, spawn_key=(0,))`` drives the learner and
 ``SeedSequence(seed, spawn_key=(1, generation, index))`` each evaluation's environment.
 """
 
@@ -165,19 +167,23 @@ def run_experiment(
     try:
         while not exhausted() and not getattr(learner, "done", False):
             candidates = learner.ask()
-            frozen = stopper.frozen()
-            tasks = [
-                EvalTask(task, direction, c, frozen, eval_seed(cfg.seed, generation, i),
-                         keep_curve=need_curves or keep_curves)
-                for i, c in enumerate(candidates)
-            ]
-            evaluations = executor.map(tasks)
+            seeds = [eval_seed(cfg.seed, generation, i) for i in range(len(candidates))]
+            sync = cfg.stopper_sync or len(candidates)
+            evaluations = []
+            updates = []  # (index, reference changed) in submission order
+            for lo in range(0, len(candidates), sync):
+                frozen = stopper.frozen()
+                chunk = [EvalTask(task, direction, candidates[i], frozen, seeds[i],
+                                  keep_curve=need_curves or keep_curves)
+                         for i in range(lo, min(lo + sync, len(candidates)))]
+                for ev in executor.map(chunk):
+                    before = [g.reference_final for g in _gesps(stopper)]
+                    stopper.end(ev)
+                    updates.append(before != [g.reference_final for g in _gesps(stopper)])
+                    evaluations.append(ev)
             rows, bests, refs = [], [], []
             gen_best: tuple[int, float] | None = None
             for i, (cand, ev) in enumerate(zip(candidates, evaluations, strict=True)):
-                before = [g.reference_final for g in _gesps(stopper)]
-                stopper.end(ev)
-                after = [g.reference_final for g in _gesps(stopper)]
                 used_steps += ev.steps
                 n_evals += 1
                 row: dict[str, Any] = {"idx": i, "evaluation": ev, "cum_steps": used_steps}
@@ -188,7 +194,7 @@ def run_experiment(
                     best_fitness = float(ev.fitness)
                     bests.append({"idx": i, "cum_steps": used_steps, "fitness": ev.fitness})
                     row["genome"] = problem.to_json(cand)
-                if before != after:
+                if updates[i]:
                     refs.append({"idx": i, "fitness": ev.fitness, "curve": ev.curve})
                 rows.append(row)
             if gen_best is not None and "genome" not in rows[gen_best[0]]:

@@ -1,0 +1,72 @@
+"""End to end: evolving 2D creatures through configs, stores and the report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gesp_evo.cli import main
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.experiment.store import Store
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "configs" / "modular2d").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])
+def test_every_shipped_2d_config_validates(path):
+    cfg, _ = load_experiment(path)
+    assert cfg.task.type == "modular2d" and cfg.task.t_max == 4800
+
+
+def small_run(tmp_path: Path, name: str, stopper: dict, **over) -> Store:
+    cfg, raw = load_experiment(ROOT / "configs" / "modular2d" / "lsystem_standard.yaml", {
+        "stopper": stopper, "learner.population": 6, "budget.steps": 20000,
+        "task.reeval_t_max": 600, **over,
+    })
+    run_experiment(cfg, raw, tmp_path / name, progress=False)
+    return Store.open(tmp_path / name)
+
+
+def test_problem_specific_and_gesp_stops_are_recorded_as_specified(tmp_path):
+    ps = small_run(tmp_path, "ps", {"type": "progress_rate", "rate": 0.04})
+    ev = ps.evaluations()
+    stopped = ev["outcome"] == "stopped"
+    assert stopped.all() or (ev["outcome"] != "completed").all()
+    assert ev["eligible"][stopped].all()  # the wall of death defines the task: eligible
+    assert ps.reevaluations("generation_best")  # each generation's best, no stopping
+    assert all(r["steps"] == 600 for r in ps.reevaluations("generation_best")
+               if r["outcome"] == "completed")
+    gesp = small_run(tmp_path, "gesp", {"type": "gesp", "t_grace": 130})
+    ev = gesp.evaluations()
+    stopped = ev["outcome"] == "stopped"
+    assert stopped.any() and not ev["eligible"][stopped].any()
+    assert (ev["steps"][stopped] > 130).all()
+    refs = gesp.references()
+    assert refs and all(len(c) == 4800 for _, _, c in refs)
+
+
+def test_same_seed_same_2d_run_with_two_workers(tmp_path):
+    a = small_run(tmp_path, "a", {"type": "gesp", "t_grace": 130}, **{"budget.steps": 12000})
+    b = small_run(tmp_path, "b", {"type": "gesp", "t_grace": 130},
+                  **{"budget.steps": 12000, "executor.type": "process", "executor.workers": 2})
+    ea, eb = a.evaluations(), b.evaluations()
+    for col in ("fitness", "steps", "outcome"):
+        assert np.array_equal(ea[col], eb[col]), col
+
+
+@pytest.mark.slow
+def test_quickstart_suite_reports_every_encoding(tmp_path):
+    out = tmp_path / "qs"
+    args = ["compare", str(ROOT / "configs" / "suites" / "quickstart.yaml"), "--out", str(out),
+            "--jobs", "2", "--quiet", "--set", "budget.steps=2500", "--set",
+            "task.reeval_t_max=200", "--set", "learner.population=4"]
+    assert main(args) == 0
+    md = (out / "report" / "report.md").read_text()
+    for enc in ("lsystem", "direct", "cppn"):
+        assert f"### {enc}" in md
+    for stopper in ("standard", "problem_specific", "gesp"):
+        assert f"| {stopper} | 2 |" in md
