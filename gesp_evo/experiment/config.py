@@ -355,7 +355,9 @@ def expand_suite(
             for _, _, ov in cell:
                 data = apply_overrides(data, ov)
             data = apply_overrides(data, {**suite.set, "seed": seed})
-            name = "__".join(f"{label}" for label in labels.values()) + f"__seed{seed}"
+            # one directory per run: labels joined, path separators replaced
+            name = "__".join(label.replace("/", "-").replace("\\", "-")
+                             for label in labels.values()) + f"__seed{seed}"
             data["name"] = name
             cfg = validate_experiment(data, f"{source} [{name}]")
             runs.append((name, labels, cfg, data))
