@@ -46,3 +46,16 @@ def test_png_bad_input(tmp_path):
         render_arena_png("nosuch", tmp_path / "x.png")
     with pytest.raises(ValueError, match="trajectory"):
         render_arena_png("obstacles", tmp_path / "x.png", np.zeros(5))
+
+
+def test_cli_arena_show_renders_any_file_and_rejects_bad_ones(tmp_path, capsys):
+    from gesp_evo.cli import main
+
+    out = tmp_path / "arena.png"
+    assert main(["arena", "show", str(CONFIG_DIR / "hard_race.yaml"), "--out", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("size: -1\ngrid: 8\n")
+    assert main(["arena", "show", str(bad), "--out", str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "size" in err[0] and not (tmp_path / "x.png").exists()

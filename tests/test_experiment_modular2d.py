@@ -70,3 +70,21 @@ def test_quickstart_suite_reports_every_encoding(tmp_path):
         assert f"### {enc}" in md
     for stopper in ("standard", "problem_specific", "gesp"):
         assert f"| {stopper} | 2 |" in md
+
+
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_replay_writes_an_animation_and_a_snapshot_of_a_stored_best(tmp_path, suffix):
+    small_run(tmp_path, "run", {"type": "never"}, **{"budget.steps": 5000})
+    out, png = tmp_path / f"best{suffix}", tmp_path / "best.png"
+    assert main(["replay", str(tmp_path / "run"), "--out", str(out), "--frames", "40",
+                 "--snapshot", str(png)]) == 0
+    assert out.stat().st_size > 1000 and png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_replay_errors_are_one_line(tmp_path, capsys):
+    assert main(["replay", str(tmp_path / "missing.json")]) == 2
+    assert "not found" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"nodes": [{"module": {"kind": "hexagon"}}]}')
+    assert main(["replay", str(bad)]) == 2
+    assert "kind" in capsys.readouterr().err
