@@ -19,7 +19,7 @@ from gesp_evo.evaluation import rollout
 from gesp_evo.stopping import ProgressRate
 
 DATA = Path(__file__).parent / "data"
-reference = pytest.importorskip("gesp_evo.encodings.reference")
+from gesp_evo.encodings import reference
 
 
 @pytest.fixture(scope="module")
@@ -65,3 +65,16 @@ def test_kill_frame_distribution_matches(robots):
     theirs = np.array([int(row["ps_kill_frame"]) for row, *_x in robots])
     assert abs(np.median(ours) - np.median(theirs)) <= 5
     assert np.mean(np.abs(ours - theirs) <= 5) >= 0.5  # most robots die within 5 frames
+
+
+@pytest.mark.slow
+def test_median_final_objective_without_stopping_matches(robots):
+    """Spec Appendix B: median final f over the 30 robots is 4.99; target within 0.5."""
+    env = Modular2DEnv(None, "rough_seed4")
+    finals = []
+    genomes = reference.reference_initial_population(2, 30)
+    for g in genomes:
+        env.set_body(g.decode())
+        finals.append(rollout(env, None, None, 4800, keep_curve=False).fitness)
+    theirs = [float(row["final_f"]) for row, *_x in robots]
+    assert abs(np.median(finals) - np.median(theirs)) <= 0.5
