@@ -40,11 +40,10 @@ def test_pruned_counts_match_with_the_pure_helper(rows, population):
 
 
 def test_pruned_counts_match_with_the_worlds_builder(rows, population):
-    env = pytest.importorskip("gesp_evo.environments.modular2d.env")
-    if not hasattr(env, "body_counts"):
-        pytest.skip("the world has no body_counts helper")
+    from gesp_evo.environments.modular2d.env import body_counts
+
     for g, r in zip(population, rows, strict=True):
-        assert env.body_counts(g.decode()) == {
+        assert body_counts(g.decode()) == {
             k: int(r[k]) for k in ("n_tree_nodes", "n_bodies", "n_joints")
         }
 
