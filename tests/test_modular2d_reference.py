@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesp_evo.encodings import reference
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.evaluation import rollout
 from gesp_evo.stopping import ProgressRate
 
 DATA = Path(__file__).parent / "data"
-from gesp_evo.encodings import reference
 
 
 @pytest.fixture(scope="module")
