@@ -155,3 +155,23 @@ def test_stopper_sync_sets_when_the_reference_may_change(tmp_path):
     # a whole generation shares one frozen stopper: no reference exists during generation 0
     assert stops_in_first_generation[None] == 0
     assert stops_in_first_generation[1] > 0
+
+
+def test_ray_executor_matches_serial_or_says_how_to_install(tmp_path):
+    import importlib.util
+
+    from gesp_evo.experiment.errors import UserError
+
+    cfg_path = small(tmp_path)
+    over = {"executor.type": "ray", "executor.workers": 2, "budget.steps": 2000}
+    cfg, raw = load_experiment(cfg_path, over)
+    if importlib.util.find_spec("ray") is None:
+        with pytest.raises(UserError, match=r"pip install 'gesp-evo\[ray\]'"):
+            run_experiment(cfg, raw, tmp_path / "ray", progress=False)
+        assert not (tmp_path / "ray").exists()  # failed before writing anything
+        return
+    run_experiment(cfg, raw, tmp_path / "ray", progress=False)
+    serial, raw_s = load_experiment(cfg_path, {"budget.steps": 2000})
+    run_experiment(serial, raw_s, tmp_path / "serial", progress=False)
+    a, b = table(tmp_path / "ray" / "run.db"), table(tmp_path / "serial" / "run.db")
+    assert np.array_equal(a["fitness"], b["fitness"])

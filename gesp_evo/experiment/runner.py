@@ -112,31 +112,37 @@ def run_experiment(
     stopper = build_stopper(cfg.stopper, problem.t_max, direction)
     label = stopper_label(cfg.stopper)
 
+    # the executor first: a missing extra or a bad address must fail before anything is written
+    executor = make_executor(cfg.executor.type, cfg.executor.workers, cfg.executor.address)
     generation = 0
     n_evals = 0
     used_steps = 0
     wall_before = 0.0
     best_fitness: float | None = None
-    if resume:
-        store = Store.open(out)
-        ck = store.last_checkpoint()
-        if ck is None:
-            raise UserError(f"{store.path}: no checkpoint to resume from")
-        last_gen, state = ck
-        store.truncate_after(last_gen)
-        learner.load_state_dict(state["learner"])
-        stopper.load_state_dict(state["stopper"])
-        generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
-        wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
-        store.set_meta(status="running")
-        log.info("resuming %s at generation %d", out, generation)
-    else:
-        store = Store.create(out, {
-            "config": cfg.model_dump(mode="json", by_alias=True), "raw_config": raw,
-            "labels": labels or {"stopper": label}, "stopper_label": label,
-            "name": cfg.name, "seed": cfg.seed, "t_max": problem.t_max,
-            "budget_steps": cfg.budget.steps, "direction": direction,
-        })
+    try:
+        if resume:
+            store = Store.open(out)
+            ck = store.last_checkpoint()
+            if ck is None:
+                raise UserError(f"{store.path}: no checkpoint to resume from")
+            last_gen, state = ck
+            store.truncate_after(last_gen)
+            learner.load_state_dict(state["learner"])
+            stopper.load_state_dict(state["stopper"])
+            generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
+            wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
+            store.set_meta(status="running")
+            log.info("resuming %s at generation %d", out, generation)
+        else:
+            store = Store.create(out, {
+                "config": cfg.model_dump(mode="json", by_alias=True), "raw_config": raw,
+                "labels": labels or {"stopper": label}, "stopper_label": label,
+                "name": cfg.name, "seed": cfg.seed, "t_max": problem.t_max,
+                "budget_steps": cfg.budget.steps, "direction": direction,
+            })
+    except BaseException:
+        executor.close()
+        raise
 
     b = cfg.budget
     if b.steps is not None:
@@ -148,7 +154,6 @@ def run_experiment(
     else:
         total, unit = b.wall_seconds, "s"
     bar = _Progress(progress, total, unit, cfg.name)
-    executor = make_executor(cfg.executor.type, cfg.executor.workers, cfg.executor.address)
     t0 = time.perf_counter()
 
     def wall() -> float:
