@@ -97,9 +97,16 @@ def rollout(
     stopper = stopper if stopper is not None else NeverStop()
     worst = -math.inf if stopper.direction == "maximize" else math.inf
     start = time.perf_counter()
-    curve = np.empty(t_max, dtype=np.float32) if keep_curve else None
+    values: list[float] = []  # f[1..t]; a list append is the cheapest per-step record
+    keep = values.append
     t = 0
     f = math.nan
+
+    def failed(error: str) -> Evaluation:
+        return Evaluation(worst, t, FAILED, eligible=False,
+                          curve=np.asarray(values, dtype=np.float32) if keep_curve else None,
+                          wall_seconds=time.perf_counter() - start, error=error)
+
     try:
         obs, info = env.reset(seed=seed)
         if policy is None:
@@ -112,6 +119,9 @@ def rollout(
             if reset is not None:
                 reset()
             act = policy
+        # only floating-point observations can be NaN: decide once, not every step
+        check = check_obs and (isinstance(obs, float) or (
+            isinstance(obs, np.ndarray) and obs.dtype.kind == "f"))
         stopper.begin()
         report = stopper.report
         step = env.step
@@ -121,14 +131,9 @@ def rollout(
             obs, reward, terminated, truncated, info = step(act(obs))
             cum += float(reward)
             f = info.get("objective", cum)
-            if f != f or (check_obs and not _finite_obs(obs)):
-                return Evaluation(
-                    worst, t, FAILED, eligible=False, curve=None if curve is None else curve[: t - 1],
-                    wall_seconds=time.perf_counter() - start,
-                    error=f"non-finite {'objective' if f != f else 'observation'} at step {t}",
-                )
-            if curve is not None:
-                curve[t - 1] = f
+            if f != f or (check and not _finite_obs(obs)):
+                return failed(f"non-finite {'objective' if f != f else 'observation'} at step {t}")
+            keep(f)
             if terminated or truncated:
                 outcome = TERMINATED if t < t_max or terminated else COMPLETED
                 break
@@ -136,10 +141,7 @@ def rollout(
                 outcome = STOPPED
                 break
     except Exception as exc:  # a broken simulation is a result, not a crash
-        return Evaluation(
-            worst, t, FAILED, eligible=False, curve=None if curve is None else curve[: max(t - 1, 0)],
-            wall_seconds=time.perf_counter() - start, error=f"{type(exc).__name__}: {exc}",
-        )
+        return failed(f"{type(exc).__name__}: {exc}")
     stopped_by = None
     eligible = True
     if outcome == STOPPED:
@@ -153,7 +155,7 @@ def rollout(
         outcome=outcome,
         stopped_by=stopped_by,
         eligible=eligible,
-        curve=None if curve is None else curve[:t],
+        curve=np.asarray(values, dtype=np.float32) if keep_curve else None,
         descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
         wall_seconds=time.perf_counter() - start,
     )
