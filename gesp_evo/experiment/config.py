@@ -165,8 +165,27 @@ class MuLambdaConfig(Strict):
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
 
+class NIPESConfig(Strict):
+    """NIPES (``gesp_evo.evolvers.nipes``); defaults are the arena experiment's (spec 4.1)."""
+
+    type: Literal["nipes"]
+    sigma0: float = Field(default=1.0, gt=0)
+    popsize: int = Field(default=10, gt=1)
+    x0: list[float] | None = None
+    novelty_ratio: float = Field(default=1.0, ge=0.0, le=1.0)
+    novelty_decrement: float = Field(default=0.05, ge=0.0, le=1.0)
+    k: int = Field(default=15, gt=0)
+    novelty_threshold: float = Field(default=0.9, ge=0.0)
+    archive_adding_prob: float = Field(default=0.4, ge=0.0, le=1.0)
+    stagnation_length: int = Field(default=20, gt=1)
+    population_stagnation_threshold: float = Field(default=1e-5, ge=0.0)
+    incr_pop: int = Field(default=2, ge=1)
+    elitist_restart: bool = False
+    censoring: Censoring = "value_at_stop"
+
+
 LearnerConfig = Annotated[
-    CMAESConfig | GenerationalConfig | MuLambdaConfig, Field(discriminator="type")
+    CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig, Field(discriminator="type")
 ]
 
 
@@ -260,7 +279,7 @@ def _read_yaml(path: str | Path) -> dict[str, Any]:
 
 _UNION_TAGS = {
     "never", "gesp", "progress_rate", "no_progress", "threshold", "no_movement", "any_of",
-    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda",
+    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda", "nipes",
 }
 
 

@@ -97,6 +97,21 @@ def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, dire
 
         return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
                      censoring=cfg.censoring, direction=direction)
+    if isinstance(cfg, C.NIPESConfig):
+        if n_params is None:
+            raise UserError("learner.type=nipes needs a task with a parameter vector")
+        if cfg.x0 is not None and len(cfg.x0) != n_params:
+            raise UserError(f"learner.x0: needs {n_params} entries, got {len(cfg.x0)}")
+        from gesp_evo.evolvers.nipes import NIPES
+
+        return NIPES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize, x0=cfg.x0,
+                     novelty_ratio=cfg.novelty_ratio, novelty_decrement=cfg.novelty_decrement,
+                     k=cfg.k, novelty_threshold=cfg.novelty_threshold,
+                     archive_adding_prob=cfg.archive_adding_prob,
+                     stagnation_length=cfg.stagnation_length,
+                     population_stagnation_threshold=cfg.population_stagnation_threshold,
+                     incr_pop=cfg.incr_pop, elitist_restart=cfg.elitist_restart,
+                     censoring=cfg.censoring, direction=direction)
     if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     if isinstance(cfg, C.GenerationalConfig):
