@@ -79,3 +79,9 @@ def test_linear_policy_shapes_and_actions():
     assert q(np.zeros(4)) in (0, 1)
     with pytest.raises(PolicyShapeError, match="parameters"):
         q.set_params(np.zeros(3))
+
+
+def test_ranks_do_not_trigger_value_based_restarts():
+    learner, _ = sphere_run(0, gens=60)
+    assert learner.restarts == 0 and learner.generation == 60
+    assert learner.best[1] > -1e-6  # converged on the sphere instead of restarting

@@ -89,6 +89,14 @@ class CMAES:
             "verb_disp": 0,
             "maxiter": math.inf,
             "maxfevals": math.inf,
+            # pycma is told ranks, so its value-based stops would see a flat best value and
+            # fire every ~10 generations: only the distribution-based stops (tolx, condition
+            # number, ...) may end a phase
+            "tolfun": 0,
+            "tolfunhist": 0,
+            "tolfunrel": 0,
+            "tolflatfitness": 10**9,
+            "tolstagnation": 10**9,
         }
         if self.popsize is not None:
             opts["popsize"] = int(self.popsize)
