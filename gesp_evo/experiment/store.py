@@ -8,7 +8,7 @@ Tables:
     best            every improvement of the best eligible solution
     reference       every change of GESP's reference curve (float32 blob)
     reevaluations   no-stopping re-evaluations (each generation's best, the final best)
-    checkpoints     learner/stopper/counter state after a generation (JSON)
+    checkpoints     learner/stopper/counter state after the last checkpointed generation (JSON)
 
 Each generation is written in one transaction, so a crash leaves the file at a generation
 boundary, which is where ``resume`` continues from.
@@ -184,7 +184,8 @@ class Store:
                     (generation, r["kind"], int(r["episode"]), float(r["fitness"]),
                      int(r["steps"]), r["outcome"], gid),
                 )
-            if checkpoint is not None:
+            if checkpoint is not None:  # only the newest is kept: resume needs no other
+                self.conn.execute("DELETE FROM checkpoints")
                 self.conn.execute(
                     "INSERT OR REPLACE INTO checkpoints (generation, state) VALUES (?, ?)",
                     (generation, json.dumps(checkpoint)),
