@@ -1,5 +1,5 @@
 # The README's main job: the L-System comparison grid (3 encodings x 3 stoppers, 2 seeds) at a
-# small budget so it finishes in minutes on 2 cores: 200 k training frames per run, population
+# small budget so it finishes in minutes on 2 cores: 400 k training frames per run, population
 # 20, and each generation's best re-evaluated without stopping for 4800 frames (the paper used
 # 10000; configs/suites/lsystem_stoppers.yaml keeps that).
 # It shows GESP at work: how many more creatures it evaluates for the same simulated frames.
@@ -16,6 +16,6 @@ axes:
     problem_specific: {stopper: {type: progress_rate, rate: 0.04}}
     gesp: {stopper: {type: gesp, t_grace: 130}}
 set:
-  budget.steps: 200000
+  budget.steps: 400000
   learner.population: 20
   task.reeval_t_max: 4800

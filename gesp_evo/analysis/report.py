@@ -10,7 +10,6 @@ along the curve as in the paper (alpha 0.01, no family-wise correction), and on 
 from __future__ import annotations
 
 import math
-import warnings
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -160,46 +159,65 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
     return "\n".join(lines) + "\n"
 
 
+def _steps_label(x: float, _pos: int) -> str:
+    if abs(x) >= 1e6:
+        return f"{x / 1e6:g}M"
+    return f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
+
+
+def _attainment(ax, variants: dict[str, list[RunData]], budget: float, curve: str,
+                ylabel: str) -> None:
+    """Median and IQR band of ``curve`` ("best_at" or "reeval_best_at") against steps, with
+    ticks where a variant differs from the baseline (pointwise p < alpha)."""
+    from matplotlib.ticker import FuncFormatter
+
+    grid = np.linspace(0, budget, GRID_POINTS)
+    base = _baseline(variants)
+    base_m = np.array([getattr(r, curve)(grid) for r in variants[base]])
+    for k, (name, rs) in enumerate(variants.items()):
+        m = np.array([getattr(r, curve)(grid) for r in rs])
+        # a point is drawn once every run of the variant has a value there: a median over the
+        # runs that happen to have started would jump down as the others arrive
+        med = np.median(m, axis=0)
+        q1, q3 = np.percentile(m, [25, 75], axis=0)
+        color = f"C{k}"
+        ax.plot(grid, med, color=color, label=f"{name} (n={len(rs)})")
+        ax.fill_between(grid, q1, q3, color=color, alpha=0.2, linewidth=0)
+        if name != base:
+            sig = np.array([mann_whitney(list(m[:, j]), list(base_m[:, j])) < ALPHA
+                            for j in range(len(grid))])
+            if sig.any():
+                ax.scatter(grid[sig], np.zeros(sig.sum()), marker="|", color=color,
+                           transform=ax.get_xaxis_transform(), s=30, clip_on=False)
+    ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
+    ax.set_xlabel("simulated steps")
+    ax.set_ylabel(ylabel)
+    ax.legend(loc="lower right", fontsize="small")
+    ax.grid(alpha=0.3)
+
+
 def plot_panels(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
                 path: Path) -> None:
-    """One subplot per panel: median and IQR band of the best eligible f against steps, with
-    the steps where a variant differs from the baseline (pointwise p < alpha) marked below."""
+    """One column per panel. Top row: best eligible training objective against simulated
+    steps. Bottom row (when the runs re-evaluated each generation's best without stopping):
+    the best re-evaluated objective, the fair comparison when a stopper changes what the
+    training objective means (the wall of death caps it)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     n = len(panels)
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(5.5 * cols, 4.0 * rows), squeeze=False)
-    for ax, (panel, variants) in zip(axes.flat, panels.items(), strict=False):
-        budget = budgets[panel]
-        grid = np.linspace(0, budget, GRID_POINTS)
-        base = _baseline(variants)
-        base_m = np.array([r.best_at(grid) for r in variants[base]])
-        for k, (name, rs) in enumerate(variants.items()):
-            m = np.array([r.best_at(grid) for r in rs])
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns early on
-                med = np.nanmedian(m, axis=0)
-                q1, q3 = np.nanpercentile(m, [25, 75], axis=0)
-            color = f"C{k}"
-            ax.plot(grid, med, color=color, label=f"{name} (n={len(rs)})")
-            ax.fill_between(grid, q1, q3, color=color, alpha=0.2, linewidth=0)
-            if name != base:
-                sig = np.array([mann_whitney(list(m[:, j]), list(base_m[:, j])) < ALPHA
-                                for j in range(len(grid))])
-                if sig.any():
-                    ax.scatter(grid[sig], np.zeros(sig.sum()), marker="|", color=color,
-                               transform=ax.get_xaxis_transform(), s=30, clip_on=False)
-        ax.set_title(panel)
-        ax.set_xlabel("simulated steps")
-        ax.set_ylabel("best eligible objective")
-        ax.legend(loc="lower right", fontsize="small")
-        ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[n:]:
-        ax.set_visible(False)
+    with_reeval = any(r.reeval_generation for v in panels.values() for rs in v.values() for r in rs)
+    rows = 2 if with_reeval else 1
+    fig, axes = plt.subplots(rows, n, figsize=(5.5 * n, 4.0 * rows), squeeze=False)
+    for col, (panel, variants) in enumerate(panels.items()):
+        _attainment(axes[0, col], variants, budgets[panel], "best_at", "best eligible objective")
+        axes[0, col].set_title(f"{panel}: training")
+        if with_reeval:
+            _attainment(axes[1, col], variants, budgets[panel], "reeval_best_at",
+                        "best re-evaluated objective")
+            axes[1, col].set_title(f"{panel}: re-evaluated without stopping")
     fig.suptitle("Attainment: median and IQR over seeds; ticks on the x axis: p < 0.01 vs baseline")
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -58,6 +58,25 @@ class RunData:
         out[ok] = best[idx[ok]]
         return out
 
+    def reeval_best_at(self, steps_grid: np.ndarray) -> np.ndarray:
+        """Best no-stopping re-evaluation of a generation's best, once ``steps_grid[k]`` training
+        steps had been spent (the re-evaluation counts when its generation is complete)."""
+        out = np.full(len(steps_grid), np.nan)
+        if not self.reeval_generation:
+            return out
+        ends: dict[int, int] = {}
+        for g, c in zip(self.generation, self.cum_steps, strict=True):
+            ends[int(g)] = int(c)
+        pts = sorted((ends[g], self.sign * f) for g, f in self.reeval_generation
+                     if g in ends and np.isfinite(f))
+        if not pts:
+            return out
+        at = np.array([p[0] for p in pts])
+        best = self.sign * np.maximum.accumulate(np.array([p[1] for p in pts]))
+        idx = np.searchsorted(at, steps_grid, side="right") - 1
+        out[idx >= 0] = best[idx[idx >= 0]]
+        return out
+
     def evaluations_within(self, steps: float) -> int:
         """How many evaluations finished within ``steps`` simulated steps."""
         return int(np.searchsorted(self.cum_steps, steps, side="right"))
