@@ -38,6 +38,28 @@ class GeneratorRandn:
         return self.rng.standard_normal(shape)
 
 
+def pycma_options(rng: np.random.Generator) -> dict[str, Any]:
+    """pycma options every learner here shares: samples from ``rng`` (pycma then never touches
+    numpy's global RNG), silent, no iteration caps, and no stops on fitness values. Our learners
+    tell pycma ranks (or values that drift with a novelty weight), so its value-based stops would
+    see a flat best value and fire every ~10 generations; only the distribution-based stops
+    (tolx, condition number, ...) may end a phase."""
+    return {
+        "randn": GeneratorRandn(rng),
+        "seed": math.nan,
+        "verbose": -9,
+        "verb_log": 0,
+        "verb_disp": 0,
+        "maxiter": math.inf,
+        "maxfevals": math.inf,
+        "tolfun": 0,
+        "tolfunhist": 0,
+        "tolfunrel": 0,
+        "tolflatfitness": math.inf,
+        "tolstagnation": 0,  # 0 disables it
+    }
+
+
 class CMAES:
     """CMA-ES learner.
 
@@ -81,23 +103,7 @@ class CMAES:
         self._pending: list[np.ndarray] | None = None
 
     def _new_es(self, x0: np.ndarray) -> cma.CMAEvolutionStrategy:
-        opts: dict[str, Any] = {
-            "randn": GeneratorRandn(self.rng),
-            "seed": math.nan,  # with a custom randn pycma must not seed numpy's global RNG
-            "verbose": -9,
-            "verb_log": 0,
-            "verb_disp": 0,
-            "maxiter": math.inf,
-            "maxfevals": math.inf,
-            # pycma is told ranks, so its value-based stops would see a flat best value and
-            # fire every ~10 generations: only the distribution-based stops (tolx, condition
-            # number, ...) may end a phase
-            "tolfun": 0,
-            "tolfunhist": 0,
-            "tolfunrel": 0,
-            "tolflatfitness": 10**9,
-            "tolstagnation": 10**9,
-        }
+        opts = pycma_options(self.rng)
         if self.popsize is not None:
             opts["popsize"] = int(self.popsize)
         return cma.CMAEvolutionStrategy(list(map(float, x0)), self.sigma0, opts)

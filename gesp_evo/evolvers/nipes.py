@@ -87,7 +87,7 @@ import cma
 import numpy as np
 
 from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, rank_key, record_of
-from gesp_evo.evolvers.cmaes import GeneratorRandn
+from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
 
 log = logging.getLogger(__name__)
@@ -209,20 +209,9 @@ class NIPES:
             "CMA_active": False,
             "CMA_recombination_weights": libcmaes_weights(self.popsize),
             "bounds": [None, None],
-            "randn": GeneratorRandn(self.rng),
-            "seed": math.nan,  # with a custom randn pycma must not seed numpy's global RNG
-            "verbose": -9,
-            "verb_log": 0,
-            "verb_disp": 0,
-            "maxiter": math.inf,
-            "maxfevals": math.inf,
-            # fitness-value criteria off: (b) is NIPES' own; the told value drifts with r and the
-            # archive, and ties by construction (r = 1 with no informative novelty)
-            "tolfun": 0,
-            "tolfunhist": 0,
-            "tolfunrel": 0,
-            "tolflatfitness": math.inf,
-            "tolstagnation": 0,
+            # fitness-value stops stay off (pycma_options): (b) is NIPES' own; the told value
+            # drifts with r and the archive, and ties by construction (r = 1, no novelty)
+            **pycma_options(self.rng),
         }
         return cma.CMAEvolutionStrategy(list(map(float, mean)), self.sigma0, opts)
 
