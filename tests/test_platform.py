@@ -175,3 +175,14 @@ def test_ray_executor_matches_serial_or_says_how_to_install(tmp_path):
     run_experiment(serial, raw_s, tmp_path / "serial", progress=False)
     a, b = table(tmp_path / "ray" / "run.db"), table(tmp_path / "serial" / "run.db")
     assert np.array_equal(a["fitness"], b["fitness"])
+
+
+def test_kept_curves_round_trip_through_the_store(tmp_path):
+    cfg, raw = load_experiment(small(tmp_path), {"output.keep_curves": True,
+                                                 "budget.steps": 1500})
+    run_experiment(cfg, raw, tmp_path / "curves", progress=False)
+    s = Store.open(tmp_path / "curves")
+    ev, curves = s.evaluations(), s.curves()
+    s.close()
+    assert [len(c) for c in curves] == list(ev["steps"])
+    assert all(np.float32(f) == c[-1] for f, c in zip(ev["fitness"], curves, strict=True))

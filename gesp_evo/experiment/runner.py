@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.executors import make_executor
@@ -243,16 +242,3 @@ def run_experiment(
         executor.close()
         store.close()
     return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall())
-
-
-def evaluations_of(store: Store) -> list[Evaluation]:
-    """The stored evaluation rows as records (curves only when kept)."""
-    cols = store.evaluations()
-    curves = store.curves()
-    return [
-        Evaluation(fitness=float(cols["fitness"][i]), steps=int(cols["steps"][i]),
-                   outcome=str(cols["outcome"][i]), stopped_by=cols["stopped_by"][i],
-                   eligible=bool(cols["eligible"][i]), curve=curves[i],
-                   wall_seconds=float(cols["wall_seconds"][i]))
-        for i in range(len(cols["fitness"]))
-    ]
