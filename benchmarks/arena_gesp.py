@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from gesp_evo.analysis.report import mann_whitney, summarize_panel
+from gesp_evo.analysis.report import mann_whitney, median_iqr, summarize_panel
 from gesp_evo.analysis.runs import RunData, load_runs
 from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.suite import run_suite
@@ -85,11 +85,9 @@ def write_suite(out: Path, arenas: list[str], seeds: int, steps: int) -> Path:
 
 
 def fmt(values: list[float]) -> str:
+    """Coverage as ``median [IQR]`` plus the median in cells of the 8x8 grid."""
     v = [x for x in values if math.isfinite(x)]
-    if not v:
-        return "n/a"
-    q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return f"{med:.4f} [{q1:.4f}, {q3:.4f}] ({64 * med:.1f} cells)"
+    return median_iqr(v, ".4f") + (f" ({64 * float(np.median(v)):.1f} cells)" if v else "")
 
 
 def final_popsize(run: RunData) -> int | None:

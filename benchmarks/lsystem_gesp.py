@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from gesp_evo.analysis.report import mann_whitney
+from gesp_evo.analysis.report import mann_whitney, median_iqr
 from gesp_evo.analysis.runs import RunData, load_runs
 from gesp_evo.experiment.suite import run_suite
 
@@ -39,11 +39,7 @@ PAPER = {  # spec Table 1 (30 seeds, 15000 s wall-clock budget): median [Q1, Q3]
 
 
 def med_iqr(values: list[float]) -> str:
-    v = [x for x in values if np.isfinite(x)]
-    if not v:
-        return "n/a"
-    q1, m, q3 = np.percentile(v, [25, 50, 75])
-    return f"{m:.2f} [{q1:.2f}, {q3:.2f}]"
+    return median_iqr(values, ".2f")
 
 
 def best_test(r: RunData, budget: float) -> float:

@@ -49,12 +49,13 @@ def mann_whitney(a: list[float], b: list[float]) -> float:
     return float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
 
 
-def _fmt(values: list[float]) -> str:
+def median_iqr(values: list[float], fmt: str = ".4g") -> str:
+    """``median [Q1, Q3]`` of the finite values (``n/a`` when there are none)."""
     v = [x for x in values if math.isfinite(x)]
     if not v:
         return "n/a"
     q1, med, q3 = np.percentile(v, [25, 50, 75])
-    return f"{med:.4g} [{q1:.4g}, {q3:.4g}]"
+    return f"{med:{fmt}} [{q1:{fmt}}, {q3:{fmt}}]"
 
 
 def _p(p: float) -> str:
@@ -153,8 +154,8 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
         lines.append(
             f"| {r.variant} | {r.runs} | {np.median(r.evaluations):.0f} | "
             f"{r.ratio_total:.2f} / {r.ratio_per_seed:.2f} | {r.steps_per_eval:.0f} | "
-            f"{100 * r.stopped_share:.0f} % | {_fmt(r.final_train)} | {_p(r.p_train)} | "
-            f"{_fmt(r.reeval)} | {_p(r.p_reeval)} |"
+            f"{100 * r.stopped_share:.0f} % | {median_iqr(r.final_train)} | {_p(r.p_train)} | "
+            f"{median_iqr(r.reeval)} | {_p(r.p_reeval)} |"
         )
     return "\n".join(lines) + "\n"
 
