@@ -37,17 +37,21 @@ def robot_parts(env: ExploreArenaEnv) -> list[tuple[float, float, float, float]]
     return parts
 
 
-_SOLIDS: dict[int, tuple[list[tuple[str, np.ndarray]], np.ndarray]] = {}
+_SOLIDS: dict[int, tuple[object, list[tuple[str, np.ndarray]], np.ndarray]] = {}
 
 
 def solids(env: ExploreArenaEnv) -> tuple[list[tuple[str, np.ndarray]], np.ndarray]:
-    """Solid polygons and their bounding boxes (n, 4: xmin, ymin, xmax, ymax), cached."""
+    """Solid polygons and their bounding boxes (n, 4: xmin, ymin, xmax, ymax), cached.
+
+    The cache entry keeps the arena object alive: keyed by ``id`` alone, a freed arena's id can
+    be reused by the next one, which would then be checked against the old arena's solids.
+    """
     key = id(env.arena)
-    if key not in _SOLIDS:
+    if key not in _SOLIDS or _SOLIDS[key][0] is not env.arena:
         polys = list(env.arena.solid_footprints)
         boxes = np.array([[*p.min(axis=0), *p.max(axis=0)] for _, p in polys])
-        _SOLIDS[key] = (polys, boxes)
-    return _SOLIDS[key]
+        _SOLIDS[key] = (env.arena, polys, boxes)
+    return _SOLIDS[key][1], _SOLIDS[key][2]
 
 
 def footprint_violation(env: ExploreArenaEnv, pose: tuple[float, float, float]) -> str | None:
