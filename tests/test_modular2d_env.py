@@ -204,6 +204,7 @@ def test_vectorised_servo_is_bit_identical_to_scalar():
     curves = []
     for threshold in (10**6, 1):
         env = Modular2DEnv(body, "rough_seed4", mode="test", t_max=300)
+        env.use_compiled = False  # the two Python loops (the compiled one: test_modular2d_servo)
         env.VECTOR_MIN_JOINTS = threshold
         curves.append(rollout(env, None, None, 300).curve)
         assert env._vec == (threshold == 1)

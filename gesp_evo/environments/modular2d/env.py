@@ -18,6 +18,13 @@ Control:
     joint targets (rad, relative to the attach pose) and the observation is the joint angles
     followed by the joint speeds, for learned controllers.
 
+Hot loop: per frame the oscillators advance, the servo reads every body's angle and sets every
+joint's motor rate, and Chipmunk steps. Done from Python that costs as much as the physics step
+itself (a 10-module body: ~10 us each), so it runs in the compiled ``_servo.c`` when the install
+built it (``Modular2DEnv.use_compiled``), leaving ~2.5 us of Python per frame (env.step,
+wrappers, rollout). The Python loops below remain as the fallback and as the reference the
+tests hold the compiled loop to, bit for bit.
+
 Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
 the previous velocities first and then solves. Both detect contacts at the same positions, so
 the schemes are the same, but right after ``space.step`` a Chipmunk body is one position update
@@ -84,6 +91,14 @@ try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python proper
     _RAW = True
 except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
     _RAW = False
+try:  # the compiled servo loop (built by setup.py when a C compiler is there; optional)
+    from pymunk._chipmunk_cffi import ffi as _ffi
+
+    from gesp_evo.environments.modular2d._servo import ServoLoop as _ServoLoop
+
+    _COMPILED = _RAW
+except ImportError:  # pragma: no cover - installs without a compiler
+    _COMPILED = False
 try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
     from pymunk import batch as _batch
 
@@ -155,6 +170,10 @@ class Modular2DEnv(gym.Env):
     #: all bodies (cheaper than per-body C calls for big bodies; the same arithmetic, so the
     #: results are bit-identical either way).
     VECTOR_MIN_JOINTS = 30
+    #: Run oscillators, servo and physics step in the compiled loop (``_servo.c``) when it is
+    #: built. Same arithmetic in the same order, so the curves are bit-identical to the Python
+    #: loop; False forces the Python loop (tests compare the two).
+    use_compiled = True
 
     def __init__(
         self,
@@ -258,7 +277,6 @@ class Modular2DEnv(gym.Env):
         if len(oscillators) <= max(used, default=0):  # a body without oscillators: idle joints
             oscillators += (Oscillator(),) * (max(used, default=0) + 1 - len(oscillators))
         self._bank = OscillatorBank(oscillators, used)
-        self._targets = self._bank.targets
         self._t = 0
         root = built.root
         self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
@@ -294,7 +312,42 @@ class Modular2DEnv(gym.Env):
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
         self._cap = self._lim * self._idt
         self._kill = self.mode == "train"
+        self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
         return self._observe(), {"objective": self._x}
+
+    def _compiled_loop(self, oscillators: tuple[Oscillator, ...]) -> Any:
+        """The C loop over this world's Chipmunk objects (it keeps the space and body alive)."""
+        def address(x: Any) -> int:
+            return int(_ffi.cast("uintptr_t", x))
+
+        functions = [address(_ffi.addressof(_cp, name)) for name in (
+            "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
+            "cpBodyGetVelocity", "cpSimpleMotorSetRate")]
+        jtab = self._jtab
+        if self._open:
+            params = [(o.amplitude, o.phase, o.frequency, o.offset) for o in oscillators]
+            active = list(self._bank.active)
+        else:  # closed loop: target k drives joint k, no oscillators run
+            params = [(0.0, 0.0, 0.0, 0.0)] * len(jtab)
+            active = []
+        bodies = self.built.bodies
+        return _ServoLoop(
+            keepalive=(self.space, self.built),
+            space=address(self._hspace),
+            functions=functions,
+            bodies=[address(h) for h in self._hbodies],
+            parent=[row[0] for row in jtab],
+            child=[row[1] for row in jtab],
+            ref=[row[2] for row in jtab],
+            osc=[row[3] for row in jtab],
+            motors=[address(row[4]) for row in jtab],
+            oscillators=params,
+            active=active,
+            gain=self.params.p_gain,
+            dt=self.params.dt,
+            cap=self._cap,
+            root=next(i for i, b in enumerate(bodies) if b is self.built.root),
+        )
 
     def _observe(self) -> Any:
         if self.control == "open_loop":
@@ -314,8 +367,9 @@ class Modular2DEnv(gym.Env):
         t = self._t + 1
         self._t = t
         open_loop = self._open
+        servo = self._servo
         if open_loop:
-            targets = self._bank.step()
+            targets = None if servo is not None else self._bank.step()
         else:
             targets = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
             if len(targets) != len(self._jtab):
@@ -323,7 +377,11 @@ class Modular2DEnv(gym.Env):
         jtab = self._jtab
         gain = self._gain
         boost = self._boost
-        if _RAW and not self._first_step:
+        if servo is not None and not self._first_step:
+            x = servo.frame() if open_loop else servo.frame_with(targets)
+            if boost is not None and boost.boosted:
+                boost.restore()
+        elif _RAW and not self._first_step:
             if self._vec:
                 self._drive_vectorised(targets, gain)
             elif jtab:
@@ -349,7 +407,12 @@ class Modular2DEnv(gym.Env):
                 boost.restore()
             x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
-            self._slow_drive(jtab, targets, gain)
+            if servo is None:
+                self._slow_drive(jtab, targets, gain)
+            elif open_loop:
+                servo.drive()
+            else:
+                servo.drive_with(targets)
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
             if boost is not None and boost.boosted:
                 boost.restore()

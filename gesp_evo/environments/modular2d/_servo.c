@@ -1,0 +1,438 @@
+/* The per-frame servo loop of the 2D world, compiled.
+ *
+ * Why: a 10-module creature steps Chipmunk in about 10 us, and the same frame spent as long
+ * again in Python calling Chipmunk's accessors once per body and once per joint (read angles,
+ * run the P-servo, set the motor rates). This module does exactly that arithmetic in C, in the
+ * same order and in IEEE double precision, so the trajectory is bit-identical to the Python
+ * loop in env.py (which stays as the fallback and as the reference the tests compare with).
+ *
+ * It links against nothing: pymunk's cffi module hands over the addresses of the Chipmunk
+ * functions and objects, and a ServoLoop keeps the Python objects that own them alive.
+ * Built with -ffp-contract=off so no compiler fuses a*b+c into one rounding.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <structmember.h>
+#include <time.h>
+
+/* a monotonic clock in seconds, for the benchmark's optional timing of the physics step */
+static double now_seconds(void) {
+#if defined(CLOCK_MONOTONIC)
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#else
+    struct timespec ts;
+    timespec_get(&ts, TIME_UTC);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+#endif
+}
+
+typedef struct {
+    double x, y;
+} Vect; /* layout of cpVect (cpFloat is double in pymunk's build) */
+
+typedef void (*step_fn)(void *, double);
+typedef double (*get_double_fn)(void *);
+typedef Vect (*get_vect_fn)(void *);
+typedef void (*set_double_fn)(void *, double);
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *keepalive;
+    void *space;
+    step_fn step;
+    get_double_fn get_angle, get_avel;
+    get_vect_fn get_pos, get_vel;
+    set_double_fn set_rate;
+    Py_ssize_t n_bodies, n_joints, n_osc, n_active;
+    void **bodies;
+    double *angle;      /* per body: angle + spin*dt (the look-ahead of env.py) */
+    Py_ssize_t *parent, *child, *osc;
+    double *ref;
+    void **motors;
+    Py_ssize_t *active; /* oscillators advanced each frame */
+    double *amp, *phase, *freq, *off, *state, *target;
+    double gain, dt, idt, cap;
+    Py_ssize_t root;
+    int timing;          /* when set, time every cpSpaceStep (benchmarks only) */
+    double step_seconds; /* accumulated time inside cpSpaceStep while timing */
+    long long step_calls;
+} ServoLoop;
+
+static void *as_pointer(PyObject *o) {
+    return PyLong_AsVoidPtr(o);
+}
+
+static void servo_dealloc(ServoLoop *self) {
+    Py_XDECREF(self->keepalive);
+    PyMem_Free(self->bodies);
+    PyMem_Free(self->angle);
+    PyMem_Free(self->parent);
+    PyMem_Free(self->child);
+    PyMem_Free(self->osc);
+    PyMem_Free(self->ref);
+    PyMem_Free(self->motors);
+    PyMem_Free(self->active);
+    PyMem_Free(self->amp);
+    PyMem_Free(self->phase);
+    PyMem_Free(self->freq);
+    PyMem_Free(self->off);
+    PyMem_Free(self->state);
+    PyMem_Free(self->target);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+/* n items of a sequence as doubles / indices / pointers; -1 with an exception on bad input */
+static int read_doubles(PyObject *seq, Py_ssize_t n, double *out, const char *what) {
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (!fast) return -1;
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
+                     PySequence_Fast_GET_SIZE(fast));
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyFloat_AsDouble(items[i]);
+        if (out[i] == -1.0 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+static int read_indices(PyObject *seq, Py_ssize_t n, Py_ssize_t *out, Py_ssize_t bound,
+                        const char *what) {
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (!fast) return -1;
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
+                     PySequence_Fast_GET_SIZE(fast));
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = PyLong_AsSsize_t(items[i]);
+        if (out[i] == -1 && PyErr_Occurred()) {
+            Py_DECREF(fast);
+            return -1;
+        }
+        if (out[i] < 0 || out[i] >= bound) {
+            PyErr_Format(PyExc_IndexError, "%s[%zd] = %zd out of range [0, %zd)", what, i,
+                         out[i], bound);
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+static int read_pointers(PyObject *seq, Py_ssize_t n, void **out, const char *what) {
+    PyObject *fast = PySequence_Fast(seq, what);
+    if (!fast) return -1;
+    if (PySequence_Fast_GET_SIZE(fast) != n) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
+                     PySequence_Fast_GET_SIZE(fast));
+        Py_DECREF(fast);
+        return -1;
+    }
+    PyObject **items = PySequence_Fast_ITEMS(fast);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        out[i] = as_pointer(items[i]);
+        if (!out[i]) {
+            if (!PyErr_Occurred()) PyErr_Format(PyExc_ValueError, "%s[%zd] is NULL", what, i);
+            Py_DECREF(fast);
+            return -1;
+        }
+    }
+    Py_DECREF(fast);
+    return 0;
+}
+
+#define ALLOC(field, type, n)                                              \
+    do {                                                                   \
+        self->field = (type *)PyMem_Calloc((n) > 0 ? (size_t)(n) : 1, sizeof(type)); \
+        if (!self->field) {                                                \
+            PyErr_NoMemory();                                              \
+            return -1;                                                     \
+        }                                                                  \
+    } while (0)
+
+static void reset_oscillators(ServoLoop *self) {
+    for (Py_ssize_t i = 0; i < self->n_osc; i++) self->state[i] = 0.0;
+    for (Py_ssize_t k = 0; k < self->n_active; k++) {
+        Py_ssize_t i = self->active[k];
+        self->target[i] = self->amp[i] * sin(self->phase[i]) + self->off[i];
+    }
+}
+
+static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
+    static char *kwlist[] = {"keepalive", "space", "functions", "bodies", "parent", "child",
+                             "ref", "osc", "motors", "oscillators", "active", "gain", "dt",
+                             "cap", "root", NULL};
+    PyObject *keepalive, *space, *functions, *bodies, *parent, *child, *ref, *osc, *motors;
+    PyObject *oscillators, *active;
+    double gain, dt, cap;
+    Py_ssize_t root;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOdddn", kwlist, &keepalive, &space,
+                                     &functions, &bodies, &parent, &child, &ref, &osc, &motors,
+                                     &oscillators, &active, &gain, &dt, &cap, &root))
+        return -1;
+    if (self->keepalive) {
+        PyErr_SetString(PyExc_RuntimeError, "ServoLoop is initialised once");
+        return -1;
+    }
+    if (!(dt > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "dt must be > 0");
+        return -1;
+    }
+    void *fns[6];
+    if (read_pointers(functions, 6, fns, "functions") < 0) return -1;
+    self->step = (step_fn)fns[0];
+    self->get_angle = (get_double_fn)fns[1];
+    self->get_avel = (get_double_fn)fns[2];
+    self->get_pos = (get_vect_fn)fns[3];
+    self->get_vel = (get_vect_fn)fns[4];
+    self->set_rate = (set_double_fn)fns[5];
+    self->space = as_pointer(space);
+    if (!self->space) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "space is NULL");
+        return -1;
+    }
+    self->n_bodies = PySequence_Size(bodies);
+    self->n_joints = PySequence_Size(parent);
+    self->n_osc = PySequence_Size(oscillators);
+    self->n_active = PySequence_Size(active);
+    if (self->n_bodies < 1 || self->n_joints < 0 || self->n_osc < 0 || self->n_active < 0) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "a body needs >= 1 module");
+        return -1;
+    }
+    if (root < 0 || root >= self->n_bodies) {
+        PyErr_Format(PyExc_IndexError, "root %zd out of range", root);
+        return -1;
+    }
+    Py_ssize_t nb = self->n_bodies, nj = self->n_joints, no = self->n_osc;
+    ALLOC(bodies, void *, nb);
+    ALLOC(angle, double, nb);
+    ALLOC(parent, Py_ssize_t, nj);
+    ALLOC(child, Py_ssize_t, nj);
+    ALLOC(osc, Py_ssize_t, nj);
+    ALLOC(ref, double, nj);
+    ALLOC(motors, void *, nj);
+    ALLOC(active, Py_ssize_t, self->n_active);
+    ALLOC(amp, double, no);
+    ALLOC(phase, double, no);
+    ALLOC(freq, double, no);
+    ALLOC(off, double, no);
+    ALLOC(state, double, no);
+    ALLOC(target, double, no);
+    if (read_pointers(bodies, nb, self->bodies, "bodies") < 0) return -1;
+    if (read_indices(parent, nj, self->parent, nb, "parent") < 0) return -1;
+    if (read_indices(child, nj, self->child, nb, "child") < 0) return -1;
+    if (read_indices(osc, nj, self->osc, no, "osc") < 0) return -1;
+    if (read_doubles(ref, nj, self->ref, "ref") < 0) return -1;
+    if (read_pointers(motors, nj, self->motors, "motors") < 0) return -1;
+    if (read_indices(active, self->n_active, self->active, no, "active") < 0) return -1;
+    PyObject *fast = PySequence_Fast(oscillators, "oscillators");
+    if (!fast) return -1;
+    for (Py_ssize_t i = 0; i < no; i++) {
+        double p[4];
+        if (read_doubles(PySequence_Fast_GET_ITEM(fast, i), 4, p,
+                         "oscillator (amplitude, phase, frequency, offset)") < 0) {
+            Py_DECREF(fast);
+            return -1;
+        }
+        self->amp[i] = p[0];
+        self->phase[i] = p[1];
+        self->freq[i] = p[2];
+        self->off[i] = p[3];
+    }
+    Py_DECREF(fast);
+    self->gain = gain;
+    self->dt = dt;
+    self->idt = 1.0 / dt;
+    self->cap = cap;
+    self->root = root;
+    reset_oscillators(self);
+    Py_INCREF(keepalive);
+    self->keepalive = keepalive;
+    return 0;
+}
+
+static int check_ready(ServoLoop *self) {
+    if (!self->keepalive) {
+        PyErr_SetString(PyExc_RuntimeError, "ServoLoop not initialised");
+        return -1;
+    }
+    return 0;
+}
+
+/* Advance every active oscillator once (the state is accumulated, as in the original). */
+static void advance(ServoLoop *self) {
+    for (Py_ssize_t k = 0; k < self->n_active; k++) {
+        Py_ssize_t i = self->active[k];
+        double s = self->state[i] + self->freq[i];
+        self->state[i] = s;
+        self->target[i] = self->amp[i] * sin(s + self->phase[i]) + self->off[i];
+    }
+}
+
+/* The P-servo with the speculative joint-limit cap, for targets indexed by osc[j]. */
+static void drive(ServoLoop *self, const double *targets) {
+    const double dt = self->dt, idt = self->idt, cap = self->cap, gain = self->gain;
+    for (Py_ssize_t b = 0; b < self->n_bodies; b++) {
+        void *h = self->bodies[b];
+        self->angle[b] = self->get_angle(h) + self->get_avel(h) * dt;
+    }
+    for (Py_ssize_t j = 0; j < self->n_joints; j++) {
+        double a = self->angle[self->child[j]] - self->angle[self->parent[j]] - self->ref[j];
+        double r = gain * (a - targets[self->osc[j]]);
+        double s = a * idt;
+        if (r < s - cap)
+            r = s - cap;
+        else if (r > s + cap)
+            r = s + cap;
+        self->set_rate(self->motors[j], r);
+    }
+}
+
+static void physics_step(ServoLoop *self) {
+    if (self->timing) {
+        double t0 = now_seconds();
+        self->step(self->space, self->dt);
+        self->step_seconds += now_seconds() - t0;
+        self->step_calls++;
+    } else {
+        self->step(self->space, self->dt);
+    }
+}
+
+static double root_x(ServoLoop *self) {
+    void *h = self->bodies[self->root];
+    return self->get_pos(h).x + self->get_vel(h).x * self->dt;
+}
+
+/* targets from a Python sequence into the oscillator target slots (closed loop: osc[j] = j) */
+static int load_targets(ServoLoop *self, PyObject *seq) {
+    return read_doubles(seq, self->n_osc, self->target, "targets");
+}
+
+static PyObject *servo_drive(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
+    if (check_ready(self) < 0) return NULL;
+    advance(self);
+    drive(self, self->target);
+    Py_RETURN_NONE;
+}
+
+static PyObject *servo_frame(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
+    if (check_ready(self) < 0) return NULL;
+    advance(self);
+    drive(self, self->target);
+    physics_step(self);
+    if (PyErr_Occurred()) return NULL; /* a collision callback may have failed */
+    return PyFloat_FromDouble(root_x(self));
+}
+
+static PyObject *servo_drive_with(ServoLoop *self, PyObject *targets) {
+    if (check_ready(self) < 0 || load_targets(self, targets) < 0) return NULL;
+    drive(self, self->target);
+    Py_RETURN_NONE;
+}
+
+static PyObject *servo_frame_with(ServoLoop *self, PyObject *targets) {
+    if (check_ready(self) < 0 || load_targets(self, targets) < 0) return NULL;
+    drive(self, self->target);
+    physics_step(self);
+    if (PyErr_Occurred()) return NULL;
+    return PyFloat_FromDouble(root_x(self));
+}
+
+static PyObject *servo_reset(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
+    if (check_ready(self) < 0) return NULL;
+    reset_oscillators(self);
+    Py_RETURN_NONE;
+}
+
+static PyObject *servo_targets(ServoLoop *self, void *Py_UNUSED(closure)) {
+    if (check_ready(self) < 0) return NULL;
+    PyObject *out = PyList_New(self->n_osc);
+    if (!out) return NULL;
+    for (Py_ssize_t i = 0; i < self->n_osc; i++) {
+        PyObject *v = PyFloat_FromDouble(self->target[i]);
+        if (!v) {
+            Py_DECREF(out);
+            return NULL;
+        }
+        PyList_SET_ITEM(out, i, v);
+    }
+    return out;
+}
+
+static PyMethodDef servo_methods[] = {
+    {"drive", (PyCFunction)servo_drive, METH_NOARGS,
+     "Advance the oscillators and set every motor rate (no physics step)."},
+    {"frame", (PyCFunction)servo_frame, METH_NOARGS,
+     "drive(), one cpSpaceStep, and the root's look-ahead x."},
+    {"drive_with", (PyCFunction)servo_drive_with, METH_O,
+     "Set every motor rate for the given joint targets (closed loop; no physics step)."},
+    {"frame_with", (PyCFunction)servo_frame_with, METH_O,
+     "drive_with(targets), one cpSpaceStep, and the root's look-ahead x."},
+    {"reset", (PyCFunction)servo_reset, METH_NOARGS, "Restart every oscillator at phase 0."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef servo_getset[] = {
+    {"targets", (getter)servo_targets, NULL, "The current joint targets, by oscillator.", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyMemberDef servo_members[] = {
+    {"timing", T_INT, offsetof(ServoLoop, timing), 0,
+     "Nonzero: time every physics step into step_seconds / step_calls (benchmarks)."},
+    {"step_seconds", T_DOUBLE, offsetof(ServoLoop, step_seconds), 0,
+     "Seconds spent inside cpSpaceStep while timing."},
+    {"step_calls", T_LONGLONG, offsetof(ServoLoop, step_calls), 0,
+     "Physics steps timed so far."},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject ServoLoopType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "gesp_evo.environments.modular2d._servo.ServoLoop",
+    .tp_doc = "Oscillators, P-servo and physics step of one built creature, in C.",
+    .tp_basicsize = sizeof(ServoLoop),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)servo_init,
+    .tp_dealloc = (destructor)servo_dealloc,
+    .tp_methods = servo_methods,
+    .tp_getset = servo_getset,
+    .tp_members = servo_members,
+};
+
+static struct PyModuleDef servo_module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "_servo",
+    .m_doc = "The compiled per-frame servo loop of the 2D world (see env.py).",
+    .m_size = -1,
+};
+
+PyMODINIT_FUNC PyInit__servo(void) {
+    if (PyType_Ready(&ServoLoopType) < 0) return NULL;
+    PyObject *m = PyModule_Create(&servo_module);
+    if (!m) return NULL;
+    Py_INCREF(&ServoLoopType);
+    if (PyModule_AddObject(m, "ServoLoop", (PyObject *)&ServoLoopType) < 0) {
+        Py_DECREF(&ServoLoopType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
