@@ -9,6 +9,10 @@ repeats), so machine load affects both sides of the ratio alike.
 
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
 
+With the compiled servo loop (``_servo.c``) built, each body also runs on the pure-Python loop
+right after (bit-identical trajectory, asserted), and the last column is the wall-time ratio
+of the two, measured side by side. ``--python-servo`` makes the Python loop the one measured.
+
 Columns: frames simulated, wall seconds, frames/s, microseconds per frame, of which inside
 ``cpSpaceStep``, that share, the rest (Python: servo, env, wrappers, rollout loop), and the
 share of frames solved with the impact boost.
@@ -17,6 +21,7 @@ share of frames solved with the impact boost.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import gymnasium as gym
@@ -47,6 +52,37 @@ class _TimedStep:
         self.calls += 1
 
 
+class _TimingOn(NeverStop):
+    """An empty stopper that switches the compiled loop's step timer on once the env is reset."""
+
+    def __init__(self, env):
+        super().__init__()
+        self.env = env
+
+    def begin(self) -> None:
+        super().begin()
+        servo = self.env.unwrapped._servo
+        if servo is not None:
+            servo.timing = 1
+
+
+def _timed_rollout(env, frames: int):
+    """One rollout with the physics step timed from inside: by the compiled loop's own clock
+    when it runs (it calls cpSpaceStep from C), else by wrapping the env's raw step call."""
+    if env.unwrapped.use_compiled and env_mod._COMPILED:
+        ev = rollout(env, None, _TimingOn(env), frames, keep_curve=False)
+        servo = env.unwrapped._servo
+        return ev, servo.step_seconds, servo.step_calls
+    raw = env_mod._SPACE_STEP
+    timed = _TimedStep(raw)
+    env_mod._SPACE_STEP = timed
+    try:
+        ev = rollout(env, None, NeverStop(), frames, keep_curve=False)
+    finally:
+        env_mod._SPACE_STEP = raw
+    return ev, timed.seconds, timed.calls
+
+
 def measure(
     body, frames: int, terrain: str, iterations: int | None, direct: bool, repeats: int = 3
 ) -> dict[str, float]:
@@ -61,26 +97,31 @@ def measure(
     wall = min(r.wall_seconds for r in runs)
     boost = env.unwrapped._boost
     boosts = boost.count // repeats if boost is not None else 0
-    raw = env_mod._SPACE_STEP
     shares = []
     for _ in range(repeats):
-        timed = _TimedStep(raw)
-        env_mod._SPACE_STEP = timed
-        try:
-            ev2 = rollout(env, None, NeverStop(), frames, keep_curve=False)
-        finally:
-            env_mod._SPACE_STEP = raw
+        ev2, seconds, calls = _timed_rollout(env, frames)
         assert ev2.steps == ev.steps and ev2.fitness == ev.fitness  # same trajectory
         # inside and total from the same run, so load hits both; the first frame goes through
-        # pymunk's public step, which the wrapper does not see
-        shares.append(timed.seconds * ev.steps / max(timed.calls, 1) / ev2.wall_seconds)
+        # pymunk's public step, which the timer does not see
+        shares.append(seconds * ev.steps / max(calls, 1) / ev2.wall_seconds)
     inside = float(np.median(shares)) * wall
+    python_wall = math.nan
+    if env.unwrapped.use_compiled and env_mod._COMPILED:  # the same body on the Python loop
+        Modular2DEnv.use_compiled = False
+        try:
+            slow = [rollout(env, None, NeverStop(), frames, keep_curve=False)
+                    for _ in range(repeats)]
+        finally:
+            Modular2DEnv.use_compiled = True
+        assert all(r.fitness == ev.fitness for r in slow)  # bit-identical trajectory
+        python_wall = min(r.wall_seconds for r in slow)
     return {
         "bodies": env.unwrapped.body_counts()["n_bodies"],
         "frames": ev.steps,
         "seconds": wall,
         "inside": inside,
         "boosted": boosts,
+        "python_seconds": python_wall,
     }
 
 
@@ -94,14 +135,18 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="*", default=list(SIZES))
     ap.add_argument("--direct", action="store_true", help="skip gym.make's wrappers")
     ap.add_argument("--repeats", type=int, default=3, help="best-of repeats per body")
+    ap.add_argument("--python-servo", action="store_true",
+                    help="run the pure-Python servo loop instead of the compiled one")
     args = ap.parse_args()
+    Modular2DEnv.use_compiled = not args.python_servo
     rng = np.random.default_rng(args.seed)
     iters = args.iterations or env_mod.PhysicsParams().iterations
     print(f"solver iterations {iters}, {args.frames} frames x {args.bodies} bodies per size, "
           f"terrain {args.terrain}, empty stopper, test mode, "
-          f"{'direct env' if args.direct else 'gym.make'}")
+          f"{'direct env' if args.direct else 'gym.make'}, "
+          f"{'compiled' if Modular2DEnv.use_compiled and env_mod._COMPILED else 'Python'} servo loop")
     head = (f"{'modules':>7} {'frames':>8} {'seconds':>8} {'frames/s':>9} {'us/frame':>9} "
-            f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8}")
+            f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8} {'vs Python loop':>14}")
     print(head)
     print("-" * len(head))
     for n in args.sizes:
@@ -116,8 +161,10 @@ def main() -> None:
         boosted = sum(r["boosted"] for r in rows)
         us = 1e6 * secs / frames
         us_in = 1e6 * inside / frames
+        slow = sum(r["python_seconds"] for r in rows)
+        speedup = "-" if math.isnan(slow) else f"{slow / secs:.2f}x faster"
         print(f"{n:>7} {frames:>8} {secs:>8.3f} {frames / secs:>9.0f} {us:>9.1f} {us_in:>8.1f} "
-              f"{inside / secs:>8.1%} {us - us_in:>6.1f} {boosted / frames:>8.1%}")
+              f"{inside / secs:>8.1%} {us - us_in:>6.1f} {boosted / frames:>8.1%} {speedup:>14}")
 
 
 if __name__ == "__main__":
