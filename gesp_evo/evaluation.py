@@ -32,7 +32,9 @@ class Evaluation:
             ``stopped`` (a stopper ended it) or ``failed`` (NaN or an exception in the simulator).
         stopped_by: name of the stopper that ended it, if any.
         eligible: whether this solution may be reported as the best (Modification 1).
-        curve: ``f[1..steps]`` as float32, or None when not kept.
+        curve: ``f[1..steps]`` as float64 (exactly the values the stopper saw, so a GESP
+            reference built from it compares a re-run of the same solution as equal, never as
+            a rounding error behind), or None when not kept. The store keeps curves as float32.
         descriptor: behaviour descriptor (``info["descriptor"]`` at the last step), if any.
         wall_seconds: wall time of the rollout.
         error: what went wrong, for ``failed`` evaluations.
@@ -104,7 +106,7 @@ def rollout(
 
     def failed(error: str) -> Evaluation:
         return Evaluation(worst, t, FAILED, eligible=False,
-                          curve=np.asarray(values, dtype=np.float32) if keep_curve else None,
+                          curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
                           wall_seconds=time.perf_counter() - start, error=error)
 
     try:
@@ -155,7 +157,7 @@ def rollout(
         outcome=outcome,
         stopped_by=stopped_by,
         eligible=eligible,
-        curve=np.asarray(values, dtype=np.float32) if keep_curve else None,
+        curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
         descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
         wall_seconds=time.perf_counter() - start,
     )

@@ -90,7 +90,7 @@ def test_same_curve_in_a_fresh_process():
         [sys.executable, "-c", code], input=body.to_json(), capture_output=True, text=True,
         check=True, timeout=120,
     )
-    there = np.array(json.loads(out.stdout), dtype=np.float32)
+    there = np.array(json.loads(out.stdout), dtype=np.float64)  # JSON keeps float64 exactly
     assert np.array_equal(here, there)
 
 

@@ -46,7 +46,25 @@ class Scripted(gym.Env):
 def test_completed_counts_every_step():
     ev = rollout(Scripted(range(1, 11)), None, NeverStop(), 10)
     assert (ev.outcome, ev.steps, ev.fitness, ev.eligible) == ("completed", 10, 10.0, True)
-    assert ev.curve.dtype == np.float32 and list(ev.curve) == list(range(1, 11))
+    assert ev.curve.dtype == np.float64 and list(ev.curve) == list(range(1, 11))
+
+
+@pytest.mark.parametrize("rule", ["paper", "simple"])
+def test_a_rerun_of_the_reference_is_never_stopped_by_rounding(rule):
+    """The reference is built from the rollout's curve: it must hold the exact values reported.
+
+    0.1 and 2/3 are not float32 numbers (float32 rounds them up), so a float32 curve would put
+    the reference a rounding error ahead of an identical re-run and stop it on the flat part.
+    """
+    curve = [0.1] * 20 + [2 / 3] * 20 + [2 / 3 + 0.3 * t for t in range(1, 21)]  # monotone
+    gesp = GESP(t_max=60, t_grace=5, rule=rule)
+    first = rollout(Scripted(curve), None, gesp, 60)
+    gesp.end(first)
+    assert gesp.reference == curve
+    again = rollout(Scripted(curve), None, gesp, 60)
+    assert (again.outcome, again.steps) == ("completed", 60)
+    behind = rollout(Scripted([c - 1e-12 for c in curve]), None, gesp, 60)
+    assert (behind.outcome, behind.steps) == ("stopped", 6)  # t_grace + 1: below by 1e-12
 
 
 def test_terminated_by_the_task():

@@ -175,6 +175,19 @@ def test_state_dict_round_trip_gives_the_same_decisions():
         GESP(10, t_grace=3).load_state_dict(g.state_dict())
 
 
+def test_state_dict_round_trip_is_exact_through_json_with_modification_2():
+    """A resumed run must continue bit for bit: the shifted reference survives JSON exactly."""
+    import json
+
+    rng = np.random.default_rng(1)
+    curve = np.cumsum(rng.normal(0.1, 0.3, 50))
+    g = with_reference(list(curve), t_grace=5, k=0.1, direction="minimize")
+    h = GESP(50, t_grace=5, k=0.1, direction="minimize")
+    h.load_state_dict(json.loads(json.dumps(g.state_dict())))
+    assert h._ref == g._ref and h._ref_final == g._ref_final
+    assert stop_step(h, curve) is None  # the reference itself, re-run after a resume
+
+
 def test_frozen_copy_reports_but_never_learns():
     g = with_reference(RAMP)
     f = g.frozen()
