@@ -137,23 +137,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    errors: list[type[BaseException]] = [UserError]
+    """Errors that describe bad input (a config, a body, an arena, a terrain), not a bug: the
+    CLI prints them as one line and exits with status 2 instead of a traceback."""
+    from gesp_evo.controllers.linear import PolicyShapeError
+    from gesp_evo.encodings.base import EncodingError
+    from gesp_evo.environments.arena.spec import ArenaSpecError
+    from gesp_evo.environments.modular2d.body import BodySpecError
+    from gesp_evo.environments.modular2d.terrain import TerrainError
+    from gesp_evo.evolvers.base import LearnerError
     from gesp_evo.stopping import StopperError
 
-    errors.append(StopperError)
-    try:
-        from gesp_evo.environments.modular2d.body import BodySpecError
-
-        errors.append(BodySpecError)
-    except ImportError:  # pragma: no cover
-        pass
-    try:
-        from gesp_evo.environments.arena.spec import ArenaSpecError  # type: ignore
-
-        errors.append(ArenaSpecError)
-    except ImportError:
-        pass
-    return tuple(errors)
+    return (UserError, StopperError, BodySpecError, ArenaSpecError, TerrainError, EncodingError,
+            LearnerError, PolicyShapeError)
 
 
 def main(argv: list[str] | None = None) -> int:

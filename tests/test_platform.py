@@ -186,3 +186,59 @@ def test_kept_curves_round_trip_through_the_store(tmp_path):
     s.close()
     assert [len(c) for c in curves] == list(ev["steps"])
     assert all(np.float32(f) == c[-1] for f, c in zip(ev["fitness"], curves, strict=True))
+
+
+MODULAR2D = ROOT / "configs" / "modular2d" / "lsystem_gesp.yaml"
+
+
+@pytest.mark.parametrize(
+    "write, needle",
+    [
+        (lambda p: p.write_bytes(b"\xff\xfe\x00name: x\n"), "not UTF-8 text"),
+        (lambda p: p.mkdir(), "is a directory"),
+        (lambda p: p.write_text("- 1\n- 2\n"), "must be a mapping"),
+        (lambda p: p.write_text(""), "must be a mapping"),
+        (lambda p: p.write_text("name: [unclosed\n"), "not valid YAML"),
+        (lambda p: p.write_text(MODULAR2D.read_text().replace("rough_seed4", "nowhere")),
+         "unknown terrain 'nowhere'"),
+        (lambda p: (p.with_name("t.yaml").write_bytes(b"\xffkind: flat"),
+                    p.write_text(MODULAR2D.read_text().replace("rough_seed4", "t.yaml"))),
+         "not UTF-8 text"),
+        (lambda p: (p.with_name("a.yaml").write_bytes(b"\xff\xfe"),
+                    p.write_text(yaml.safe_dump({
+                        "name": "a", "task": {"type": "arena", "arena": str(p.with_name("a.yaml"))},
+                        "learner": {"type": "nipes"}, "stopper": {"type": "never"},
+                        "budget": {"steps": 100}}))),
+         "not UTF-8 text"),
+    ],
+    ids=["binary", "directory", "list", "empty", "yaml-syntax", "unknown-terrain",
+         "binary-terrain", "binary-arena"],
+)
+def test_malformed_inputs_are_one_line_errors(tmp_path, capsys, write, needle):
+    """Bad files anywhere in a config (the config, its terrain, its arena) end in one line
+    naming the problem and exit status 2, never a traceback, and write no run."""
+    bad = tmp_path / "exp.yaml"
+    write(bad)
+    out = tmp_path / "out"
+    assert main(["run", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("gesp-evo: error: ") and needle in err[0], err
+    assert not (out / "run.db").exists()
+
+
+def test_relative_arena_and_terrain_files_are_found_beside_the_config(tmp_path, monkeypatch):
+    (tmp_path / "mine.yaml").write_text((ROOT / "configs" / "arenas" / "pillars.yaml").read_text())
+    (tmp_path / "ground.yaml").write_text((ROOT / "configs" / "terrains" / "flat.yaml").read_text())
+    arena = tmp_path / "arena_exp.yaml"
+    arena.write_text(yaml.safe_dump({
+        "name": "a", "task": {"type": "arena", "arena": "mine.yaml"}, "learner": {"type": "nipes"},
+        "stopper": {"type": "never"}, "budget": {"steps": 100}}))
+    flat = tmp_path / "flat_exp.yaml"
+    flat.write_text(MODULAR2D.read_text().replace("rough_seed4", "ground.yaml"))
+    monkeypatch.chdir(ROOT)  # somewhere else
+    cfg, _ = load_experiment(arena)
+    assert cfg.task.arena == str((tmp_path / "mine.yaml").resolve())
+    cfg, _ = load_experiment(flat)
+    assert cfg.task.terrain == str((tmp_path / "ground.yaml").resolve())
+    cfg, _ = load_experiment(ROOT / "configs" / "modular2d" / "lsystem_gesp.yaml")
+    assert cfg.task.terrain == "rough_seed4"  # shipped names stay names

@@ -264,10 +264,14 @@ class SuiteConfig(Strict):
 # -- loading ---------------------------------------------------------------------------------
 def _read_yaml(path: str | Path) -> dict[str, Any]:
     p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{p}: is a directory, not a config file")
     if not p.is_file():
         raise UserError(f"config file not found: {p}")
     try:
         data = yaml.safe_load(p.read_text())
+    except UnicodeDecodeError:
+        raise UserError(f"{p}: not UTF-8 text") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
@@ -334,11 +338,43 @@ def validate_experiment(data: dict[str, Any], source: str) -> ExperimentConfig:
         raise UserError(_format_error(exc, source)) from None
 
 
+#: Task fields that may name a file (a terrain or arena YAML) rather than a shipped name.
+_FILE_FIELDS = ("terrain", "arena")
+
+
+def anchor_paths(data: dict[str, Any], config_dir: Path) -> dict[str, Any]:
+    """Resolve relative file paths in ``task`` against the directory of the config naming them.
+
+    A config that says ``arena: my_arena.yaml`` means the file beside it, whatever directory
+    the command runs from. A value is rewritten to an absolute path only when it looks like a
+    path (a YAML suffix or a separator) and that file exists beside the config; shipped names
+    (``rough_seed4``) and paths relative to the working directory are left as they are.
+    """
+    task = data.get("task")
+    if not isinstance(task, dict):
+        return data
+    for key in _FILE_FIELDS:
+        value = task.get(key)
+        if not isinstance(value, str) or not value:
+            continue
+        p = Path(value)
+        if p.is_absolute() or (p.suffix not in (".yaml", ".yml") and len(p.parts) < 2):
+            continue
+        beside = config_dir / p
+        if beside.is_file():
+            task[key] = str(beside.resolve())
+    return data
+
+
 def load_experiment(
     path: str | Path, overrides: dict[str, Any] | None = None
 ) -> tuple[ExperimentConfig, dict[str, Any]]:
-    """Read, override and validate an experiment file; returns the model and the raw dict."""
+    """Read, override and validate an experiment file; returns the model and the raw dict.
+
+    Relative terrain and arena file paths are taken relative to the config file
+    (:func:`anchor_paths`)."""
     data = apply_overrides(_read_yaml(path), overrides or {})
+    data = anchor_paths(data, Path(path).resolve().parent)
     return validate_experiment(data, str(path)), data
 
 
@@ -360,7 +396,8 @@ def expand_suite(
 ) -> list[tuple[str, dict[str, str], ExperimentConfig, dict[str, Any]]]:
     """Every (run name, variant labels, config, raw dict) of the grid, validated up front so a
     bad cell fails before anything runs."""
-    base_data = _read_yaml(base)
+    base_data = anchor_paths(_read_yaml(base), base.parent)
+    suite_dir = Path(source).resolve().parent
     cells: list[list[tuple[str, str, dict[str, Any]]]] = [[]]
     for axis, variants in suite.axes.items():
         if not variants:
@@ -374,6 +411,7 @@ def expand_suite(
             for _, _, ov in cell:
                 data = apply_overrides(data, ov)
             data = apply_overrides(data, {**suite.set, "seed": seed})
+            data = anchor_paths(data, suite_dir)  # paths the suite itself names
             # one directory per run: labels joined, path separators replaced
             name = "__".join(label.replace("/", "-").replace("\\", "-")
                              for label in labels.values()) + f"__seed{seed}"

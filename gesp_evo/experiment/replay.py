@@ -36,6 +36,8 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
         data = json.loads(p.read_text())
     except json.JSONDecodeError as exc:
         raise UserError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{p}: not UTF-8 text (a run directory, a genome or a body JSON)") from None
     if isinstance(data, dict) and "kind" in data:
         return genome_from_dict(data).decode(), None
     if isinstance(data, dict) and "genome" in data:

@@ -399,6 +399,8 @@ def load_arena(name_or_path: str | Path | ArenaSpec) -> ArenaSpec:
         text = path.read_text()
     except OSError as exc:
         raise ArenaSpecError(f"arena file '{path}': cannot read it ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise ArenaSpecError(f"arena file '{path}': not UTF-8 text") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -251,6 +251,8 @@ class BodySpec:
             raise BodySpecError(f"body spec file not found: {p}")
         try:
             return cls.from_json(p.read_text())
+        except UnicodeDecodeError:
+            raise BodySpecError(f"{p}: not UTF-8 text") from None
         except BodySpecError as exc:
             raise BodySpecError(f"{p}: {exc}") from None
 

@@ -193,7 +193,10 @@ def read_points_csv(path: str | Path) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise TerrainError(f"points file not found: {p}")
-    lines = [ln.strip() for ln in p.read_text().splitlines()]
+    try:
+        lines = [ln.strip() for ln in p.read_text().splitlines()]
+    except UnicodeDecodeError:
+        raise TerrainError(f"{p}: the points file is not UTF-8 text") from None
     lines = [ln for ln in lines if ln and not ln.startswith("#")]
     if not lines:
         raise TerrainError(f"{p}: the points file is empty")
@@ -373,6 +376,8 @@ def load_terrain_file(path: str | Path) -> Terrain:
         data = yaml.safe_load(p.read_text())
     except OSError as exc:
         raise TerrainError(f"cannot read terrain file {p}: {exc}") from None
+    except UnicodeDecodeError:
+        raise TerrainError(f"{p}: the terrain file is not UTF-8 text") from None
     except yaml.YAMLError as exc:
         raise TerrainError(f"{p}: not valid YAML: {exc}") from None
     if not isinstance(data, dict):
