@@ -15,7 +15,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, NeverStop, Stopper
+from gesp_evo.stopping import (
+    COMPLETED,
+    FAILED,
+    STOPPED,
+    TERMINATED,
+    NeverStop,
+    Stopper,
+    StopperError,
+)
 
 Policy = Callable[[Any], Any]
 
@@ -88,7 +96,9 @@ def rollout(
     ``truncated``) is honoured first; otherwise the stopper is asked. A stop on the last step
     still counts as ``stopped`` (as in the paper's Algorithm 1, it does not update GESP's
     reference). A NaN objective or observation, or an exception raised by the environment, ends
-    the evaluation as ``failed`` with the worst fitness; it never raises.
+    the evaluation as ``failed`` with the worst fitness; it never raises for a broken
+    simulation. A :class:`StopperError` (a stopper used outside its contract, e.g. a GESP with a
+    shorter ``t_max`` than the rollout) is the caller's bug and propagates.
 
     ``policy`` maps an observation to an action and may have a ``reset()`` method (called once
     before the first step); ``None`` sends a fixed null action (open-loop bodies).
@@ -142,6 +152,8 @@ def rollout(
             if report(t, f, info):
                 outcome = STOPPED
                 break
+    except StopperError:  # a misconfigured stopper is the caller's bug, not a broken simulation
+        raise
     except Exception as exc:  # a broken simulation is a result, not a crash
         return failed(f"{type(exc).__name__}: {exc}")
     stopped_by = None

@@ -10,7 +10,7 @@ import pytest
 
 from gesp_evo.environments.wrappers import StopperWrapper
 from gesp_evo.evaluation import rollout
-from gesp_evo.stopping import GESP, NeverStop, Threshold
+from gesp_evo.stopping import GESP, NeverStop, StopperError, Threshold
 
 
 class Scripted(gym.Env):
@@ -151,3 +151,8 @@ def test_wrapper_on_pendulum_learns_from_a_time_limited_episode():
             assert t == 200 and env.last_episode.outcome == "completed"
             assert g.reference_final == pytest.approx(env.last_episode.fitness)
     assert env.last_episode.steps == t
+
+
+def test_a_stopper_shorter_than_the_rollout_is_an_error_not_a_failed_evaluation():
+    with pytest.raises(StopperError, match="t_max"):
+        rollout(Scripted(range(1, 21)), None, GESP(t_max=10, t_grace=2), 20)

@@ -261,3 +261,12 @@ def test_maximize_minimize_symmetry(ref, cand, g):
     complete(down, [-x for x in ref[:n]])
     assert stop_step(up, cand[:n]) == stop_step(down, [-x for x in cand[:n]])
     assert math.isclose(up.reference_final, -down.reference_final)
+
+
+def test_report_beyond_t_max_is_a_clear_error():
+    g = with_reference(RAMP)
+    g.begin()
+    for t in range(1, 11):
+        g.report(t, float(t))
+    with pytest.raises(StopperError, match=r"t_max=10\) was asked about step t=11"):
+        g.report(11, 11.0)

@@ -111,7 +111,13 @@ class GESP(Stopper):
     def report(self, t: int, f: float, info: Mapping[str, Any] | None = None) -> bool:
         v = self._s * f + self.k * t
         cur = self._cur
-        cur[t] = v
+        try:
+            cur[t] = v
+        except IndexError:  # free on the normal path; a clear error instead of a bare one
+            raise StopperError(
+                f"GESP(t_max={self.t_max}) was asked about step t={t}: evaluations must not "
+                "run longer than the stopper's t_max"
+            ) from None
         ref = self._ref
         g = self.t_grace
         if ref is None or t <= g:
