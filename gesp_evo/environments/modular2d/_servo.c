@@ -85,76 +85,68 @@ static void servo_dealloc(ServoLoop *self) {
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
-/* n items of a sequence as doubles / indices / pointers; -1 with an exception on bad input */
-static int read_doubles(PyObject *seq, Py_ssize_t n, double *out, const char *what) {
+/* seq as a fast sequence of exactly n items; NULL with an exception otherwise */
+static PyObject *fast_of_length(PyObject *seq, Py_ssize_t n, const char *what) {
     PyObject *fast = PySequence_Fast(seq, what);
-    if (!fast) return -1;
+    if (!fast) return NULL;
     if (PySequence_Fast_GET_SIZE(fast) != n) {
         PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
                      PySequence_Fast_GET_SIZE(fast));
         Py_DECREF(fast);
-        return -1;
+        return NULL;
     }
+    return fast;
+}
+
+/* n items of a sequence as doubles / indices in [0, bound) / non-NULL pointers;
+ * -1 with an exception on bad input */
+static int read_doubles(PyObject *seq, Py_ssize_t n, double *out, const char *what) {
+    PyObject *fast = fast_of_length(seq, n, what);
+    if (!fast) return -1;
     PyObject **items = PySequence_Fast_ITEMS(fast);
-    for (Py_ssize_t i = 0; i < n; i++) {
+    int rc = 0;
+    for (Py_ssize_t i = 0; i < n && rc == 0; i++) {
         out[i] = PyFloat_AsDouble(items[i]);
-        if (out[i] == -1.0 && PyErr_Occurred()) {
-            Py_DECREF(fast);
-            return -1;
-        }
+        if (out[i] == -1.0 && PyErr_Occurred()) rc = -1;
     }
     Py_DECREF(fast);
-    return 0;
+    return rc;
 }
 
 static int read_indices(PyObject *seq, Py_ssize_t n, Py_ssize_t *out, Py_ssize_t bound,
                         const char *what) {
-    PyObject *fast = PySequence_Fast(seq, what);
+    PyObject *fast = fast_of_length(seq, n, what);
     if (!fast) return -1;
-    if (PySequence_Fast_GET_SIZE(fast) != n) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
-                     PySequence_Fast_GET_SIZE(fast));
-        Py_DECREF(fast);
-        return -1;
-    }
     PyObject **items = PySequence_Fast_ITEMS(fast);
-    for (Py_ssize_t i = 0; i < n; i++) {
+    int rc = 0;
+    for (Py_ssize_t i = 0; i < n && rc == 0; i++) {
         out[i] = PyLong_AsSsize_t(items[i]);
         if (out[i] == -1 && PyErr_Occurred()) {
-            Py_DECREF(fast);
-            return -1;
-        }
-        if (out[i] < 0 || out[i] >= bound) {
+            rc = -1;
+        } else if (out[i] < 0 || out[i] >= bound) {
             PyErr_Format(PyExc_IndexError, "%s[%zd] = %zd out of range [0, %zd)", what, i,
                          out[i], bound);
-            Py_DECREF(fast);
-            return -1;
+            rc = -1;
         }
     }
     Py_DECREF(fast);
-    return 0;
+    return rc;
 }
 
 static int read_pointers(PyObject *seq, Py_ssize_t n, void **out, const char *what) {
-    PyObject *fast = PySequence_Fast(seq, what);
+    PyObject *fast = fast_of_length(seq, n, what);
     if (!fast) return -1;
-    if (PySequence_Fast_GET_SIZE(fast) != n) {
-        PyErr_Format(PyExc_ValueError, "%s: expected %zd items, got %zd", what, n,
-                     PySequence_Fast_GET_SIZE(fast));
-        Py_DECREF(fast);
-        return -1;
-    }
     PyObject **items = PySequence_Fast_ITEMS(fast);
-    for (Py_ssize_t i = 0; i < n; i++) {
+    int rc = 0;
+    for (Py_ssize_t i = 0; i < n && rc == 0; i++) {
         out[i] = as_pointer(items[i]);
         if (!out[i]) {
             if (!PyErr_Occurred()) PyErr_Format(PyExc_ValueError, "%s[%zd] is NULL", what, i);
-            Py_DECREF(fast);
-            return -1;
+            rc = -1;
         }
     }
     Py_DECREF(fast);
-    return 0;
+    return rc;
 }
 
 #define ALLOC(field, type, n)                                              \
