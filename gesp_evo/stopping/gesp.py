@@ -183,10 +183,6 @@ class GESP(Stopper):
             "direction": self.direction,
             "k": self.k,
             "reference": self.reference,
-            # the values report() compares with, as they are: a resume never depends on
-            # re-deriving them from the readable (sign-restored, un-shifted) "reference" above
-            "reference_internal": None if self._ref is None else self._ref[1:],
-            "reference_final": None if self._ref is None else self._ref_final,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -198,16 +194,7 @@ class GESP(Stopper):
         reference = state.get("reference")
         self._ref = None
         self._ref_final = -math.inf
-        internal = state.get("reference_internal")
-        if internal is not None:
-            if len(internal) != self.t_max:
-                raise StopperError(
-                    f"checkpoint reference has {len(internal)} steps, this GESP has t_max={self.t_max}"
-                )
-            ref = [float(internal[0])] + [float(x) for x in internal]
-            self._ref = ref
-            self._ref_final = float(state["reference_final"])
-        elif reference is not None:
+        if reference is not None:
             s, k = self._s, self.k
             ref = [0.0] + [s * float(x) + k * t for t, x in enumerate(reference, start=1)]
             ref[0] = ref[1]

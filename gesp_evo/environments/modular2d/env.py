@@ -292,7 +292,16 @@ class Modular2DEnv(gym.Env):
             self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
         if self.control == "closed_loop":  # target k drives joint k
             self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
-        self._vec = _BATCH and len(self._jtab) >= self.VECTOR_MIN_JOINTS
+        self._gain = self.params.p_gain
+        self._dt = self.params.dt
+        self._idt = 1.0 / self.params.dt
+        self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
+        self._cap = self._lim * self._idt
+        self._kill = self.mode == "train"
+        self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
+        # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
+        self._vec = (self._servo is None and _BATCH
+                     and len(self._jtab) >= self.VECTOR_MIN_JOINTS)
         if self._vec:
             cols = list(zip(*self._jtab, strict=True))
             self._vp = np.array(cols[0], dtype=np.intp)
@@ -306,13 +315,6 @@ class Modular2DEnv(gym.Env):
             order = list(memoryview(ids.int_buf()).cast("P"))  # the static body comes last
             if order[: len(built.bodies)] != [b.id for b in built.bodies]:  # pragma: no cover
                 self._vec = False
-        self._gain = self.params.p_gain
-        self._dt = self.params.dt
-        self._idt = 1.0 / self.params.dt
-        self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
-        self._cap = self._lim * self._idt
-        self._kill = self.mode == "train"
-        self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
         return self._observe(), {"objective": self._x}
 
     def _compiled_loop(self, oscillators: tuple[Oscillator, ...]) -> Any:
