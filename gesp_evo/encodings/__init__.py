@@ -13,13 +13,22 @@ from gesp_evo.encodings.cppn import CPPNGenome
 from gesp_evo.encodings.direct import DirectGenome
 from gesp_evo.encodings.lsystem import LSystemGenome
 from gesp_evo.encodings.reference import reference_initial_population
+from gesp_evo.encodings.vector import VectorGenome
 
-#: Genome classes by their ``kind``.
+#: Genome classes by their ``kind``: the one registry. ``genome_from_dict`` rebuilds any of them,
+#: and a config's ``task.genome.type`` accepts every entry that can ``decode`` a body, so
+#: registering a class here is all a new encoding needs.
 GENOMES: dict[str, type] = {
     LSystemGenome.kind: LSystemGenome,
     DirectGenome.kind: DirectGenome,
     CPPNGenome.kind: CPPNGenome,
+    VectorGenome.kind: VectorGenome,
 }
+
+
+def body_encodings() -> list[str]:
+    """The registered kinds that decode a body (every genome but plain vectors)."""
+    return sorted(k for k, cls in GENOMES.items() if callable(getattr(cls, "decode", None)))
 
 
 def genome_from_dict(d: Mapping[str, Any]) -> Any:
@@ -39,6 +48,8 @@ __all__ = [
     "EncodingError",
     "Genome",
     "LSystemGenome",
+    "VectorGenome",
+    "body_encodings",
     "genome_from_dict",
     "reference_initial_population",
 ]

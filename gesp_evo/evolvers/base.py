@@ -172,6 +172,8 @@ class Learner(ABC):
         self.evaluations = 0
         self._pending: list[Any] | None = None
         self._best: tuple[Any, Record] | None = None
+        #: the parent of each pending candidate (None for a fresh one), set by ``_next_batch``
+        self._lineage: list[Any] | None = None
 
     # -- the contract ------------------------------------------------------------------------
     @property
@@ -186,6 +188,13 @@ class Learner(ABC):
             return None
         return self._best[0], self._best[1]["fitness"]
 
+    def parent_of(self, index: int) -> Any | None:
+        """The genome the pending candidate ``index`` was mutated from (None for a fresh one):
+        what lets a nested run start a child body's controller from its parent's."""
+        if self._lineage is None:
+            return None
+        return self._lineage[index]
+
     @property
     def best_record(self) -> Record | None:
         """Fitness, outcome, eligibility and steps of ``best``'s evaluation."""
@@ -195,6 +204,7 @@ class Learner(ABC):
         if self._pending is None:
             if self.done:
                 raise LearnerError(f"{self.name}: done; no more batches to ask")
+            self._lineage = None
             if self.generation == 0:
                 batch = self._initial_batch()
             else:

@@ -23,7 +23,7 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.base import Censoring, check_censoring, ranks
+from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ranks
 
 log = logging.getLogger(__name__)
 
@@ -121,16 +121,26 @@ class CMAES:
         return self.best_candidate, self.best_fitness
 
     def ask(self) -> list[np.ndarray]:
-        """The next generation of parameter vectors."""
-        self._pending = [np.asarray(x, dtype=float) for x in self._es.ask()]
-        return list(self._pending)
+        """The next generation of parameter vectors. Idempotent until ``tell``: asking twice
+        returns the same pending batch (copies), so a checkpoint or a retry between the two
+        calls cannot draw a second batch."""
+        if self._pending is None:
+            self._pending = [np.asarray(x, dtype=float) for x in self._es.ask()]
+        return [x.copy() for x in self._pending]
 
     def tell(self, candidates: Sequence[np.ndarray], evaluations: Sequence[Any]) -> None:
         """Rank the generation (censoring policy applied) and update the distribution."""
-        if self._pending is None or len(candidates) != len(self._pending):
-            raise ValueError("tell() must get the candidates of the last ask(), in order")
+        if self._pending is None:
+            raise LearnerError("cmaes: tell() without a pending ask()")
+        if len(candidates) != len(self._pending) or any(
+            not np.array_equal(np.asarray(c, dtype=float), p)
+            for c, p in zip(candidates, self._pending, strict=False)
+        ):
+            raise LearnerError("cmaes: tell() must receive the candidates of the last ask(), in order")
         if len(evaluations) != len(candidates):
-            raise ValueError("tell() needs one evaluation per candidate")
+            raise LearnerError(
+                f"cmaes: {len(candidates)} candidates but {len(evaluations)} evaluations"
+            )
         for x, ev in zip(candidates, evaluations, strict=True):
             if ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness):
                 if self.best_fitness is None or self.sign * ev.fitness > self.sign * self.best_fitness:

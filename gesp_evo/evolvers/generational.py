@@ -85,7 +85,8 @@ class GenerationalEA(Learner):
         return tournament(keys, self.rng, self.population_size, self.tournament_size)
 
     def _next_batch(self) -> list[Any]:
-        return [self.population[i].mutate(self.rng) for i in self.select()]
+        self._lineage = [self.population[i] for i in self.select()]
+        return [parent.mutate(self.rng) for parent in self._lineage]
 
     def _absorb(self, candidates: list[Any], records: list[Record]) -> None:
         self.population = candidates

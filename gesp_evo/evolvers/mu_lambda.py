@@ -73,7 +73,8 @@ class MuPlusLambda(Learner):
 
     def _next_batch(self) -> list[Any]:
         picks = self.rng.integers(0, len(self.parents), size=self.lambda_)
-        return [self.parents[int(i)].mutate(self.rng) for i in picks]
+        self._lineage = [self.parents[int(i)] for i in picks]
+        return [parent.mutate(self.rng) for parent in self._lineage]
 
     def _absorb(self, candidates: list[Any], records: list[Record]) -> None:
         pool = self.parents + candidates

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import StopperError, resolve_grace
@@ -110,8 +110,21 @@ class GymTask(Strict):
 
 
 class GenomeConfig(Strict):
-    type: Literal["lsystem", "direct", "cppn"] = "lsystem"
+    """A body encoding by its registered name (``gesp_evo.encodings.GENOMES``): registering a
+    genome class there is all it takes for a config to name it."""
+
+    type: str = "lsystem"
     params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("type")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from gesp_evo.encodings import body_encodings
+
+        known = body_encodings()
+        if value not in known:
+            raise ValueError(f"unknown encoding {value!r} (known: {', '.join(known)})")
+        return value
 
 
 class Modular2DTask(Strict):
@@ -163,6 +176,13 @@ class MuLambdaConfig(Strict):
     censoring: Censoring = "value_at_stop"
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    @model_validator(mode="after")
+    def _enough_offspring(self) -> MuLambdaConfig:
+        if self.lambda_ < self.mu:
+            raise ValueError(f"the population (lambda={self.lambda_}) is smaller than the parent "
+                             f"count (mu={self.mu})")
+        return self
 
 
 class NIPESConfig(Strict):
@@ -223,6 +243,69 @@ class ReevaluationConfig(Strict):
     final_episodes: int = Field(default=0, ge=0)
 
 
+class InnerBudgetConfig(Strict):
+    """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``."""
+
+    evaluations: int | None = Field(default=None, gt=0)
+    steps: int | None = Field(default=None, gt=0)
+
+    @model_validator(mode="after")
+    def _one_limit(self) -> InnerBudgetConfig:
+        if (self.evaluations is None) == (self.steps is None):
+            raise ValueError("give exactly one of evaluations and steps")
+        return self
+
+
+class RetrainConfig(Strict):
+    """Two-phase option: after the outer loop, learn the best ``best`` bodies again with
+    ``evaluations`` inner evaluations and no stopping at either level."""
+
+    best: int = Field(default=3, gt=0)
+    evaluations: int = Field(gt=0)
+
+
+class NestedConfig(Strict):
+    """Bodies evolved by ``learner``; each body's controller learned by ``nested.learner``.
+
+    ``stopper`` (top level) cuts every inner evaluation; ``body_stopper`` watches each body's
+    learning curve (t = inner evaluation, f = best eligible inner fitness so far) and halts the
+    learning of a hopeless body (two-level stopping, off by default)."""
+
+    learner: LearnerConfig
+    budget: InnerBudgetConfig
+    body_stopper: StopperConfig | None = None
+    #: bodies between outer-stopper updates (None = a whole outer generation)
+    body_stopper_sync: int | None = Field(default=None, gt=0)
+    init: Literal["random", "inherit"] = "random"
+    body_fitness: Literal["best", "reevaluated"] = "best"
+    #: mutation step of vector genomes (inner ``mu_lambda`` / ``generational``), normalised units
+    vector_sigma: float = Field(default=0.1, gt=0)
+    retrain: RetrainConfig | None = None
+
+    @model_validator(mode="after")
+    def _two_level_needs_evaluations(self) -> NestedConfig:
+        if self.body_stopper is None:
+            return self
+        if self.budget.evaluations is None:
+            raise ValueError("body_stopper: two-level stopping needs budget.evaluations (the "
+                             "learning curve's t_max), not budget.steps")
+        for s in _leaves(self.body_stopper):
+            if isinstance(s, GESPConfig):
+                try:
+                    resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
+                except StopperError as exc:
+                    raise ValueError(f"body_stopper: {exc}") from None
+        return self
+
+
+def _leaves(stopper: Any) -> list[Any]:
+    return list(stopper.stoppers) if isinstance(stopper, AnyOfConfig) else [stopper]
+
+
+#: task types whose bodies can be evolved with a learned controller
+NESTED_TASKS: tuple[str, ...] = ("modular2d",)
+
+
 class ExperimentConfig(Strict):
     name: str = "experiment"
     seed: int = Field(default=0, ge=0)
@@ -238,11 +321,24 @@ class ExperimentConfig(Strict):
     #: after every evaluation, as the original sequential experiments did. Results depend on
     #: this number, never on the executor or its number of workers.
     stopper_sync: int | None = Field(default=None, gt=0)
+    #: nested morphology evolution (bodies outside, controllers learned inside); None = flat
+    nested: NestedConfig | None = None
+
+    @model_validator(mode="after")
+    def _nested_fits(self) -> ExperimentConfig:
+        if self.nested is None:
+            return self
+        if self.task.type not in NESTED_TASKS:
+            raise ValueError(f"nested: task.type={self.task.type!r} has no body to evolve "
+                             f"(nested runs: {', '.join(NESTED_TASKS)})")
+        if self.learner.type not in ("mu_lambda", "generational"):
+            raise ValueError(f"learner: a nested run evolves body genomes with mu_lambda or "
+                             f"generational, not {self.learner.type}")
+        return self
 
     @model_validator(mode="after")
     def _grace_fits(self) -> ExperimentConfig:
-        stoppers = self.stopper.stoppers if isinstance(self.stopper, AnyOfConfig) else [self.stopper]
-        for s in stoppers:
+        for s in _leaves(self.stopper):
             if isinstance(s, GESPConfig):
                 try:
                     resolve_grace(self.task.t_max, s.t_grace, s.grace_fraction)
@@ -281,10 +377,15 @@ def _read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
-_UNION_TAGS = {
-    "never", "gesp", "progress_rate", "no_progress", "threshold", "no_movement", "any_of",
-    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda", "nipes",
-}
+def _tags(union: Any) -> set[str]:
+    """The ``type`` tags of a discriminated union (read off the models: one list of names)."""
+    from typing import get_args
+
+    members = get_args(get_args(union)[0])
+    return {m.model_fields["type"].annotation.__args__[0] for m in members}
+
+
+_UNION_TAGS = _tags(StopperConfig) | _tags(TaskConfig) | _tags(LearnerConfig)
 
 
 def _format_error(exc: ValidationError, source: str) -> str:

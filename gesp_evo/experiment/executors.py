@@ -1,5 +1,8 @@
 """Executors: run a batch of evaluation tasks and return results in submission order.
 
+``map(tasks)`` returns the results in submission order; ``completed(tasks)`` yields
+``(index, result)`` as each task finishes (the nested runner keeps every finished body at once).
+
 Results never depend on the executor or the number of workers: every task carries its own seed
 and a frozen stopper, and the main process applies ``stopper.end`` in submission order.
 """
@@ -9,8 +12,8 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
 from gesp_evo.evaluation import Evaluation
@@ -30,6 +33,10 @@ class SerialExecutor:
 
     def map(self, tasks: Sequence[EvalTask]) -> list[Evaluation]:
         return [run_task(t) for t in tasks]
+
+    def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]:
+        for i, t in enumerate(tasks):
+            yield i, run_task(t)
 
     def close(self) -> None:
         pass
@@ -63,6 +70,11 @@ class ProcessExecutor:
         chunk = max(1, len(tasks) // (4 * self.workers))
         return list(self._pool.map(run_task, tasks, chunksize=chunk))
 
+    def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]:
+        futures = {self._pool.submit(run_task, t): i for i, t in enumerate(tasks)}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
@@ -86,6 +98,14 @@ class RayExecutor:
 
     def map(self, tasks: Sequence[EvalTask]) -> list[Evaluation]:
         return list(self._ray.get([self._remote.remote(t) for t in tasks]))
+
+    def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]:
+        refs = {self._remote.remote(t): i for i, t in enumerate(tasks)}
+        waiting = list(refs)
+        while waiting:
+            ready, waiting = self._ray.wait(waiting, num_returns=1)
+            for r in ready:
+                yield refs[r], self._ray.get(r)
 
     def close(self) -> None:
         pass

@@ -100,6 +100,11 @@ class EvalTask:
     t_max: int | None = None
     keep_curve: bool = True
 
+    def run(self) -> Evaluation:
+        problem = get_problem(self.task, self.direction)
+        return problem.evaluate(self.candidate, self.stopper, self.seed, t_max=self.t_max,
+                                keep_curve=self.keep_curve)
+
 
 _CACHE: dict[str, Problem] = {}
 
@@ -116,7 +121,7 @@ def get_problem(task: dict[str, Any], direction: str = "maximize") -> Problem:
     return problem
 
 
-def run_task(t: EvalTask) -> Evaluation:
-    """Evaluate one task (the function executors map over)."""
-    problem = get_problem(t.task, t.direction)
-    return problem.evaluate(t.candidate, t.stopper, t.seed, t_max=t.t_max, keep_curve=t.keep_curve)
+def run_task(t: Any) -> Evaluation:
+    """Run one task (the function executors map over): an ``EvalTask``, a nested ``BodyTask``,
+    anything with a ``run()`` returning an ``Evaluation``."""
+    return t.run()

@@ -56,5 +56,53 @@ class Modular2DProblem(Problem):
         self._test_env.set_body(candidate.decode())
         return rollout(self._test_env, None, None, self.reeval_t_max, seed=seed, keep_curve=False)
 
+    # -- nested runs: the body apart from its controller ----------------------------------
+    def decode_body(self, genome: Any) -> Any:
+        """The body a genome encodes, its own oscillator genes dropped."""
+        from gesp_evo.encodings.controller2d import body_without_controller
+
+        return body_without_controller(genome.decode())
+
+    def controller_space(self, body: Any) -> Any:
+        from gesp_evo.encodings.controller2d import controller_space
+
+        return controller_space(body)
+
+    def evaluate_controller(
+        self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
+        keep_curve: bool = True,
+    ) -> Evaluation:
+        """One inner evaluation: ``body`` driven by the normalised controller ``x``."""
+        from gesp_evo.encodings.controller2d import apply_controller
+
+        env = self.train_env
+        env.set_body(apply_controller(body, x, space))
+        return rollout(env, None, stopper, self.t_max, seed=seed, keep_curve=keep_curve)
+
+    def to_json(self, candidate: Any) -> Any:
+        if isinstance(candidate, ControlledBody):
+            return {"genome": candidate.genome.to_dict(), "controller": list(candidate.controller)}
+        return super().to_json(candidate)
+
     def from_json(self, data: Any) -> Any:
-        return genome_from_dict(data["genome"])
+        genome = genome_from_dict(data["genome"])
+        if data.get("controller") is not None:
+            return ControlledBody(genome, tuple(float(v) for v in data["controller"]))
+        return genome
+
+
+class ControlledBody:
+    """A body genome with a learned controller (a nested run's result): ``decode`` gives the
+    body driven by that controller, so replay and re-evaluation treat it like any genome."""
+
+    def __init__(self, genome: Any, controller: tuple[float, ...]) -> None:
+        self.genome = genome
+        self.controller = controller
+
+    def decode(self) -> Any:
+        import numpy as np
+
+        from gesp_evo.encodings.controller2d import apply_controller, body_without_controller
+
+        return apply_controller(body_without_controller(self.genome.decode()),
+                                np.asarray(self.controller, dtype=float))

@@ -87,42 +87,100 @@ def problem_class(task_type: str) -> type:
         raise UserError(f"task.type={task_type!r} is not available: {exc}") from None
 
 
-def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
-                  genome_factory: Any = None) -> Any:
-    """A learner from its config: CMA-ES over vectors, or the genome-based evolvers."""
-    if isinstance(cfg, C.CMAESConfig):
-        if n_params is None:
-            raise UserError("learner.type=cmaes needs a task with a parameter vector")
-        from gesp_evo.evolvers.cmaes import CMAES
+def _vector_start(x0: np.ndarray | None, n_params: int | None, what: str) -> list[float] | None:
+    if x0 is None:
+        return None
+    if n_params is not None and len(x0) != n_params:
+        raise UserError(f"{what}: needs {n_params} entries, got {len(x0)}")
+    return [float(v) for v in x0]
 
-        return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
-                     censoring=cfg.censoring, direction=direction)
-    if isinstance(cfg, C.NIPESConfig):
-        if n_params is None:
-            raise UserError("learner.type=nipes needs a task with a parameter vector")
-        if cfg.x0 is not None and len(cfg.x0) != n_params:
-            raise UserError(f"learner.x0: needs {n_params} entries, got {len(cfg.x0)}")
-        from gesp_evo.evolvers.nipes import NIPES
 
-        return NIPES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize, x0=cfg.x0,
-                     novelty_ratio=cfg.novelty_ratio, novelty_decrement=cfg.novelty_decrement,
-                     k=cfg.k, novelty_threshold=cfg.novelty_threshold,
-                     archive_adding_prob=cfg.archive_adding_prob,
-                     stagnation_length=cfg.stagnation_length,
-                     population_stagnation_threshold=cfg.population_stagnation_threshold,
-                     incr_pop=cfg.incr_pop, elitist_restart=cfg.elitist_restart,
-                     censoring=cfg.censoring, direction=direction)
+def _cmaes(cfg: C.CMAESConfig, n_params: int | None, rng: np.random.Generator, direction: str,
+           genome_factory: Any, x0: np.ndarray | None) -> Any:
+    if n_params is None:
+        raise UserError("learner.type=cmaes needs a task with a parameter vector")
+    from gesp_evo.evolvers.cmaes import CMAES
+
+    return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
+                 x0=_vector_start(x0, n_params, "learner.x0"), censoring=cfg.censoring,
+                 direction=direction)
+
+
+def _nipes(cfg: C.NIPESConfig, n_params: int | None, rng: np.random.Generator, direction: str,
+           genome_factory: Any, x0: np.ndarray | None) -> Any:
+    if n_params is None:
+        raise UserError("learner.type=nipes needs a task with a parameter vector")
+    start = _vector_start(x0, n_params, "learner.x0") if x0 is not None else cfg.x0
+    if start is not None and len(start) != n_params:
+        raise UserError(f"learner.x0: needs {n_params} entries, got {len(start)}")
+    from gesp_evo.evolvers.nipes import NIPES
+
+    return NIPES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize, x0=start,
+                 novelty_ratio=cfg.novelty_ratio, novelty_decrement=cfg.novelty_decrement,
+                 k=cfg.k, novelty_threshold=cfg.novelty_threshold,
+                 archive_adding_prob=cfg.archive_adding_prob,
+                 stagnation_length=cfg.stagnation_length,
+                 population_stagnation_threshold=cfg.population_stagnation_threshold,
+                 incr_pop=cfg.incr_pop, elitist_restart=cfg.elitist_restart,
+                 censoring=cfg.censoring, direction=direction)
+
+
+def _seeded_population(genome_factory: Any, rng: np.random.Generator, x0: np.ndarray | None,
+                       n: int) -> list[Any] | None:
+    """With a start vector (inheritance): the start itself and ``n - 1`` mutants of it."""
+    if x0 is None:
+        return None
+    first = genome_factory(rng)
+    from gesp_evo.encodings.vector import VectorGenome
+
+    if not isinstance(first, VectorGenome):
+        raise UserError("an inherited start needs a vector search space")
+    start = VectorGenome.of(x0, first.sigma)
+    return [start] + [start.mutate(rng) for _ in range(n - 1)]
+
+
+def _generational(cfg: C.GenerationalConfig, n_params: int | None, rng: np.random.Generator,
+                  direction: str, genome_factory: Any, x0: np.ndarray | None) -> Any:
     if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
-    if isinstance(cfg, C.GenerationalConfig):
-        from gesp_evo.evolvers.generational import GenerationalEA
+    from gesp_evo.evolvers.generational import GenerationalEA
 
-        return GenerationalEA(genome_factory, rng, population=cfg.population,
-                              tournament=cfg.tournament, censoring=cfg.censoring,
-                              direction=direction)
-    if isinstance(cfg, C.MuLambdaConfig):
-        from gesp_evo.evolvers.mu_lambda import MuPlusLambda
+    return GenerationalEA(genome_factory, rng, population=cfg.population,
+                          tournament=cfg.tournament, censoring=cfg.censoring, direction=direction,
+                          initial_population=_seeded_population(genome_factory, rng, x0,
+                                                                cfg.population))
 
-        return MuPlusLambda(genome_factory, rng, mu=cfg.mu, lambda_=cfg.lambda_,
-                            censoring=cfg.censoring, direction=direction)
-    raise UserError(f"learner.type: unknown learner {cfg!r}")
+
+def _mu_lambda(cfg: C.MuLambdaConfig, n_params: int | None, rng: np.random.Generator,
+               direction: str, genome_factory: Any, x0: np.ndarray | None) -> Any:
+    if genome_factory is None:
+        raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
+    from gesp_evo.evolvers.mu_lambda import MuPlusLambda
+
+    return MuPlusLambda(genome_factory, rng, mu=cfg.mu, lambda_=cfg.lambda_,
+                        censoring=cfg.censoring, direction=direction,
+                        initial_population=_seeded_population(genome_factory, rng, x0, cfg.mu))
+
+
+#: learner config model -> builder ``(cfg, n_params, rng, direction, genome_factory, x0)``
+LEARNERS: dict[type, Callable[..., Any]] = {
+    C.CMAESConfig: _cmaes,
+    C.NIPESConfig: _nipes,
+    C.GenerationalConfig: _generational,
+    C.MuLambdaConfig: _mu_lambda,
+}
+
+#: learners whose candidates are genomes (the ones that can evolve bodies in a nested run)
+GENOME_LEARNERS: tuple[type, ...] = (C.GenerationalConfig, C.MuLambdaConfig)
+
+
+def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
+                  genome_factory: Any = None, *, x0: np.ndarray | None = None) -> Any:
+    """A learner from its config: vector learners get ``n_params`` (and an optional start
+    ``x0``), genome learners a ``genome_factory`` (and ``x0`` as a seeded first population when
+    they search vectors)."""
+    try:
+        builder = LEARNERS[type(cfg)]
+    except KeyError:
+        raise UserError(f"learner.type: unknown learner {cfg!r}") from None
+    return builder(cfg, n_params, rng, direction, genome_factory, x0)

@@ -29,7 +29,7 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
                             f"{task.get('type')!r}")
         if best is None or "genome" not in best[1]:
             raise UserError(f"{p}: the run has no eligible best genome yet")
-        return genome_from_dict(best[1]["genome"]).decode(), task.get("terrain")
+        return _decoded(best[1]), task.get("terrain")
     if not p.is_file():
         raise UserError(f"replay source not found: {p}")
     try:
@@ -41,7 +41,7 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
     if isinstance(data, dict) and "kind" in data:
         return genome_from_dict(data).decode(), None
     if isinstance(data, dict) and "genome" in data:
-        return genome_from_dict(data["genome"]).decode(), None
+        return _decoded(data), None
     return BodySpec.from_dict(data), None
 
 
@@ -69,3 +69,15 @@ def show_arena(file: str | Path, out: str | Path | None = None) -> Path:
 
     target = Path(out) if out else Path(file).with_suffix(".png").name
     return Path(render_arena_png(file, target))
+
+
+def _decoded(data: dict) -> object:
+    """The body a stored candidate drives: a genome, or a nested run's body with its learned
+    controller."""
+    from gesp_evo.encodings import genome_from_dict
+    from gesp_evo.experiment.problems_modular2d import ControlledBody
+
+    genome = genome_from_dict(data["genome"])
+    if data.get("controller") is not None:
+        return ControlledBody(genome, tuple(float(v) for v in data["controller"])).decode()
+    return genome.decode()

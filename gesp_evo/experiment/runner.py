@@ -7,6 +7,12 @@ evaluation in submission order. That is what makes a seed give identical results
 of workers; ``stopper_sync: 1`` updates GESP's reference after every evaluation, as the original
 sequential experiments did. Seeds: ``SeedSequence(seed, spawn_key=(0,))`` drives the learner and
 ``SeedSequence(seed, spawn_key=(1, generation, index))`` each evaluation's environment.
+
+The loop itself is ``gesp_evo.experiment.loop.drive``; this module adds the store, the budget,
+progress and resume around it. A nested run (``nested:`` in the config) drives the same loop over
+body genomes, each "evaluation" being a body's whole inner run (``gesp_evo.experiment.nested``);
+finished bodies are staged in the store at once, so a run killed mid-generation re-runs only the
+bodies that had not finished.
 """
 
 from __future__ import annotations
@@ -21,12 +27,19 @@ from typing import Any
 import numpy as np
 
 from gesp_evo.experiment import config as C
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.executors import make_executor
+from gesp_evo.experiment.loop import Generation, drive, gesps
+from gesp_evo.experiment.nested import (
+    INNER_ROOT,
+    RETRAIN_ROOT,
+    BodyTask,
+    evaluation_from_json,
+    evaluation_to_json,
+)
 from gesp_evo.experiment.problems import EvalTask, get_problem
 from gesp_evo.experiment.registry import build_learner, build_stopper, stopper_label
 from gesp_evo.experiment.store import Store
-from gesp_evo.stopping import GESP, AnyOf, Stopper
+from gesp_evo.stopping import NeverStop, Stopper
 
 log = logging.getLogger(__name__)
 
@@ -42,14 +55,6 @@ def eval_seed(seed: int, generation: int, index: int) -> int:
 
 def learner_rng(seed: int) -> np.random.Generator:
     return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(0,))))
-
-
-def _gesps(stopper: Stopper) -> list[GESP]:
-    if isinstance(stopper, GESP):
-        return [stopper]
-    if isinstance(stopper, AnyOf):
-        return [g for s in stopper.stoppers for g in _gesps(s)]
-    return []
 
 
 @dataclass
@@ -91,6 +96,21 @@ class _Progress:
             self._bar.stop()
 
 
+def run_label(cfg: C.ExperimentConfig) -> str:
+    """The stopper label of a run: the evaluation stopper's, plus the body stopper's in a
+    two-level nested run (``gesp+body_gesp``)."""
+    label = stopper_label(cfg.stopper)
+    if cfg.nested is not None and cfg.nested.body_stopper is not None:
+        label += "+body_" + stopper_label(cfg.nested.body_stopper)
+    return label
+
+
+def _body_key(genome: Any) -> str:
+    import json
+
+    return json.dumps(genome.to_dict(), sort_keys=True)
+
+
 def run_experiment(
     cfg: C.ExperimentConfig,
     raw: dict[str, Any],
@@ -107,9 +127,18 @@ def run_experiment(
     problem = get_problem(task, direction)
     sign = 1.0 if direction == "maximize" else -1.0
     rng = learner_rng(cfg.seed)
-    learner = build_learner(cfg.learner, problem.n_params, rng, direction, problem.genome_factory)
-    stopper = build_stopper(cfg.stopper, problem.t_max, direction)
-    label = stopper_label(cfg.stopper)
+    nested = cfg.nested
+    stopper: Stopper
+    if nested is None:
+        learner = build_learner(cfg.learner, problem.n_params, rng, direction,
+                                problem.genome_factory)
+        stopper = build_stopper(cfg.stopper, problem.t_max, direction)
+    else:
+        learner = build_learner(cfg.learner, None, rng, direction, problem.genome_factory)
+        stopper = (NeverStop(direction) if nested.body_stopper is None else
+                   build_stopper(nested.body_stopper, int(nested.budget.evaluations or 0),
+                                 direction))
+    label = run_label(cfg)
 
     # the executor first: a missing extra or a bad address must fail before anything is written
     executor = make_executor(cfg.executor.type, cfg.executor.workers, cfg.executor.address)
@@ -122,22 +151,25 @@ def run_experiment(
         if resume:
             store = Store.open(out)
             ck = store.last_checkpoint()
-            if ck is None:
-                raise UserError(f"{store.path}: no checkpoint to resume from")
-            last_gen, state = ck
-            store.truncate_after(last_gen)
-            learner.load_state_dict(state["learner"])
-            stopper.load_state_dict(state["stopper"])
-            generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
-            wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
+            if ck is None:  # killed inside the first checkpointed stretch: start over, same store
+                store.truncate_after(-1)
+                log.info("resuming %s from the start (no checkpoint yet)", out)
+            else:
+                last_gen, state = ck
+                store.truncate_after(last_gen)
+                learner.load_state_dict(state["learner"])
+                stopper.load_state_dict(state["stopper"])
+                generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
+                wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
+                log.info("resuming %s at generation %d", out, generation)
             store.set_meta(status="running")
-            log.info("resuming %s at generation %d", out, generation)
         else:
             store = Store.create(out, {
                 "config": cfg.model_dump(mode="json", by_alias=True), "raw_config": raw,
                 "labels": labels or {"stopper": label}, "stopper_label": label,
                 "name": cfg.name, "seed": cfg.seed, "t_max": problem.t_max,
                 "budget_steps": cfg.budget.steps, "direction": direction,
+                "nested": nested is not None,
             })
     except BaseException:
         executor.close()
@@ -167,63 +199,128 @@ def run_experiment(
         )
 
     keep_curves = cfg.output.keep_curves
-    need_curves = bool(_gesps(stopper))
+    sync: int | None
+    if nested is None:
+        need_curves = bool(gesps(stopper)) or keep_curves
+
+        def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
+            return EvalTask(task, direction, cand, frozen, eval_seed(cfg.seed, g, i),
+                            keep_curve=need_curves)
+
+        evaluate: Any = executor.map
+        sync = cfg.stopper_sync
+    else:
+        nested_data = nested.model_dump(mode="json", by_alias=True)
+        stopper_data = cfg.stopper.model_dump(mode="json", by_alias=True)
+        two_level = nested.body_stopper is not None
+        #: body key -> (joint paths, best controller): where a child body's controller starts
+        controllers: dict[str, tuple[Any, list[float]]] = {}
+        if nested.init == "inherit":
+            for row in store.bodies():
+                if row["controller"] is not None:
+                    g = problem.from_json({"genome": row["genome"]})
+                    controllers[_body_key(g)] = (row["genome"], row["controller"])
+
+        def inherited(cand: Any, i: int) -> list[float] | None:
+            if nested.init != "inherit":
+                return None
+            parent = learner.parent_of(i)
+            if parent is None:
+                return None
+            found = controllers.get(_body_key(parent))
+            if found is None:
+                return None
+            from gesp_evo.encodings.controller2d import inherit_controller
+
+            parent_space = problem.controller_space(problem.decode_body(parent))
+            child_space = problem.controller_space(problem.decode_body(cand))
+            return [float(v) for v in inherit_controller(parent_space, found[1], child_space)]
+
+        def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
+            return BodyTask(task, direction, cand, nested_data, stopper_data,
+                            frozen if two_level else None, cfg.seed, (INNER_ROOT, g, i),
+                            init=inherited(cand, i), sync=cfg.stopper_sync)
+
+        def evaluate(tasks: list[BodyTask]) -> list[Any]:
+            g = tasks[0].key[1]
+            staged = store.staged_bodies(g)
+            results: dict[int, Any] = {}
+            todo = []
+            for k, t in enumerate(tasks):
+                if t.key[2] in staged:
+                    results[k] = evaluation_from_json(staged[t.key[2]])
+                else:
+                    todo.append(k)
+            for j, ev in executor.completed([tasks[k] for k in todo]):
+                k = todo[j]
+                text = evaluation_to_json(ev)
+                store.stage_body(g, tasks[k].key[2], text)
+                results[k] = evaluation_from_json(text)  # one path for fresh and staged bodies
+            return [results[k] for k in range(len(tasks))]
+
+        sync = nested.body_stopper_sync
+
+    def stored(cand: Any, ev: Any) -> Any:
+        """The JSON kept for a candidate: a nested body carries its learned controller."""
+        if nested is not None and ev.extra.get("controller") is not None:
+            from gesp_evo.experiment.problems_modular2d import ControlledBody
+
+            return problem.to_json(ControlledBody(cand, tuple(ev.extra["controller"])))
+        return problem.to_json(cand)
+
+    def on_generation(gen: Generation) -> None:
+        nonlocal used_steps, n_evals, best_fitness, generation
+        rows, bests, refs = [], [], []
+        gen_best: tuple[int, float] | None = None
+        for i, (cand, ev) in enumerate(zip(gen.candidates, gen.evaluations, strict=True)):
+            used_steps += ev.steps
+            n_evals += 1
+            row: dict[str, Any] = {"idx": i, "evaluation": ev, "cum_steps": used_steps}
+            if nested is not None:
+                row["body"] = {"genome": cand.to_dict()}
+                if ev.extra.get("controller") is not None:
+                    controllers[_body_key(cand)] = (cand.to_dict(), ev.extra["controller"])
+            ok = ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness)
+            if ok and (gen_best is None or sign * ev.fitness > sign * gen_best[1]):
+                gen_best = (i, ev.fitness)
+            if ok and (best_fitness is None or sign * ev.fitness > sign * best_fitness):
+                best_fitness = float(ev.fitness)
+                bests.append({"idx": i, "cum_steps": used_steps, "fitness": ev.fitness})
+                row["genome"] = stored(cand, ev)
+            if gen.reference_changed[i]:
+                refs.append({"idx": i, "fitness": ev.fitness, "curve": ev.curve})
+            rows.append(row)
+        if gen_best is not None and "genome" not in rows[gen_best[0]]:
+            i = gen_best[0]
+            rows[i]["genome"] = stored(gen.candidates[i], gen.evaluations[i])
+        reevals = []
+        if cfg.reevaluate.each_generation and gen_best is not None:
+            i = gen_best[0]
+            cand = problem.from_json(rows[i]["genome"])
+            ev = problem.reevaluate(cand, REEVAL_SEED_BASE)
+            reevals.append({"idx": i, "kind": "generation_best", "episode": 0,
+                            "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
+        checkpoint = None
+        if (gen.index + 1) % cfg.output.checkpoint_every == 0:
+            checkpoint = {
+                "learner": learner.state_dict(), "stopper": stopper.state_dict(),
+                "evaluations": n_evals, "steps": used_steps, "wall_seconds": wall(),
+                "best_fitness": best_fitness,
+            }
+        store.write_generation(gen.index, rows, bests, refs, reevals, checkpoint,
+                               keep_curves=keep_curves or nested is not None)
+        stopped = sum(ev.outcome == "stopped" for ev in gen.evaluations)
+        generation = gen.index + 1
+        done_amount = {"steps": used_steps, "evals": n_evals, "gens": generation}.get(unit, wall())
+        what = "bodies stopped" if nested is not None else "stopped"
+        bar.update(min(done_amount, total), f"gen {gen.index}  best {best_fitness}  "
+                   f"{what} {stopped}/{len(gen.evaluations)}")
+
     try:
-        while not exhausted() and not getattr(learner, "done", False):
-            candidates = learner.ask()
-            seeds = [eval_seed(cfg.seed, generation, i) for i in range(len(candidates))]
-            sync = cfg.stopper_sync or len(candidates)
-            evaluations = []
-            updates = []  # (index, reference changed) in submission order
-            for lo in range(0, len(candidates), sync):
-                frozen = stopper.frozen()
-                chunk = [EvalTask(task, direction, candidates[i], frozen, seeds[i],
-                                  keep_curve=need_curves or keep_curves)
-                         for i in range(lo, min(lo + sync, len(candidates)))]
-                for ev in executor.map(chunk):
-                    before = [g.reference_final for g in _gesps(stopper)]
-                    stopper.end(ev)
-                    updates.append(before != [g.reference_final for g in _gesps(stopper)])
-                    evaluations.append(ev)
-            rows, bests, refs = [], [], []
-            gen_best: tuple[int, float] | None = None
-            for i, (cand, ev) in enumerate(zip(candidates, evaluations, strict=True)):
-                used_steps += ev.steps
-                n_evals += 1
-                row: dict[str, Any] = {"idx": i, "evaluation": ev, "cum_steps": used_steps}
-                ok = ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness)
-                if ok and (gen_best is None or sign * ev.fitness > sign * gen_best[1]):
-                    gen_best = (i, ev.fitness)
-                if ok and (best_fitness is None or sign * ev.fitness > sign * best_fitness):
-                    best_fitness = float(ev.fitness)
-                    bests.append({"idx": i, "cum_steps": used_steps, "fitness": ev.fitness})
-                    row["genome"] = problem.to_json(cand)
-                if updates[i]:
-                    refs.append({"idx": i, "fitness": ev.fitness, "curve": ev.curve})
-                rows.append(row)
-            if gen_best is not None and "genome" not in rows[gen_best[0]]:
-                rows[gen_best[0]]["genome"] = problem.to_json(candidates[gen_best[0]])
-            learner.tell(candidates, evaluations)
-            reevals = []
-            if cfg.reevaluate.each_generation and gen_best is not None:
-                ev = problem.reevaluate(candidates[gen_best[0]], REEVAL_SEED_BASE)
-                reevals.append({"idx": gen_best[0], "kind": "generation_best", "episode": 0,
-                                "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
-            checkpoint = None
-            if (generation + 1) % cfg.output.checkpoint_every == 0:
-                checkpoint = {
-                    "learner": learner.state_dict(), "stopper": stopper.state_dict(),
-                    "evaluations": n_evals, "steps": used_steps, "wall_seconds": wall(),
-                    "best_fitness": best_fitness,
-                }
-            store.write_generation(generation, rows, bests, refs, reevals, checkpoint,
-                                   keep_curves=keep_curves)
-            stopped = sum(ev.outcome == "stopped" for ev in evaluations)
-            done_amount = {"steps": used_steps, "evals": n_evals, "gens": generation + 1}.get(
-                unit, wall())
-            bar.update(min(done_amount, total), f"gen {generation}  best {best_fitness}  "
-                       f"stopped {stopped}/{len(evaluations)}")
-            generation += 1
+        generation = drive(learner, stopper, make_task, evaluate, exhausted=exhausted,
+                           on_generation=on_generation, start_generation=generation, sync=sync)
+        if nested is not None and nested.retrain is not None and not store.retrain():
+            store.write_retrain(_retrain(cfg, task, store, executor, sign))
         final_rows = []
         if cfg.reevaluate.final_episodes and (bg := store.best_genome()) is not None:
             cand = problem.from_json(bg[1])
@@ -242,3 +339,31 @@ def run_experiment(
         executor.close()
         store.close()
     return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall())
+
+
+def _retrain(cfg: C.ExperimentConfig, task: dict[str, Any], store: Store, executor: Any,
+             sign: float) -> list[dict[str, Any]]:
+    """Two-phase option: learn the best bodies again, longer and with no stopping."""
+    from gesp_evo.encodings import genome_from_dict
+
+    nested = cfg.nested
+    assert nested is not None and nested.retrain is not None
+    bodies = [b for b in store.bodies()
+              if b["eligible"] and b["outcome"] != "failed" and math.isfinite(b["fitness"])]
+    bodies.sort(key=lambda b: (-sign * b["fitness"], b["evaluation_id"]))
+    chosen = bodies[: nested.retrain.best]
+    phase2 = nested.model_copy(update={
+        "budget": C.InnerBudgetConfig(evaluations=nested.retrain.evaluations),
+        "body_stopper": None, "retrain": None,
+    }).model_dump(mode="json", by_alias=True)
+    never = {"type": "never"}
+    tasks = [BodyTask(task, cfg.direction, genome_from_dict(b["genome"]), phase2, never, None,
+                      cfg.seed, (RETRAIN_ROOT, rank), sync=cfg.stopper_sync)
+             for rank, b in enumerate(chosen)]
+    rows = []
+    for rank, (b, ev) in enumerate(zip(chosen, executor.map(tasks), strict=True)):
+        rows.append({"rank": rank, "evaluation_id": b["evaluation_id"], "first_fitness": b["fitness"],
+                     "fitness": ev.fitness, "steps": ev.steps,
+                     "inner_evaluations": ev.extra.get("inner_evaluations", 0),
+                     "controller": ev.extra.get("controller"), "learning_curve": ev.curve})
+    return rows

@@ -9,6 +9,11 @@ Tables:
     reference       every change of GESP's reference curve (float32 blob)
     reevaluations   no-stopping re-evaluations (each generation's best, the final best)
     checkpoints     learner/stopper/counter state after the last checkpointed generation (JSON)
+    bodies          nested runs: one row per body (linked to its row in evaluations): genome,
+                    learned controller, inner evaluation count, learning curve
+    inner_evaluations  nested runs: every inner evaluation, linked to its body
+    staged_bodies   nested runs: bodies finished in a generation not yet written (resume input)
+    retrain         nested runs: the two-phase retraining of the best bodies
 
 Each generation is written in one transaction, so a crash leaves the file at a generation
 boundary, which is where ``resume`` continues from.
@@ -58,7 +63,31 @@ CREATE TABLE IF NOT EXISTS reevaluations (
     genome_id INTEGER NOT NULL
 );
 CREATE TABLE IF NOT EXISTS checkpoints (generation INTEGER PRIMARY KEY, state TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS bodies (
+    evaluation_id INTEGER PRIMARY KEY, generation INTEGER NOT NULL, idx INTEGER NOT NULL,
+    inner_evaluations INTEGER NOT NULL, genome TEXT NOT NULL, controller TEXT,
+    learning_curve BLOB
+);
+CREATE TABLE IF NOT EXISTS inner_evaluations (
+    body_id INTEGER NOT NULL, inner_generation INTEGER NOT NULL, idx INTEGER NOT NULL,
+    fitness REAL NOT NULL, steps INTEGER NOT NULL, outcome TEXT NOT NULL, stopped_by TEXT,
+    eligible INTEGER NOT NULL
+);
+CREATE TABLE IF NOT EXISTS staged_bodies (
+    generation INTEGER NOT NULL, idx INTEGER NOT NULL, data TEXT NOT NULL,
+    PRIMARY KEY (generation, idx)
+);
+CREATE TABLE IF NOT EXISTS retrain (
+    rank INTEGER PRIMARY KEY, evaluation_id INTEGER NOT NULL, first_fitness REAL NOT NULL,
+    fitness REAL NOT NULL, steps INTEGER NOT NULL, inner_evaluations INTEGER NOT NULL,
+    controller TEXT, learning_curve BLOB
+);
 """
+
+#: Version of the tables above. 1: flat runs only (no ``schema_version`` in meta); 2: adds the
+#: nested tables (bodies, inner_evaluations, staged_bodies, retrain). A version-1 file is read
+#: as it is (its nested tables are created empty); a newer version than this code is refused.
+SCHEMA_VERSION = 2
 
 DB_NAME = "run.db"
 
@@ -93,6 +122,7 @@ class Store:
             conn.executemany(
                 "INSERT INTO meta (key, value) VALUES (?, ?)",
                 [(k, json.dumps(v)) for k, v in {**meta, "status": "running",
+                                                 "schema_version": SCHEMA_VERSION,
                                                  "started": time.time()}.items()],
             )
         return cls(path, conn)
@@ -106,10 +136,16 @@ class Store:
             raise UserError(f"no run store at {p}")
         conn = sqlite3.connect(p)
         try:
-            conn.execute("SELECT 1 FROM meta LIMIT 1")
+            row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
         except sqlite3.DatabaseError:
             conn.close()
             raise UserError(f"{p} is not a gesp-evo run store") from None
+        version = 1 if row is None else json.loads(row[0])
+        if not isinstance(version, int) or version > SCHEMA_VERSION:
+            conn.close()
+            raise UserError(f"{p}: store schema version {version!r} is newer than this gesp-evo "
+                            f"reads ({SCHEMA_VERSION}); upgrade gesp-evo to open it")
+        conn.executescript(SCHEMA)  # a version-1 file gains the (empty) nested tables
         return cls(p, conn)
 
     def close(self) -> None:
@@ -163,6 +199,26 @@ class Store:
                 ids[row["idx"]] = int(cur.lastrowid)
                 if gid is not None:
                     gids[row["idx"]] = gid
+            for row in rows:
+                body = row.get("body")
+                if body is None:
+                    continue
+                ev = row["evaluation"]
+                bid = ids[row["idx"]]
+                self.conn.execute(
+                    "INSERT INTO bodies (evaluation_id, generation, idx, inner_evaluations, genome,"
+                    " controller, learning_curve) VALUES (?, ?, ?, ?, ?, ?, ?)",
+                    (bid, generation, row["idx"], int(ev.extra.get("inner_evaluations", 0)),
+                     json.dumps(body["genome"]), json.dumps(ev.extra.get("controller")),
+                     None if ev.curve is None else np.asarray(ev.curve, dtype=np.float64).tobytes()),
+                )
+                self.conn.executemany(
+                    "INSERT INTO inner_evaluations (body_id, inner_generation, idx, fitness, steps,"
+                    " outcome, stopped_by, eligible) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                    [(bid, r["generation"], r["idx"], r["fitness"], r["steps"], r["outcome"],
+                      r["stopped_by"], int(r["eligible"])) for r in ev.extra.get("inner", [])],
+                )
+            self.conn.execute("DELETE FROM staged_bodies WHERE generation <= ?", (generation,))
             for b in best:
                 self.conn.execute(
                     "INSERT INTO best (evaluation_id, generation, cum_steps, fitness, genome_id)"
@@ -242,8 +298,80 @@ class Store:
         return None if row is None else (int(row[0]), json.loads(row[1]))
 
     def truncate_after(self, generation: int) -> None:
-        """Drop everything written after ``generation`` (a generation that never checkpointed)."""
+        """Drop everything written after ``generation`` (a generation that never checkpointed),
+        and the genomes and inner evaluations only those rows referred to. Bodies staged for the
+        generation right after it stay: they are exactly what its re-run would compute."""
         with self.conn:
-            for table in ("evaluations", "best", "reference", "reevaluations", "checkpoints"):
+            for table in ("evaluations", "best", "reference", "reevaluations", "checkpoints",
+                          "bodies"):
                 self.conn.execute(f"DELETE FROM {table} WHERE generation > ?", (generation,))
             self.conn.execute("DELETE FROM reevaluations WHERE kind = 'final'")
+            self.conn.execute("DELETE FROM retrain")
+            self.conn.execute("DELETE FROM staged_bodies WHERE generation > ?", (generation + 1,))
+            self.conn.execute("DELETE FROM inner_evaluations WHERE body_id NOT IN"
+                              " (SELECT id FROM evaluations)")
+            self.conn.execute(
+                "DELETE FROM genomes WHERE id NOT IN (SELECT genome_id FROM evaluations WHERE"
+                " genome_id IS NOT NULL) AND id NOT IN (SELECT genome_id FROM best) AND id NOT IN"
+                " (SELECT genome_id FROM reevaluations)")
+
+    # -- nested runs -------------------------------------------------------------------------
+    def stage_body(self, generation: int, idx: int, data: str) -> None:
+        """Keep a finished body at once (its own transaction): a run killed mid-generation
+        then loses no finished body."""
+        with self.conn:
+            self.conn.execute("INSERT OR REPLACE INTO staged_bodies (generation, idx, data)"
+                              " VALUES (?, ?, ?)", (generation, idx, data))
+
+    def staged_bodies(self, generation: int) -> dict[int, str]:
+        return dict(self.conn.execute(
+            "SELECT idx, data FROM staged_bodies WHERE generation = ?", (generation,)))
+
+    def bodies(self) -> list[dict[str, Any]]:
+        """Every body of a nested run with its evaluation's columns, in order."""
+        q = ("SELECT b.evaluation_id, b.generation, b.idx, b.inner_evaluations, b.genome,"
+             " b.controller, b.learning_curve, e.fitness, e.steps, e.cum_steps, e.outcome,"
+             " e.stopped_by, e.eligible FROM bodies b JOIN evaluations e ON e.id = b.evaluation_id"
+             " ORDER BY b.evaluation_id")
+        keys = ("evaluation_id", "generation", "idx", "inner_evaluations", "genome", "controller",
+                "learning_curve", "fitness", "steps", "cum_steps", "outcome", "stopped_by",
+                "eligible")
+        out = []
+        for r in self.conn.execute(q):
+            d = dict(zip(keys, r, strict=True))
+            d["genome"] = json.loads(d["genome"])
+            d["controller"] = json.loads(d["controller"]) if d["controller"] else None
+            lc = d["learning_curve"]  # float64: the values the outer stopper compared
+            d["learning_curve"] = None if lc is None else np.frombuffer(lc, dtype=np.float64)
+            d["eligible"] = bool(d["eligible"])
+            out.append(d)
+        return out
+
+    def inner_evaluations(self) -> dict[str, np.ndarray]:
+        cols = ["body_id", "inner_generation", "idx", "fitness", "steps", "outcome", "stopped_by",
+                "eligible"]
+        rows = self.conn.execute(
+            f"SELECT {', '.join(cols)} FROM inner_evaluations ORDER BY rowid").fetchall()
+        out: dict[str, np.ndarray] = {}
+        for i, c in enumerate(cols):
+            vals = [r[i] for r in rows]
+            dtype: Any = object if c in ("outcome", "stopped_by") else (
+                np.float64 if c == "fitness" else np.int64)
+            out[c] = np.array(vals, dtype=dtype)
+        return out
+
+    def write_retrain(self, rows: Sequence[dict[str, Any]]) -> None:
+        with self.conn:
+            self.conn.execute("DELETE FROM retrain")
+            self.conn.executemany(
+                "INSERT INTO retrain (rank, evaluation_id, first_fitness, fitness, steps,"
+                " inner_evaluations, controller, learning_curve) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                [(r["rank"], r["evaluation_id"], r["first_fitness"], r["fitness"], r["steps"],
+                  r["inner_evaluations"], json.dumps(r["controller"]), _blob(r["learning_curve"]))
+                 for r in rows],
+            )
+
+    def retrain(self) -> list[dict[str, Any]]:
+        keys = ("rank", "evaluation_id", "first_fitness", "fitness", "steps", "inner_evaluations")
+        return [dict(zip(keys, r, strict=True)) for r in self.conn.execute(
+            f"SELECT {', '.join(keys)} FROM retrain ORDER BY rank")]

@@ -27,6 +27,7 @@ Minimisation is handled by negating ``f`` internally, so everything above reads 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from typing import Any, Literal
@@ -170,8 +171,12 @@ class GESP(Stopper):
         return None if self._ref is None else self._s * self._ref_final
 
     def frozen(self) -> GESP:
-        clone = super().frozen()
-        assert isinstance(clone, GESP)
+        """A worker's view: it shares the reference list (``end`` replaces ``_ref`` with a new
+        list and never writes into the old one, so sharing is safe) and owns a fresh scratch
+        curve. No copy of the reference: freezing costs one allocation of ``t_max`` floats,
+        far below the cost of even a short evaluation."""
+        clone = copy.copy(self)
+        clone._cur = [0.0] * (self.t_max + 1)
         clone._frozen = True
         return clone
 

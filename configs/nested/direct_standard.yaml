@@ -1,0 +1,20 @@
+# Nested morphology evolution, direct bodies on the paper's rough terrain.
+# Outer: (mu + lambda) over body genomes. Inner: a fresh CMA-ES per body learns its
+# oscillators (4 per joint), 40 inner evaluations per body.
+# Standard: every inner evaluation runs its 4800 frames (or until the creature falls back past x = 0).
+name: nested_direct_standard
+seed: 2
+task:
+  type: modular2d
+  terrain: rough_seed4
+  t_max: 4800
+  reeval_t_max: 10000
+  genome: {type: direct}
+learner: {type: mu_lambda, mu: 5, lambda: 10}
+stopper: {type: never}
+stopper_sync: 1
+nested:
+  learner: {type: cmaes, sigma0: 0.5, popsize: 8}
+  budget: {evaluations: 40}
+budget: {steps: 20000000}
+reevaluate: {final_episodes: 1}

@@ -1,0 +1,249 @@
+"""Nested morphology evolution: bodies outside, a learned controller inside, stopping at both
+levels. Small budgets on the 2D world (a few seconds each)."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gesp_evo.cli import main
+from gesp_evo.experiment import loop
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.experiment.store import Store
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"
+
+#: a tiny nested run: 2 outer generations of 4 bodies, 6 inner evaluations each
+TINY = {
+    "learner.mu": 2, "learner.lambda": 4, "nested.learner.popsize": 3,
+    "nested.budget.evaluations": 6, "nested.body_stopper.grace_fraction": 0.34,
+    "task.t_max": 600, "stopper.t_grace": 60, "budget.generations": 2,
+    "budget.steps": 10_000_000, "reevaluate.final_episodes": 0,
+}
+
+
+def tiny(**extra: object) -> dict[str, object]:
+    return {**TINY, **extra}
+
+
+def dump(db: Path) -> dict[str, list[tuple]]:
+    """Every table that records results, wall times left out (they are the only non-result)."""
+    conn = sqlite3.connect(db)
+    try:
+        out = {
+            "evaluations": conn.execute(
+                "SELECT generation, idx, fitness, steps, cum_steps, outcome, stopped_by, eligible,"
+                " genome_id FROM evaluations ORDER BY id").fetchall(),
+            "bodies": conn.execute(
+                "SELECT evaluation_id, generation, idx, inner_evaluations, genome, controller,"
+                " learning_curve FROM bodies ORDER BY evaluation_id").fetchall(),
+            "inner": conn.execute("SELECT * FROM inner_evaluations ORDER BY rowid").fetchall(),
+            "genomes": conn.execute("SELECT * FROM genomes ORDER BY id").fetchall(),
+            "best": conn.execute("SELECT * FROM best ORDER BY rowid").fetchall(),
+            "reference": conn.execute("SELECT * FROM reference ORDER BY rowid").fetchall(),
+            "staged": conn.execute("SELECT * FROM staged_bodies").fetchall(),
+        }
+    finally:
+        conn.close()
+    return out
+
+
+def run(tmp_path: Path, name: str, **over: object) -> Path:
+    cfg, raw = load_experiment(TWO_LEVEL, tiny(**over))
+    run_experiment(cfg, raw, tmp_path / name, progress=False)
+    return tmp_path / name / "run.db"
+
+
+def test_the_inner_loop_and_the_flat_experiment_are_the_same_function(tmp_path, monkeypatch):
+    seen: list[str] = []
+    real = loop.run_generation
+
+    def spy(learner, *args, **kwargs):
+        seen.append(type(learner).__name__)
+        return real(learner, *args, **kwargs)
+
+    monkeypatch.setattr(loop, "run_generation", spy)
+    run(tmp_path, "nested")
+    assert "MuPlusLambda" in seen and "CMAES" in seen  # outer bodies, inner controllers
+    seen.clear()
+    flat = ROOT / "configs" / "classic" / "pendulum_gesp.yaml"
+    cfg, raw = load_experiment(flat, {"budget.steps": 2000})
+    run_experiment(cfg, raw, tmp_path / "flat", progress=False)
+    assert seen and set(seen) == {"CMAES"}
+
+
+def test_bodies_record_whole_inner_runs_and_a_stopped_body_is_never_best(tmp_path):
+    db = run(tmp_path, "a")
+    s = Store.open(db)
+    bodies, ev, inner = s.bodies(), s.evaluations(), s.inner_evaluations()
+    best = s.best_genome()
+    s.close()
+    assert len(bodies) == len(ev["fitness"]) == 2 + 4  # mu initial bodies, then lambda
+    for b in bodies:
+        mine = inner["body_id"] == b["evaluation_id"]
+        assert mine.sum() == b["inner_evaluations"] == len(b["learning_curve"])
+        assert inner["steps"][mine].sum() == b["steps"]  # compute = every inner evaluation
+        # the learning curve is the best eligible inner fitness so far
+        ok = inner["eligible"][mine].astype(bool) & (inner["outcome"][mine] != "failed")
+        f = np.where(ok, inner["fitness"][mine], -np.inf)
+        assert np.array_equal(np.maximum.accumulate(f), b["learning_curve"])
+        if b["outcome"] == "completed":
+            assert b["inner_evaluations"] == 6
+    stopped = [b for b in bodies if b["outcome"] == "stopped"]
+    assert stopped, "the two-level stopper should halt some body at this budget"
+    assert not any(b["eligible"] for b in stopped)
+    eligible = [b["fitness"] for b in bodies if b["eligible"]]
+    assert best is not None and best[0] == max(eligible)
+    assert "controller" in best[1]  # the best body is stored with its learned controller
+
+
+def _recompute_two_level(bodies: list[dict], grace: int, t_max: int) -> list[int | None]:
+    """An independent GESP (paper rule, Modification 1) over learning curves: the step at
+    which each body should have been stopped (None: never). The reference is frozen for a
+    whole outer generation and updated afterwards in order."""
+    ref: np.ndarray | None = None
+    ref_final = -math.inf
+    decisions: list[int | None] = []
+    by_gen: dict[int, list[dict]] = {}
+    for b in bodies:
+        by_gen.setdefault(b["generation"], []).append(b)
+    for g in sorted(by_gen):
+        frozen = ref
+        for b in by_gen[g]:
+            c = np.concatenate([[0.0], b["learning_curve"]])
+            stop = None
+            if frozen is not None:
+                for t in range(grace + 1, len(c)):
+                    if max(c[t], c[t - grace]) < min(frozen[t], frozen[t - grace]):
+                        stop = t
+                        break
+            decisions.append(stop)
+        for b, stop in zip(by_gen[g], decisions[-len(by_gen[g]):], strict=True):
+            c = b["learning_curve"]
+            if stop is None and b["outcome"] != "failed" and c[-1] > ref_final:
+                held = np.concatenate([[c[0]], c, np.full(t_max - len(c), c[-1])])
+                ref, ref_final = held, c[-1]
+    return decisions
+
+
+def test_two_level_gesp_decisions_equal_an_independent_recomputation(tmp_path):
+    db = run(tmp_path, "a", **{"budget.generations": 4})
+    s = Store.open(db)
+    bodies = s.bodies()
+    s.close()
+    grace = round(0.34 * 6)
+    decisions = _recompute_two_level(bodies, grace, 6)
+    assert any(d is not None for d in decisions) and any(d is None for d in decisions)
+    for b, d in zip(bodies, decisions, strict=True):
+        if d is None:
+            assert b["outcome"] != "stopped", b
+        else:
+            assert b["outcome"] == "stopped" and b["inner_evaluations"] == d, (b, d)
+
+
+def test_same_store_for_serial_process_and_ray(tmp_path):
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    serial = dump(run(tmp_path, "serial"))
+    procs = dump(run(tmp_path, "process", **{"executor.type": "process", "executor.workers": 2}))
+    ray = dump(run(tmp_path, "ray", **{"executor.type": "ray", "executor.workers": 2}))
+    assert serial["bodies"] and serial["inner"]
+    assert serial == procs
+    assert serial == ray
+
+
+def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_store(tmp_path):
+    over = tiny(**{"budget.generations": 3})
+    cfg, raw = load_experiment(TWO_LEVEL, over)
+    run_experiment(cfg, raw, tmp_path / "full", progress=False)
+    args = [sys.executable, "-m", "gesp_evo.cli", "run", str(TWO_LEVEL), "--out",
+            str(tmp_path / "cut"), "--quiet"]
+    for k, v in over.items():
+        args += ["--set", f"{k}={v}"]
+    db = tmp_path / "cut" / "run.db"
+    for target in (0, 1):  # inside the first generation (no checkpoint yet), then a later one
+        if target == 1:
+            args = [sys.executable, "-m", "gesp_evo.cli", "resume", str(tmp_path / "cut"),
+                    "--quiet"]
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 120
+        killed = False
+        while time.monotonic() < deadline and proc.poll() is None:
+            if db.exists():
+                try:
+                    conn = sqlite3.connect(db, timeout=0.1)
+                    n = conn.execute("SELECT COUNT(*) FROM staged_bodies WHERE generation = ?",
+                                     (target,)).fetchone()[0]
+                    conn.close()
+                except sqlite3.Error:
+                    n = 0
+                if n >= 1:
+                    proc.send_signal(signal.SIGKILL)
+                    proc.wait()
+                    killed = True
+                    break
+            time.sleep(0.02)
+        assert killed, f"the run ended before a body of generation {target} was staged"
+    conn = sqlite3.connect(db)
+    assert conn.execute("SELECT COUNT(*) FROM staged_bodies").fetchone()[0] >= 1
+    conn.close()
+    assert main(["resume", str(tmp_path / "cut"), "--quiet"]) == 0
+    assert dump(db) == dump(tmp_path / "full" / "run.db")
+    assert dump(db)["staged"] == []
+
+
+def test_a_genome_class_registered_in_a_test_is_usable_from_a_config(tmp_path, monkeypatch):
+    from gesp_evo.encodings import GENOMES, DirectGenome
+
+    class TinyDirect(DirectGenome):
+        kind = "tiny_direct"
+
+    monkeypatch.setitem(GENOMES, "tiny_direct", TinyDirect)
+    cfg, raw = load_experiment(ROOT / "configs" / "modular2d" / "direct_gesp.yaml",
+                               {"task.genome.type": "tiny_direct", "budget.steps": 3000,
+                                "learner.population": 4, "reevaluate.each_generation": False})
+    summary = run_experiment(cfg, raw, tmp_path / "r", progress=False)
+    assert summary.evaluations >= 4
+
+
+@pytest.mark.parametrize(
+    "over, needle",
+    [
+        ({"nested.budget.evaluations": 0}, "nested.budget.evaluations: Input should be greater than 0"),
+        ({"nested.budget.evaluations": -3}, "nested.budget.evaluations: Input should be greater than 0"),
+        ({"learner.mu": 8, "learner.lambda": 4},
+         "learner: the population (lambda=4) is smaller than the parent count (mu=8)"),
+        ({"task.genome.type": "nosuch"}, "task.genome.type: unknown encoding 'nosuch'"),
+        ({"nested.budget": {"steps": 50000}},
+         "nested: body_stopper: two-level stopping needs budget.evaluations"),
+    ],
+)
+def test_bad_nested_config_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):
+    data = yaml.safe_load(TWO_LEVEL.read_text())
+    for k, v in over.items():
+        node = data
+        *head, last = k.split(".")
+        for part in head:
+            node = node[part]
+        node[last] = v
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "gesp_evo.cli", "run", str(bad), "--out", str(out)],
+                       capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                       env={**os.environ, "COLUMNS": "200"})
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], r.stderr
+    assert not out.exists()
