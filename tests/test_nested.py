@@ -247,3 +247,60 @@ def test_bad_nested_config_is_one_line_exit_2_and_writes_nothing(tmp_path, over,
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0], r.stderr
     assert not out.exists()
+
+
+def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
+    db = run(tmp_path, "a", **{"nested.retrain": {"best": 1, "evaluations": 3}})
+    s = Store.open(db)
+    retrain = s.retrain()
+    s.close()
+    assert len(retrain) == 1 and retrain[0]["inner_evaluations"] == 3
+    assert main(["report", str(db.parent), "--out", str(tmp_path / "rep")]) == 0
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "bodies / M frames" in md and "learning curves" in md and "phase 1 -> phase 2" in md
+    assert list((tmp_path / "rep").glob("learning_curves_*.png"))
+    assert list((tmp_path / "rep").glob("best_*.gif"))
+
+
+def test_inheritance_maps_joints_by_their_path_from_the_root():
+    from gesp_evo.encodings.controller2d import controller_space, inherit_controller
+    from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams, Node, Oscillator
+
+    m = ModuleParams()
+    parent = BodySpec((Node(m), Node(m, 0, "left"), Node(m, 1, "top")), (Oscillator(),) * 3)
+    child = BodySpec((Node(m), Node(m, 0, "right"), Node(m, 0, "left"), Node(m, 2, "top")),
+                     (Oscillator(),) * 4)
+    ps, cs = controller_space(parent), controller_space(child)
+    px = np.arange(ps.size, dtype=float) / 10
+    x = inherit_controller(ps, px, cs).reshape(-1, 4)
+    assert np.array_equal(x[0], np.zeros(4))  # ("right",) is new
+    assert np.array_equal(x[1], px[0:4])  # ("left",)
+    assert np.array_equal(x[2], px[4:8])  # ("left", "top")
+
+
+def test_inherit_init_starts_a_child_body_from_its_parents_controller(tmp_path):
+    db = run(tmp_path, "inh", **{"nested.init": "inherit"})
+    s = Store.open(db)
+    bodies = s.bodies()
+    s.close()
+    assert len(bodies) == 6 and all(b["controller"] is not None or b["outcome"] == "failed"
+                                    for b in bodies)
+
+
+def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
+    from gesp_evo.encodings.vector import VectorGenome
+    from gesp_evo.experiment import config as C
+    from gesp_evo.experiment.loop import AskTellLearner
+    from gesp_evo.experiment.registry import LEARNERS, build_learner
+
+    for model in LEARNERS:
+        cfg = model.model_validate({"type": model.model_fields["type"].annotation.__args__[0]})
+        rng = np.random.default_rng(0)
+        learner = build_learner(cfg, 6, rng, "maximize",
+                                lambda r: VectorGenome.random(r, size=6))
+        assert isinstance(learner, AskTellLearner), model
+        a, b = learner.ask(), learner.ask()
+        assert len(a) == len(b) and all(np.array_equal(np.asarray(getattr(x, "values", x)),
+                                                       np.asarray(getattr(y, "values", y)))
+                                        for x, y in zip(a, b, strict=True)), model
+    assert C.MuLambdaConfig in LEARNERS

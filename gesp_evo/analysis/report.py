@@ -241,6 +241,29 @@ def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "s
         budgets[panel] = budget
         parts.append(markdown_table(panel, budget, rows, _baseline(variants)))
     plot_panels(panels, budgets, out / "attainment.png")
+    parts += _nested_parts(panels, budgets, out)
     md = out / "report.md"
     md.write_text("\n".join(parts))
     return md
+
+
+def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
+                  out: Path) -> list[str]:
+    """For panels of nested runs: compute per body, a fan of learning curves per variant and
+    a GIF of each variant's best body."""
+    from gesp_evo.analysis.nested import best_body_gif, is_nested, nested_table, plot_learning_fans
+
+    parts: list[str] = []
+    for panel, variants in panels.items():
+        if not all(is_nested(r) for rs in variants.values() for r in rs):
+            continue
+        slug = panel.replace("/", "-").replace(" ", "_")
+        parts += ["## Nested runs", "", nested_table(panel, variants, budgets[panel])]
+        fan = out / f"learning_curves_{slug}.png"
+        plot_learning_fans(variants, fan)
+        parts += [f"![learning curves]({fan.name})", ""]
+        for label, runs in variants.items():
+            gif = best_body_gif(runs, out / f"best_{slug}_{label}.gif")
+            if gif is not None:
+                parts += [f"Best body, {label}: ![best body]({gif.name})", ""]
+    return parts

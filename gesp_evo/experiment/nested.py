@@ -18,6 +18,7 @@ generation and body index: nothing depends on which worker runs the body.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import time
@@ -60,7 +61,8 @@ class BodyTask:
     """One body's whole inner run: plain data only (an executor can ship it anywhere).
 
     ``nested`` is the ``nested`` section of the config as a dict, ``stopper`` the inner
-    evaluations' stopper config, ``body_stopper`` a frozen outer stopper (or None), ``key`` the
+    evaluations' stopper (its config as a dict, or a ``Stopper`` whose fresh copy each body
+    gets), ``body_stopper`` a frozen outer stopper (or None), ``key`` the
     spawn key of the body's seeds and ``init`` the normalised controller to start from
     (inheritance) or None.
     """
@@ -69,7 +71,7 @@ class BodyTask:
     direction: str
     genome: Any
     nested: dict[str, Any]
-    stopper: dict[str, Any]
+    stopper: dict[str, Any] | Stopper
     body_stopper: Stopper | None
     seed: int
     key: tuple[int, ...]
@@ -126,7 +128,8 @@ def learn_body(t: BodyTask) -> Evaluation:
                           extra={"inner": inner, "controller": [], "inner_evaluations": 1})
     init = None if t.init is None else np.asarray(t.init, dtype=float)
     learner = build_learner(nested.learner, n_params, rng, t.direction, vector_factory, x0=init)
-    inner_stopper = build_stopper(_stopper_model(t.stopper), problem.t_max, t.direction)
+    inner_stopper = (copy.deepcopy(t.stopper) if isinstance(t.stopper, Stopper) else
+                     build_stopper(_stopper_model(t.stopper), problem.t_max, t.direction))
     need_curves = bool(_has_gesp(inner_stopper))
     watcher = t.body_stopper
     if watcher is not None:

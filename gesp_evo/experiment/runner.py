@@ -119,8 +119,16 @@ def run_experiment(
     labels: dict[str, str] | None = None,
     progress: bool = True,
     resume: bool = False,
+    stopper: Stopper | None = None,
 ) -> RunSummary:
-    """Run (or resume) one experiment into ``out_dir/run.db``."""
+    """Run (or resume) one experiment into ``out_dir/run.db``.
+
+    ``stopper`` replaces the config's ``stopper`` with an object of your own (any
+    ``gesp_evo.stopping.Stopper``): the library-API way to try a new stopping rule. In a nested
+    run it cuts the inner evaluations, each body getting a fresh copy; it must pickle for the
+    process and Ray executors.
+    """
+    custom = stopper
     out = Path(out_dir)
     direction = cfg.direction
     task = cfg.task.model_dump(by_alias=True)
@@ -132,13 +140,14 @@ def run_experiment(
     if nested is None:
         learner = build_learner(cfg.learner, problem.n_params, rng, direction,
                                 problem.genome_factory)
-        stopper = build_stopper(cfg.stopper, problem.t_max, direction)
+        stopper = custom if custom is not None else build_stopper(cfg.stopper, problem.t_max,
+                                                                  direction)
     else:
         learner = build_learner(cfg.learner, None, rng, direction, problem.genome_factory)
         stopper = (NeverStop(direction) if nested.body_stopper is None else
                    build_stopper(nested.body_stopper, int(nested.budget.evaluations or 0),
                                  direction))
-    label = run_label(cfg)
+    label = run_label(cfg) if custom is None else custom.name
 
     # the executor first: a missing extra or a bad address must fail before anything is written
     executor = make_executor(cfg.executor.type, cfg.executor.workers, cfg.executor.address)
@@ -211,7 +220,8 @@ def run_experiment(
         sync = cfg.stopper_sync
     else:
         nested_data = nested.model_dump(mode="json", by_alias=True)
-        stopper_data = cfg.stopper.model_dump(mode="json", by_alias=True)
+        stopper_data: Any = (custom if custom is not None else
+                             cfg.stopper.model_dump(mode="json", by_alias=True))
         two_level = nested.body_stopper is not None
         #: body key -> (joint paths, best controller): where a child body's controller starts
         controllers: dict[str, tuple[Any, list[float]]] = {}
