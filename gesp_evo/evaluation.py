@@ -88,6 +88,7 @@ def rollout(
     seed: int | None = None,
     keep_curve: bool = True,
     check_obs: bool = True,
+    trace: bool = False,
 ) -> Evaluation:
     """Run one evaluation of at most ``t_max`` control steps.
 
@@ -103,6 +104,11 @@ def rollout(
     ``policy`` maps an observation to an action and may have a ``reset()`` method (called once
     before the first step); ``None`` sends a fixed null action (open-loop bodies).
     ``stopper.end`` is *not* called here: the caller does it, in submission order.
+
+    ``trace`` keeps what a record needs to be cut at an earlier step (speculative parallel
+    GESP, ``gesp_evo.experiment.speculative``): ``extra["asked"]``, the steps at which the
+    stopper was asked, and ``extra["descriptors"]``, the behaviour descriptor after every step
+    when the environment reports one.
     """
     if t_max < 1:
         raise ValueError(f"t_max must be >= 1, got {t_max}")
@@ -112,12 +118,14 @@ def rollout(
     values: list[float] = []  # f[1..t]; a list append is the cheapest per-step record
     keep = values.append
     t = 0
+    asked = 0
     f = math.nan
 
     def failed(error: str) -> Evaluation:
         return Evaluation(worst, t, FAILED, eligible=False,
                           curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
-                          wall_seconds=time.perf_counter() - start, error=error)
+                          wall_seconds=time.perf_counter() - start, error=error,
+                          extra={"asked": len(values)} if trace else {})
 
     try:
         obs, info = env.reset(seed=seed)
@@ -134,6 +142,8 @@ def rollout(
         # only floating-point observations can be NaN: decide once, not every step
         check = check_obs and (isinstance(obs, float) or (
             isinstance(obs, np.ndarray) and obs.dtype.kind == "f"))
+        descriptors: list[np.ndarray] | None = (
+            [] if trace and "descriptor" in (info if isinstance(info, dict) else {}) else None)
         stopper.begin()
         report = stopper.report
         step = env.step
@@ -146,9 +156,13 @@ def rollout(
             if f != f or (check and not _finite_obs(obs)):
                 return failed(f"non-finite {'objective' if f != f else 'observation'} at step {t}")
             keep(f)
+            if descriptors is not None:
+                descriptors.append(np.asarray(info.get("descriptor"), dtype=np.float32))
             if terminated or truncated:
                 outcome = TERMINATED if t < t_max or terminated else COMPLETED
+                asked = t - 1
                 break
+            asked = t
             if report(t, f, info):
                 outcome = STOPPED
                 break
@@ -172,4 +186,5 @@ def rollout(
         curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
         descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
         wall_seconds=time.perf_counter() - start,
+        extra={"asked": asked, "descriptors": descriptors} if trace else {},
     )

@@ -229,6 +229,11 @@ class ExecutorConfig(Strict):
     type: Literal["serial", "process", "ray"] = "serial"
     workers: int = Field(default=1, gt=0)
     address: str | None = None
+    #: sequential (``stopper_sync: 1``) GESP on parallel workers: evaluate speculatively,
+    #: replay in order (``gesp_evo.experiment.speculative``); the store equals a serial run's
+    speculative: bool = False
+    #: evaluations in flight when speculative (None: twice the workers)
+    window: int | None = Field(default=None, gt=0)
 
 
 class OutputConfig(Strict):
@@ -323,6 +328,16 @@ class ExperimentConfig(Strict):
     stopper_sync: int | None = Field(default=None, gt=0)
     #: nested morphology evolution (bodies outside, controllers learned inside); None = flat
     nested: NestedConfig | None = None
+
+    @model_validator(mode="after")
+    def _speculation_fits(self) -> ExperimentConfig:
+        if self.executor.speculative and self.stopper_sync != 1:
+            raise ValueError("executor.speculative: replays the sequential run, so it needs "
+                             f"stopper_sync: 1 (got {self.stopper_sync})")
+        if self.executor.speculative and self.nested is not None:
+            raise ValueError("executor.speculative: nested runs parallelise over bodies (each "
+                             "body's inner evaluations run where the body runs)")
+        return self
 
     @model_validator(mode="after")
     def _nested_fits(self) -> ExperimentConfig:

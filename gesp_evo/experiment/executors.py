@@ -13,7 +13,7 @@ import logging
 import multiprocessing as mp
 import os
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from typing import Any
 
 from gesp_evo.evaluation import Evaluation
@@ -38,6 +38,11 @@ class SerialExecutor:
         for i, t in enumerate(tasks):
             yield i, run_task(t)
 
+    def submit(self, task: Any) -> Future:
+        fut: Future = Future()
+        fut.set_result(run_task(task))
+        return fut
+
     def close(self) -> None:
         pass
 
@@ -45,6 +50,17 @@ class SerialExecutor:
 def _pin_blas() -> None:
     for var in _BLAS_VARS:
         os.environ[var] = "1"
+
+
+def _worker_start() -> None:
+    """A worker's set-up: BLAS on one thread, and its simulators freed before the interpreter
+    shuts down (pymunk's callbacks cannot run during shutdown and would each print a warning)."""
+    import atexit
+
+    from gesp_evo.experiment.problems import clear_problems
+
+    _pin_blas()
+    atexit.register(clear_problems)
 
 
 class ProcessExecutor:
@@ -57,7 +73,7 @@ class ProcessExecutor:
         _pin_blas()  # spawned children read these at start-up
         try:
             self._pool = ProcessPoolExecutor(
-                max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_pin_blas
+                max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_worker_start
             )
         finally:
             for v, old in saved.items():
@@ -69,6 +85,9 @@ class ProcessExecutor:
     def map(self, tasks: Sequence[EvalTask]) -> list[Evaluation]:
         chunk = max(1, len(tasks) // (4 * self.workers))
         return list(self._pool.map(run_task, tasks, chunksize=chunk))
+
+    def submit(self, task: Any) -> Future:
+        return self._pool.submit(run_task, task)
 
     def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]:
         futures = {self._pool.submit(run_task, t): i for i, t in enumerate(tasks)}
@@ -98,6 +117,9 @@ class RayExecutor:
 
     def map(self, tasks: Sequence[EvalTask]) -> list[Evaluation]:
         return list(self._ray.get([self._remote.remote(t) for t in tasks]))
+
+    def submit(self, task: Any) -> Future:
+        return self._remote.remote(task).future()
 
     def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]:
         refs = {self._remote.remote(t): i for i, t in enumerate(tasks)}

@@ -98,18 +98,30 @@ def run_generation(
     sync: int | None = None,
     limit: int | None = None,
     watch: Watch | None = None,
+    speculator: Any = None,
 ) -> Generation:
     """Ask one batch, evaluate it chunk by chunk under frozen stoppers, end, tell.
 
     ``limit`` evaluates only the first ``limit`` candidates (an exact evaluation budget); the
-    batch is then not told.
+    batch is then not told. A ``speculator`` (``gesp_evo.experiment.speculative``) evaluates
+    with ``sync = 1`` semantics on parallel workers instead of chunk by chunk.
     """
     candidates = learner.ask()
     n = len(candidates) if limit is None else max(0, min(limit, len(candidates)))
     step = sync or max(n, 1)
     out = Generation(generation, [])
     refs = gesps(stopper)
-    for lo in range(0, n, step):
+    if speculator is not None:
+        def on_result(i: int, ev: Evaluation) -> None:
+            before = [g.reference_final for g in refs]
+            stopper.end(ev)
+            out.reference_changed.append(before != [g.reference_final for g in refs])
+            out.evaluations.append(ev)
+
+        speculator.run(n, lambda i, frozen: make_task(candidates[i], frozen, generation, i),
+                       stopper, on_result)
+        step = n + 1  # nothing left for the chunked path below
+    for lo in range(0, n if speculator is None else 0, step):
         frozen = stopper.frozen()
         tasks = [make_task(candidates[i], frozen, generation, i) for i in range(lo, min(lo + step, n))]
         chunk: list[Evaluation] = []
@@ -145,13 +157,15 @@ def drive(
     sync: int | None = None,
     remaining: Callable[[], int | None] | None = None,
     watch: Watch | None = None,
+    speculator: Any = None,
 ) -> int:
     """Run generations until the budget is ``exhausted()``, the learner is ``done``, or a
     generation is halted or truncated. Returns the next generation number."""
     generation = start_generation
     while not exhausted() and not learner.done:
         gen = run_generation(learner, stopper, make_task, evaluate, generation=generation,
-                             sync=sync, limit=remaining() if remaining else None, watch=watch)
+                             sync=sync, limit=remaining() if remaining else None, watch=watch,
+                             speculator=speculator)
         generation += 1
         on_generation(gen)
         if not gen.complete:

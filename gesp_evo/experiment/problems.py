@@ -37,7 +37,7 @@ class Problem:
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         raise NotImplementedError
 
@@ -81,11 +81,11 @@ class GymProblem(Problem):
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         self.policy.set_params(candidate)
         return rollout(self.env, self.policy, stopper, t_max or self.t_max, seed=seed,
-                       keep_curve=keep_curve)
+                       keep_curve=keep_curve, trace=trace)
 
 
 @dataclass
@@ -99,9 +99,14 @@ class EvalTask:
     seed: int
     t_max: int | None = None
     keep_curve: bool = True
+    #: keep what a speculative replay needs to cut the record (``rollout(trace=True)``)
+    trace: bool = False
 
     def run(self) -> Evaluation:
         problem = get_problem(self.task, self.direction)
+        if self.trace:
+            return problem.evaluate(self.candidate, self.stopper, self.seed, t_max=self.t_max,
+                                    keep_curve=self.keep_curve, trace=True)
         return problem.evaluate(self.candidate, self.stopper, self.seed, t_max=self.t_max,
                                 keep_curve=self.keep_curve)
 
@@ -119,6 +124,15 @@ def get_problem(task: dict[str, Any], direction: str = "maximize") -> Problem:
         problem = problem_class(task["type"])(task, direction)
         _CACHE[key] = problem
     return problem
+
+
+def clear_problems() -> None:
+    """Drop this process's problems (and their simulators) now, while the interpreter can
+    still run their finalisers cleanly; executors call it when a worker exits."""
+    _CACHE.clear()
+    import gc
+
+    gc.collect()
 
 
 def run_task(t: Any) -> Evaluation:

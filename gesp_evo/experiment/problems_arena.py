@@ -37,8 +37,8 @@ class ArenaProblem(Problem):
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         policy = self._elman(candidate, **self._shape)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
-                       keep_curve=keep_curve)
+                       keep_curve=keep_curve, trace=trace)

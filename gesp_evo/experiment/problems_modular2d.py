@@ -44,11 +44,11 @@ class Modular2DProblem(Problem):
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         env = self.train_env
         env.set_body(candidate.decode())
-        return rollout(env, None, stopper, t_max or self.t_max, seed=seed, keep_curve=keep_curve)
+        return rollout(env, None, stopper, t_max or self.t_max, seed=seed, keep_curve=keep_curve, trace=trace)
 
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
         if self._test_env is None:
@@ -70,14 +70,14 @@ class Modular2DProblem(Problem):
 
     def evaluate_controller(
         self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the normalised controller ``x``."""
         from gesp_evo.encodings.controller2d import apply_controller
 
         env = self.train_env
         env.set_body(apply_controller(body, x, space))
-        return rollout(env, None, stopper, self.t_max, seed=seed, keep_curve=keep_curve)
+        return rollout(env, None, stopper, self.t_max, seed=seed, keep_curve=keep_curve, trace=trace)
 
     def to_json(self, candidate: Any) -> Any:
         if isinstance(candidate, ControlledBody):

@@ -38,6 +38,7 @@ from gesp_evo.experiment.nested import (
 )
 from gesp_evo.experiment.problems import EvalTask, get_problem
 from gesp_evo.experiment.registry import build_learner, build_stopper, stopper_label
+from gesp_evo.experiment.speculative import Speculator, check_replayable
 from gesp_evo.experiment.store import Store
 from gesp_evo.stopping import NeverStop, Stopper
 
@@ -156,6 +157,7 @@ def run_experiment(
     used_steps = 0
     wall_before = 0.0
     best_fitness: float | None = None
+    spec_before: dict[str, Any] = {}
     try:
         if resume:
             store = Store.open(out)
@@ -170,6 +172,7 @@ def run_experiment(
                 stopper.load_state_dict(state["stopper"])
                 generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
                 wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
+                spec_before = state.get("speculation") or {}
                 log.info("resuming %s at generation %d", out, generation)
             store.set_meta(status="running")
         else:
@@ -209,12 +212,23 @@ def run_experiment(
 
     keep_curves = cfg.output.keep_curves
     sync: int | None
+    speculator: Speculator | None = None
     if nested is None:
         need_curves = bool(gesps(stopper)) or keep_curves
 
+        speculative = cfg.executor.speculative
+        if speculative:
+            check_replayable(stopper)
+            need_curves = True
+            speculator = Speculator(executor.submit,
+                                    cfg.executor.window or 2 * cfg.executor.workers)
+            speculator.stats.simulated_steps = int(spec_before.get("simulated_steps", 0))
+            speculator.stats.cuts = int(spec_before.get("cuts", 0))
+            speculator.stats.reruns = int(spec_before.get("reruns", 0))
+
         def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
             return EvalTask(task, direction, cand, frozen, eval_seed(cfg.seed, g, i),
-                            keep_curve=need_curves)
+                            keep_curve=need_curves, trace=speculative)
 
         evaluate: Any = executor.map
         sync = cfg.stopper_sync
@@ -317,6 +331,8 @@ def run_experiment(
                 "evaluations": n_evals, "steps": used_steps, "wall_seconds": wall(),
                 "best_fitness": best_fitness,
             }
+            if speculator is not None:
+                checkpoint["speculation"] = vars(speculator.stats).copy()
         store.write_generation(gen.index, rows, bests, refs, reevals, checkpoint,
                                keep_curves=keep_curves or nested is not None)
         stopped = sum(ev.outcome == "stopped" for ev in gen.evaluations)
@@ -328,7 +344,13 @@ def run_experiment(
 
     try:
         generation = drive(learner, stopper, make_task, evaluate, exhausted=exhausted,
-                           on_generation=on_generation, start_generation=generation, sync=sync)
+                           on_generation=on_generation, start_generation=generation, sync=sync,
+                           speculator=speculator)
+        if speculator is not None:
+            st = speculator.stats
+            store.set_meta(speculation={"simulated_steps": st.simulated_steps, "cuts": st.cuts,
+                                        "reruns": st.reruns,
+                                        "speculative_steps": st.simulated_steps - used_steps})
         if nested is not None and nested.retrain is not None and not store.retrain():
             store.write_retrain(_retrain(cfg, task, store, executor, sign))
         final_rows = []

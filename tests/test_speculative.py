@@ -1,0 +1,133 @@
+"""Speculative parallel GESP: evaluations run against the reference as it stood when each was
+dispatched, then are replayed in order against the sequential reference. The store must equal a
+serial ``stopper_sync: 1`` run's, for the 2D world and the arena, on process and Ray workers."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gesp_evo.evaluation import Evaluation
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.errors import UserError
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.experiment.speculative import check_replayable, replay
+from gesp_evo.stopping import GESP, AnyOf, ProgressRate, Stopper
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {
+    "modular2d": (ROOT / "configs" / "modular2d" / "lsystem_gesp.yaml",
+                  {"budget.steps": 20000, "reevaluate.each_generation": False}),
+    "arena": (ROOT / "configs" / "arena" / "obstacles_nipes_gesp.yaml", {"budget.steps": 2000}),
+}
+
+
+def tables(db: Path) -> dict[str, list[tuple]]:
+    conn = sqlite3.connect(db)
+    try:
+        return {
+            "evaluations": conn.execute(
+                "SELECT generation, idx, fitness, steps, cum_steps, outcome, stopped_by, eligible,"
+                " genome_id, curve FROM evaluations ORDER BY id").fetchall(),
+            "genomes": conn.execute("SELECT * FROM genomes ORDER BY id").fetchall(),
+            "best": conn.execute("SELECT * FROM best ORDER BY rowid").fetchall(),
+            "reference": conn.execute("SELECT * FROM reference ORDER BY rowid").fetchall(),
+            "reevaluations": conn.execute(
+                "SELECT generation, kind, episode, fitness, steps, outcome FROM reevaluations"
+                " ORDER BY rowid").fetchall(),
+        }
+    finally:
+        conn.close()
+
+
+def meta(db: Path, key: str):
+    import json
+
+    conn = sqlite3.connect(db)
+    try:
+        row = conn.execute("SELECT value FROM meta WHERE key = ?", (key,)).fetchone()
+    finally:
+        conn.close()
+    return None if row is None else json.loads(row[0])
+
+
+@pytest.mark.parametrize("world", sorted(CASES))
+def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
+    path, over = CASES[world]
+    over = {**over, "output.keep_curves": True}
+    runs = {"serial": {}, "process": {"executor.type": "process", "executor.workers": 2,
+                                      "executor.speculative": True}}
+    try:
+        import ray  # noqa: F401
+
+        runs["ray"] = {"executor.type": "ray", "executor.workers": 2, "executor.speculative": True}
+    except ImportError:
+        pytest.fail("the ray extra is part of the test setup (.ci/run installs it)")
+    out = {}
+    for name, extra in runs.items():
+        cfg, raw = load_experiment(path, {**over, **extra})
+        run_experiment(cfg, raw, tmp_path / name, progress=False)
+        out[name] = tables(tmp_path / name / "run.db")
+    assert out["serial"]["evaluations"]
+    assert out["process"] == out["serial"]
+    assert out["ray"] == out["serial"]
+    spec = meta(tmp_path / "process" / "run.db", "speculation")
+    assert spec["cuts"] >= 1 and spec["speculative_steps"] > 0
+    if world == "modular2d":
+        assert spec["reruns"] >= 1  # both replay cases happen
+
+
+def _ev(curve: list[float], outcome: str, stopped_by: str | None = None,
+        asked: int | None = None) -> Evaluation:
+    c = np.asarray(curve, dtype=float)
+    n = len(c)
+    return Evaluation(float(c[-1]), n, outcome, stopped_by=stopped_by,
+                      eligible=stopped_by != "gesp", curve=c,
+                      extra={"asked": n if asked is None else asked, "descriptors": None})
+
+
+def _gesp_with_reference(ref: list[float]) -> GESP:
+    g = GESP(len(ref), 2)
+    g.end(Evaluation(ref[-1], len(ref), "completed", curve=np.asarray(ref, dtype=float)))
+    return g
+
+
+def test_replay_cuts_keeps_and_asks_for_a_rerun_on_hand_made_curves():
+    g = _gesp_with_reference([1, 2, 3, 4, 5, 6])
+    # speculative run had no reference and completed; the sequential rule stops it at t = 3
+    ev = _ev([0, 0, 0, 0, 0, 0], "completed", asked=5)
+    cut = replay(ev, g)
+    assert cut is not None and cut.steps == 3 and cut.outcome == "stopped"
+    assert cut.stopped_by == "gesp" and not cut.eligible and list(cut.curve) == [0, 0, 0]
+    # a curve the sequential reference never stops stands as it is
+    keep = _ev([1, 2, 3, 4, 5, 7], "completed", asked=5)
+    assert replay(keep, g) is keep
+    # stopped by an older reference at t = 4, the sequential one would let it run: re-run
+    older = _ev([1, 2, 3, 3.5], "stopped", "gesp")
+    assert replay(older, _gesp_with_reference([0, 0, 0, 0, 0, 0])) is None
+    # a task stopper's stop stands unless GESP would have stopped earlier
+    task = _ev([1, 2, 3, 3.9], "stopped", "progress_rate")
+    assert replay(task, AnyOf(ProgressRate(1.0), g)) is task
+    early = _ev([0, 0, 0, 0], "stopped", "progress_rate")
+    cut2 = replay(early, AnyOf(ProgressRate(1.0), g))
+    assert cut2 is not None and cut2.steps == 3 and cut2.stopped_by == "gesp"
+
+
+def test_a_stopper_that_learns_between_evaluations_is_refused():
+    class Learning(Stopper):
+        name = "learning"
+
+        def end(self, evaluation):  # noqa: D102 - it learns, so replay cannot be exact
+            pass
+
+    with pytest.raises(UserError, match="learns between evaluations"):
+        check_replayable(AnyOf(GESP(10, 2), Learning()))
+    check_replayable(AnyOf(GESP(10, 2), ProgressRate(0.1)))
+
+
+def test_speculative_needs_sequential_semantics():
+    with pytest.raises(UserError, match="needs stopper_sync: 1"):
+        load_experiment(CASES["modular2d"][0], {"stopper_sync": 4, "executor.speculative": True})
