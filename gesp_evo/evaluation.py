@@ -30,7 +30,7 @@ Policy = Callable[[Any], Any]
 
 @dataclass
 class Evaluation:
-    """The record of one evaluation (DESIGN section 3).
+    """The record of one evaluation (see docs/stopping.md, "Evaluation records").
 
     Attributes:
         fitness: the objective at the last simulated step (``f[steps]``); ``-inf`` (``+inf`` when
@@ -60,7 +60,7 @@ class Evaluation:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def null_action(space: gym.Space) -> Any:
+def null_action(space: gym.Space[Any]) -> Any:
     """A fixed, valid action for environments whose control is built into the body (open loop)."""
     if isinstance(space, gym.spaces.Box):
         return np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
@@ -121,6 +121,7 @@ def rollout(
 
     try:
         obs, info = env.reset(seed=seed)
+        act: Policy
         if policy is None:
             const = null_action(env.action_space)
 
