@@ -1,9 +1,8 @@
 """Contract tests for the exploration arena: every shipped YAML builds, passes gymnasium's
-checker, reports the documented info, and the package copies match ``configs/arenas``."""
+checker and reports the documented info; shipped arenas resolve by name to the package data."""
 
 from __future__ import annotations
 
-import filecmp
 from pathlib import Path
 
 import gymnasium as gym
@@ -13,10 +12,10 @@ from gymnasium.utils.env_checker import check_env
 
 import gesp_evo  # noqa: F401  (registers the envs)
 from gesp_evo.environments.arena.env import ExploreArenaEnv
-from gesp_evo.environments.arena.spec import load_arena, shipped_arenas
+from gesp_evo.environments.arena.spec import load_arena, shipped_arenas, shipped_dir
 
 REPO = Path(__file__).resolve().parent.parent
-CONFIG_DIR = REPO / "configs" / "arenas"
+CONFIG_DIR = REPO / "gesp_evo" / "data" / "arenas"  # the one copy of each shipped arena
 ARENA_FILES = sorted(CONFIG_DIR.glob("*.yaml"))
 
 
@@ -74,14 +73,10 @@ def test_episode_length_and_truncation():
         env.close()
 
 
-def test_shipped_names_match_configs():
+def test_shipped_names_resolve_to_the_package_data():
+    assert shipped_dir().resolve() == CONFIG_DIR.resolve()
     assert shipped_arenas() == sorted(p.stem for p in ARENA_FILES)
-    pkg = REPO / "gesp_evo" / "data" / "arenas"
-    for path in CONFIG_DIR.rglob("*"):
-        if path.is_file():
-            twin = pkg / path.relative_to(CONFIG_DIR)
-            assert twin.is_file(), f"{twin} missing: copy configs/arenas into gesp_evo/data/arenas"
-            assert filecmp.cmp(path, twin, shallow=False), f"{twin} differs from {path}"
+    assert not (REPO / "configs" / "arenas").exists(), "a second copy of the shipped arenas"
 
 
 def test_load_by_name_and_path_agree():

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from PIL import Image
 
 from gesp_evo.environments.arena.env import ExploreArenaEnv
 from gesp_evo.environments.arena.render import render_arena_png
-from gesp_evo.environments.arena.spec import ArenaSpecError
+from gesp_evo.environments.arena.spec import ArenaSpecError, shipped_dir
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "arenas"
+CONFIG_DIR = shipped_dir()  # the one copy of each shipped arena (package data)
 
 
 @pytest.mark.parametrize("path", sorted(CONFIG_DIR.glob("*.yaml")), ids=lambda p: p.stem)

@@ -19,10 +19,11 @@ import pytest
 from gesp_evo.controllers.elman import Elman, elman_n_params
 from gesp_evo.environments.arena import geometry
 from gesp_evo.environments.arena.env import ExploreArenaEnv
+from gesp_evo.environments.arena.spec import shipped_dir
 from gesp_evo.evaluation import rollout
 from gesp_evo.stopping import Stopper
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "arenas"
+CONFIG_DIR = shipped_dir()  # the one copy of each shipped arena (package data)
 ARENA_FILES = sorted(CONFIG_DIR.glob("*.yaml"))
 N_CONTROLLERS = 50
 SECONDS = 10.0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import filecmp
 from pathlib import Path
 
 import numpy as np
@@ -20,8 +19,9 @@ from gesp_evo.environments.modular2d.terrain import (
     terrain_from_config,
 )
 
-DATA = Path(__file__).parent / "data"
 REPO = Path(__file__).resolve().parents[1]
+#: The one copy of each shipped terrain, and of the original's terrain points (terrain_seed4.csv).
+DATA = REPO / "gesp_evo" / "data" / "terrains"
 
 
 def _reference() -> np.ndarray:
@@ -60,15 +60,6 @@ def test_shipped_terrains_exist_and_load():
         assert name in names
         t = load_terrain(name)
         assert isinstance(t, Terrain) and t.points.shape[1] == 2
-
-
-def test_package_copies_equal_checkout_configs():
-    cfg = REPO / "configs" / "terrains"
-    pkg = REPO / "gesp_evo" / "data" / "terrains"
-    files = sorted(p.name for p in cfg.iterdir())
-    assert files == sorted(p.name for p in pkg.iterdir())
-    match, mismatch, errors = filecmp.cmpfiles(cfg, pkg, files, shallow=False)
-    assert not mismatch and not errors
 
 
 def test_steps_have_vertical_risers():
@@ -130,10 +121,12 @@ def test_unknown_name_lists_known():
         terrain_from_config({"kind": "flat", "length": 0})
 
 
-def test_names_resolve_from_package_data_without_a_checkout(monkeypatch, tmp_path):
+def test_names_resolve_to_the_package_data(monkeypatch, tmp_path):
     import gesp_evo.environments.modular2d.terrain as terrain_mod
 
-    monkeypatch.setattr(terrain_mod, "_checkout_dir", lambda: tmp_path / "nowhere")
+    monkeypatch.chdir(tmp_path)  # a working directory without the repository's files
     path = terrain_mod.resolve_terrain_path("paper_points")
-    assert "data" in path.parts and path.parent.name == "terrains"
+    assert path.resolve() == (DATA / "paper_points.yaml").resolve()
+    assert [d.resolve() for d in terrain_mod.terrain_dirs()] == [DATA.resolve()]
+    assert not (REPO / "configs" / "terrains").exists(), "a second copy of the shipped terrains"
     np.testing.assert_array_equal(load_terrain(path).points, _reference())

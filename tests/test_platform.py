@@ -227,8 +227,8 @@ def test_malformed_inputs_are_one_line_errors(tmp_path, capsys, write, needle):
 
 
 def test_relative_arena_and_terrain_files_are_found_beside_the_config(tmp_path, monkeypatch):
-    (tmp_path / "mine.yaml").write_text((ROOT / "configs" / "arenas" / "pillars.yaml").read_text())
-    (tmp_path / "ground.yaml").write_text((ROOT / "configs" / "terrains" / "flat.yaml").read_text())
+    (tmp_path / "mine.yaml").write_text((ROOT / "gesp_evo" / "data" / "arenas" / "pillars.yaml").read_text())
+    (tmp_path / "ground.yaml").write_text((ROOT / "gesp_evo" / "data" / "terrains" / "flat.yaml").read_text())
     arena = tmp_path / "arena_exp.yaml"
     arena.write_text(yaml.safe_dump({
         "name": "a", "task": {"type": "arena", "arena": "mine.yaml"}, "learner": {"type": "nipes"},

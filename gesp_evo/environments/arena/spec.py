@@ -364,8 +364,8 @@ def arena_from_dict(data: Any, source: Path | str | None = None) -> ArenaSpec:
 
 
 def shipped_dir() -> Path:
-    """Folder of the arenas shipped inside the package (copies of ``configs/arenas``), so a
-    non-editable install finds them too."""
+    """Folder of the arenas shipped inside the package (``gesp_evo/data/arenas``): the one copy
+    of each shipped arena, found the same way from a checkout and from an installed package."""
     return Path(str(resources.files("gesp_evo").joinpath("data", "arenas")))
 
 

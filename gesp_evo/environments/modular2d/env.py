@@ -192,7 +192,7 @@ class Modular2DEnv(gym.Env):
 
         Args:
             body: the creature (None: :func:`default_body`).
-            terrain: a terrain name from ``configs/terrains`` (default the paper's), a YAML
+            terrain: a shipped terrain name (``gesp_evo/data/terrains``; default the paper's), a YAML
                 path, a config mapping or a :class:`Terrain`.
             mode: ``"train"`` (x < 0 ends the episode) or ``"test"`` (no kill).
             t_max: frames per episode before truncation (default 4800 train, 10000 test).

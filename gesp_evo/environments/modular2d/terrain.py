@@ -1,17 +1,19 @@
 """Terrains for the 2D world: a ground polyline described by a small YAML file.
 
-Four kinds exist (DESIGN section 4: a new terrain needs a YAML file and nothing else):
+Four kinds exist (a new terrain needs a YAML file and nothing else; docs/modular2d.md, "Terrain"):
 
 - ``flat``: a level floor.
-- ``rough``: the paper's procedural terrain (spec 1.2), rebuilt from the algorithm with gym
-  0.18's seeding so it matches the original bit for bit (to 1e-9 against the spec's CSV).
+- ``rough``: the paper's procedural terrain, rebuilt from the algorithm with gym 0.18's seeding
+  so it matches the original bit for bit (to 1e-9 against the original's points, shipped as
+  ``gesp_evo/data/terrains/terrain_seed4.csv``).
 - ``points``: any polyline read from a CSV file (``x,y`` columns, an optional header).
 - ``steps``: a flat pad followed by a staircase.
 
 A terrain is plain data (:class:`Terrain`); the builder turns it into pymunk shapes. YAML files
 are validated with pydantic models that forbid unknown keys, and every error names the file and
-the field. Names resolve first to ``configs/terrains/<name>.yaml`` in a source checkout, then to
-the copies shipped inside the package (``gesp_evo/data/terrains``), so installed packages work.
+the field. A name (``rough_seed4``) resolves to the package data,
+``gesp_evo/data/terrains/<name>.yaml``: the one copy of each shipped terrain, so a source checkout
+and an installed package find the same file.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-#: The paper's terrain constants (spec 1.2).
+#: The paper's terrain constants (docs/modular2d.md, "Terrain").
 TERRAIN_STEP = 14 / 30
 TERRAIN_LENGTH = 200
 TERRAIN_HEIGHT = 5.0
@@ -114,7 +116,7 @@ def gym018_random_state(seed: int) -> np.random.RandomState:
 
     SHA-512 of the decimal seed, first 8 bytes as two little-endian 32-bit words, then
     ``RandomState.seed([w0, w1])`` (a zero high word dropped). The paper's terrain depends on
-    exactly this, so it is rebuilt here rather than taken from a newer gym (spec 1.2).
+    exactly this, so it is rebuilt here rather than taken from a newer gym.
     """
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise TerrainError(f"seed must be a non-negative integer, got {seed!r}")
@@ -135,7 +137,7 @@ def rough_points(
     grass: int = TERRAIN_GRASS,
     max_perturbance: float = MAX_PERTURBANCE,
 ) -> np.ndarray:
-    """The paper's procedural terrain (spec 1.2, the branches that actually ran).
+    """The paper's procedural terrain (the branches of the original generator that actually ran).
 
     The velocity ``v`` relaxes towards the base height and gets a uniform kick that grows with
     x past the start pad; every ``randint(grass//2, grass)`` points one point repeats the last
@@ -189,7 +191,7 @@ def steps_points(
 
 def read_points_csv(path: str | Path) -> np.ndarray:
     """Read ``x,y`` points from a CSV. A header row is allowed; with an ``x`` and a ``y``
-    column (e.g. the spec's ``i,x,y``) those are used, otherwise the first two columns."""
+    column (e.g. ``i,x,y`` as in ``terrain_seed4.csv``) those are used, otherwise the first two columns."""
     p = Path(path)
     if not p.is_file():
         raise TerrainError(f"points file not found: {p}")
@@ -329,18 +331,13 @@ def terrain_from_config(
 
 
 # -- lookup -------------------------------------------------------------------------------------
-def _checkout_dir() -> Path:
-    # gesp_evo/environments/modular2d/terrain.py -> repository root
-    return Path(__file__).resolve().parents[3] / "configs" / "terrains"
-
-
 def _packaged_dir() -> Path:
     return Path(str(resources.files("gesp_evo").joinpath("data", "terrains")))
 
 
 def terrain_dirs() -> list[Path]:
-    """Folders searched for terrain names, in order (checkout first, then package data)."""
-    return [d for d in (_checkout_dir(), _packaged_dir()) if d.is_dir()]
+    """Folders searched for terrain names: the package data (``gesp_evo/data/terrains``)."""
+    return [d for d in (_packaged_dir(),) if d.is_dir()]
 
 
 def available_terrains() -> list[str]:
