@@ -1,14 +1,14 @@
-"""GESP with NIPES on the paper's two exploration arenas at equal simulated steps (spec section 7).
+"""GESP with NIPES on the paper's two exploration arenas at equal simulated steps.
 
 For each arena (obstacles, hard race) and each arm (Standard: no stopper; GESP: t_grace = 0.2
 t_max, the simple rule, reference updated after every evaluation), runs NIPES with the explore
 experiment's parameters (``configs/arena/*_nipes_*.yaml``) for ``--steps`` control steps per seed,
 then prints, per arena: evaluations done within the common budget and their ratio to Standard
-(the paper's ratio *vs simulated time*, spec 7.3, is the comparable figure), steps per
+(the paper's ratio *vs simulated time* is the comparable figure), steps per
 evaluation, share stopped, the final IPOP population, the best eligible coverage (fraction of the
 64 cells, median [IQR]) with the two-sided Mann-Whitney p of GESP vs Standard, and the paper's
-values at the simulated-time checkpoint closest to the budget (spec 7.2). Absolute coverage is
-not comparable (different robot, spec 2.3); the direction of the difference and the evaluation
+values at the simulated-time checkpoint closest to the budget (docs/arena.md). Absolute coverage is
+not comparable (different robot); the direction of the difference and the evaluation
 ratio are.
 
     python benchmarks/arena_gesp.py [--seeds 5] [--steps 100000] [--jobs 2] [--out DIR]
@@ -39,7 +39,7 @@ from gesp_evo.experiment.suite import run_suite
 ROOT = Path(__file__).resolve().parents[1]
 CONTROL_DT = 0.1  # simulated seconds per control step in both arenas
 
-#: The paper's numbers (spec 7.2 and 7.3): best coverage median [IQR] per simulated-seconds
+#: The original experiment's numbers (docs/arena.md): best coverage median [IQR] per simulated-seconds
 #: checkpoint as (Standard, GESP, p), the evaluations ratio vs simulated time, and the mean
 #: simulated steps per evaluation (30 s = 300 steps for Standard).
 PAPER: dict[str, dict] = {

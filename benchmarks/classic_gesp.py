@@ -1,4 +1,4 @@
-"""GESP on classic control at equal compute (simulated steps), the paper's section 4.1.
+"""GESP on classic control at equal compute (simulated steps), as in the paper's classic-control runs.
 
 CartPole-v1: f[t] = t while the pole is up, so GESP can never fire; the ratio of evaluations to
 Standard must be exactly 1.00. Pendulum-v1: Standard vs GESP with t_grace = 0.2 and 0.5 of

@@ -2,8 +2,9 @@
 
 Each run evolves L-System creatures (population 100, tournament 4, no elitism) on the rough
 terrain for the same budget of simulated frames; each generation's best is re-evaluated for
-10000 frames without any stopper (the "test f" of the paper). Prints the paper's Table 1 for
-these runs next to the paper's values, and two-sided Mann-Whitney p-values.
+10000 frames without any stopper (the "test f" of the paper). Prints the original experiment's
+results table (docs/modular2d.md) for these runs next to the original's values, and two-sided
+Mann-Whitney p-values.
 
     python benchmarks/lsystem_gesp.py [--seeds 10] [--frames 2000000] [--jobs 2] [--out DIR]
 
@@ -29,7 +30,7 @@ VARIANTS = {
     "problem_specific": {"stopper": {"type": "progress_rate", "rate": 0.04}},
     "gesp": {"stopper": {"type": "gesp", "t_grace": 130}},
 }
-PAPER = {  # spec Table 1 (30 seeds, 15000 s wall-clock budget): median [Q1, Q3]
+PAPER = {  # docs/modular2d.md, "Results" (30 seeds, 15000 s wall-clock budget): median [Q1, Q3]
     "evaluations": ("850 [700, 975]", "8 200 [6 500, 10 200]", "3 750 [2 300, 4 575]"),
     "ratio": ("1", "8.7x / 10.1x", "4.1x / 4.2x"),
     "frames per evaluation": ("4 686", "304", "830"),

@@ -10,7 +10,7 @@ import gesp_evo  # noqa: F401
 from gesp_evo.environments.arena.robot import RobotSpec, WheelSpec
 
 
-def test_default_robot_is_the_spec_substitute():
+def test_default_robot_is_the_documented_substitute():
     r = RobotSpec.default()
     assert r.n_wheels == 4 and r.n_sensors == 2
     assert r.chassis_size == (0.20, 0.15, 0.06)

@@ -29,7 +29,7 @@ def env(tmp_path_factory):
 
 
 def expected(robot: RobotSpec, x0: float, yaw0: float) -> np.ndarray:
-    """Nearest hit over each sensor's fan of rays, computed from the spec by hand."""
+    """Nearest hit over each sensor's fan of rays, computed by hand from the sensor layout."""
     face = WALL_X - WALL_T / 2
     out = []
     for s in robot.sensors:

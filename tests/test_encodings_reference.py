@@ -49,7 +49,7 @@ def test_pruned_counts_match_with_the_worlds_builder(rows, population):
 
 
 def test_documented_individuals(population):
-    # Spec appendix B: individuals #0-#5 have 5, 1, 8, 21, 2 and 15 bodies.
+    # The original's seed-2 individuals #0-#5 have 5, 1, 8, 21, 2 and 15 bodies.
     assert [built_counts(g.decode())[0] for g in population[:6]] == [5, 1, 8, 21, 2, 15]
 
 

@@ -1,4 +1,4 @@
-"""NIPES (novelty + IPOP-CMA-ES, arena spec section 4) and its novelty archive."""
+"""NIPES (novelty + IPOP-CMA-ES, docs/nipes.md) and its novelty archive."""
 
 from __future__ import annotations
 
@@ -194,7 +194,7 @@ def test_state_dict_round_trip_continues_identically():
 def test_ranking_value_mixes_fitness_and_novelty_and_respects_censoring():
     recs = [{"fitness": 0.25, "outcome": "completed", "eligible": True, "steps": 300}]
     learner = NIPES(4, np.random.default_rng(0))
-    # v = (1 - r)(1 - f) + r(1 - novelty), minimised (spec 4.2 step 4)
+    # v = (1 - r)(1 - f) + r(1 - novelty), minimised (docs/nipes.md, step 5)
     assert learner.cma_values(recs, [2.0], 0.5) == [pytest.approx(0.5 * 0.75 + 0.5 * (1 - 2.0))]
     assert learner.cma_values(recs, [2.0], 1.0) == [pytest.approx(-1.0)]
     assert learner.cma_values(recs, [2.0], 0.0) == [pytest.approx(0.75)]

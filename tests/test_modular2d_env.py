@@ -184,7 +184,7 @@ def test_body_counts_prune_low_children():
 
 
 def test_x_equiv_5_robot_is_killed_at_frame_125():
-    # Appendix B, seed 2 individual #1: a single 0.2 x 0.8 box, f = 5.0, PS kill frame 125.
+    # The original's seed 2 individual #1: a single 0.2 x 0.8 box, f = 5.0, PS kill frame 125.
     env = gym.make(ENV_ID, body=single_module_body())
     ev = rollout(env, None, ProgressRate(0.04), 4800)
     assert ev.steps == 125 and ev.outcome == "stopped"

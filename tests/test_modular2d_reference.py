@@ -1,4 +1,4 @@
-"""Fidelity against the original Box2D world (spec Appendix B, seed 2 reference robots).
+"""Fidelity against the original Box2D world (seed 2 reference robots, docs/modular2d.md).
 
 Full 4800-frame trajectories of larger robots are chaotic (contact order and solver
 convergence differ between Box2D and Chipmunk), so this checks what must hold: exact counts,
@@ -69,7 +69,7 @@ def test_kill_frame_distribution_matches(robots):
 
 @pytest.mark.slow
 def test_median_final_objective_without_stopping_matches(robots):
-    """Spec Appendix B: median final f over the 30 robots is 4.99; target within 0.5."""
+    """The original's median final f over the 30 robots is 4.99; target within 0.5."""
     env = Modular2DEnv(None, "rough_seed4")
     finals = []
     genomes = reference.reference_initial_population(2, 30)

@@ -35,7 +35,7 @@ def test_rough_seed4_matches_reference_csv():
     np.testing.assert_allclose(pts, ref, rtol=0, atol=1e-9)
 
 
-def test_rough_check_values_from_spec():
+def test_rough_check_values_of_the_original():
     y = rough_points(4)[:, 1]
     assert np.all(y[:21] == 5.0)  # the start pad
     for i, v in {21: 5.043352, 22: 5.040668, 50: 4.212769, 100: 7.707331, 199: 15.468517}.items():

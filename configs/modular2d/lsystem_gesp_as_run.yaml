@@ -1,4 +1,4 @@
-# The paper's L-System GESP run as its code actually ran it (spec 6.2, 6.3, 8 item 5), for
+# The paper's L-System GESP run as its code actually ran it (docs/modular2d.md), for
 # replication next to lsystem_gesp.yaml (the method as the paper states it):
 # - the simple rule, stop when f[t] < ref[t - t_grace], not the max/min form;
 # - no Modification 1: a stopped evaluation may still become the best and the reference;

@@ -1,5 +1,5 @@
-# Standard vs GESP (t_grace = 0.2 t_max, spec 6) with NIPES on both paper arenas, 10 seeds each
-# (the paper ran 30, seeds 2-31). Each run spends 10^6 control steps (100 000 simulated seconds);
+# Standard vs GESP (t_grace = 0.2 t_max, as the original ran it) with NIPES on both paper arenas,
+# 10 seeds each (the paper ran 30, seeds 2-31). Each run spends 10^6 control steps (100 000 simulated seconds);
 # 10-20 CPU-minutes per run (the arena simulates ~850-2000 control steps per second per core),
 # so the 40 runs take roughly 3-7 h with --jobs 2.
 #   gesp-evo compare configs/suites/arena_stoppers.yaml --jobs 2

@@ -1,4 +1,4 @@
-"""The nn2 "modified Elman" network NIPES evolves (arena_nipes.md section 3), and a feed-forward
+"""The nn2 "modified Elman" network NIPES evolves (docs/arena.md, "The controller"), and a feed-forward
 variant, as callable policies over a flat parameter vector.
 
 Elman (default sizes 2 sensors + bias input -> 8 hidden with 8 context units -> 4 outputs):
@@ -22,7 +22,7 @@ outputs; input units hold the current sensors and the bias input)::
 
 with ``phi(x) = 2 / (1 + exp(-x)) - 1 = tanh(x / 2)`` and all states 0 after ``reset()``. So a
 sensor reading reaches the wheels one step later, and the first output is ``phi(w_bo b + b_o)``.
-``b`` is the bias input (1.0; section 8 item 1 suggests an ablation with 0). Outputs lie in
+``b`` is the bias input (1.0; ``bias_input=0`` gives the ablation docs/arena.md describes). Outputs lie in
 (-1, 1); the arena env multiplies them by the wheel's max speed (10 rad/s).
 
 The feed-forward option (``recurrent=False``) drops the context units and their weights and

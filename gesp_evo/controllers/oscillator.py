@@ -1,4 +1,4 @@
-"""Open-loop sine oscillators of the 2D creatures (spec section 3).
+"""Open-loop sine oscillators of the 2D creatures (docs/modular2d.md, "Oscillators and servo").
 
 Each frame every oscillator advances its phase state by its frequency (rad/frame) and yields the
 joint target ``amplitude * sin(state + phase) + offset``. The state is accumulated by repeated
@@ -16,7 +16,8 @@ from gesp_evo.environments.modular2d.body import Oscillator
 
 
 def servo_speed(target: float, angle: float, gain: float = 1.9) -> float:
-    """The original P-servo (spec 3): the joint speed that moves ``angle`` towards ``target``."""
+    """The original P-servo: the joint speed ``gain * (target - angle)`` that moves ``angle``
+    towards ``target``."""
     return gain * (target - angle)
 
 

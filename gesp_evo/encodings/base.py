@@ -29,7 +29,7 @@ class EncodingError(ValueError):
 
 @runtime_checkable
 class Genome(Protocol):
-    """What learners and the experiment layer may rely on (DESIGN section 3).
+    """What learners and the experiment layer may rely on (docs/encodings.md, "The genome contract").
 
     ``kind`` names the encoding in stored records, so ``genome_from_dict`` can rebuild any genome.
     """
@@ -49,7 +49,7 @@ class Genome(Protocol):
     def from_dict(cls: type[G], d: Mapping[str, Any]) -> G: ...
 
 
-# -- limits of spec sections 2.1 and 3 ---------------------------------------------------------
+# -- shape and oscillator limits (docs/modular2d.md, "Modules") ---------------------------------
 RECT_SIZE = (0.5, 1.0)  # width and height
 RECT_ANGLE = (0.0, math.pi)
 CIRCLE_RADIUS = (0.25, 0.5)
@@ -73,7 +73,7 @@ def clamp(x: float, bounds: tuple[float, float]) -> float:
 
 
 def clamp_module(m: ModuleParams) -> ModuleParams:
-    """Apply the shape limits of spec 2.1 (the original does this on every ``mutate`` call)."""
+    """Apply the shape limits (the original does this on every ``mutate`` call)."""
     if m.kind == "rect":
         return ModuleParams(
             "rect",
@@ -87,7 +87,7 @@ def clamp_module(m: ModuleParams) -> ModuleParams:
 
 
 def clamp_oscillator(o: Oscillator, module_angle: float) -> Oscillator:
-    """Apply the controller limits of spec 3; the offset range follows the module's angle."""
+    """Apply the oscillator limits; the offset range follows the module's angle."""
     half = module_angle / 2
     return Oscillator(
         amplitude=clamp(o.amplitude, AMPLITUDE),
@@ -114,11 +114,11 @@ def random_module(kind: str, rng: np.random.Generator) -> ModuleParams:
 def random_oscillator(
     rng: np.random.Generator, module_angle: float | None = None
 ) -> Oscillator:
-    """Uniform draws in the order amplitude, phase, frequency, offset (spec 3).
+    """Uniform draws in the order amplitude, phase, frequency, offset.
 
     With ``module_angle`` the offset is drawn inside its clamp ``[-a/2, a/2]``; without it, from
     the original's ``U(-pi, pi)``, which drives about half of the initial joints into their
-    limits (spec 8 item 12).
+    limits.
     """
     amplitude = float(rng.uniform(*AMPLITUDE))
     phase = float(rng.uniform(*PHASE))
@@ -168,7 +168,7 @@ def mutate_oscillator(
     """Each parameter moves with probability ``rate`` (frequency with ``sigma/10``), then clamps.
 
     Intended: ``x + N(0, sigma)``. With ``original_quirks`` the original's bug is reproduced:
-    ``x += gauss(x, sigma)``, i.e. ``2x + N(0, sigma)`` (spec 8 item 5).
+    ``x += gauss(x, sigma)``, i.e. ``2x + N(0, sigma)`` (docs/encodings.md).
     """
     vals = [o.amplitude, o.phase, o.frequency, o.offset]
     sigmas = (sigma, sigma, sigma * 0.1, sigma)

@@ -1,8 +1,8 @@
-"""CPPN body encoding (spec 4.2), with a small NEAT-style network of our own.
+"""CPPN body encoding (docs/encodings.md), with a small NEAT-style network of our own.
 
 Why not neat-python: we need only a feed-forward network, three structural mutations and exact,
 JSON-safe round trips driven by a numpy ``Generator``. neat-python draws from the global
-``random`` module (which DESIGN section 5 forbids), ties its genomes to a config file and a
+``random`` module (the project never uses global random state), ties its genomes to a config file and a
 global innovation tracker, and pickles; wrapping it would cost more than these ~200 lines.
 Without crossover (the learners here use none) NEAT's innovation numbers and speciation are not
 needed, so connections are keyed by their ``(source, target)`` pair.
@@ -16,7 +16,7 @@ Decoding (as in the original ``network_encoding.py``, with its bugs fixed where 
 meaningless): grow breadth first from a root rectangle. For every node shallower than the depth
 limit and every site of it, in site order, query the network with
 ``[1 - 2*depth/7, 1 - 2*(symbol+1)/8, site value]`` (site value: the site's sign in the parent,
-spec 2.1). Output 0 > 0.5 creates a child, while the body has fewer than 41 nodes; output 1 picks
+docs/modular2d.md). Output 0 > 0.5 creates a child, while the body has fewer than 41 nodes; output 1 picks
 its symbol ``int((o1/2 + 0.5) * 7)`` (0-3 rectangles, 4-7 circles); outputs 2-4 set its shape
 (width, height, angle; circles use 2 and 4) by mapping ``[-1, 1]`` onto the limits (the
 original fed output 2 to both width and height and mapped it outside the limits); outputs 5-8 set

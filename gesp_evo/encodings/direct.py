@@ -1,4 +1,4 @@
-"""Direct body encoding (spec 4.2, after the original's ``direct_encoding.py``).
+"""Direct body encoding (docs/encodings.md, after the original's ``direct_encoding.py``).
 
 The genome *is* the tree: every node holds its own module and its own oscillator, so unlike the
 L-System no two nodes are forced to move in phase. Nodes are stored flat in depth-first
@@ -82,7 +82,7 @@ class DirectGenome:
 
     Attributes:
         nodes: the tree in depth-first pre-order, root first (parent -1).
-        morph_rate, ctrl_rate, sigma: mutation settings (spec appendix A defaults).
+        morph_rate, ctrl_rate, sigma: mutation settings (the original's defaults).
     """
 
     kind: ClassVar[str] = "direct"

@@ -1,4 +1,4 @@
-"""The paper's L-System body encoding (spec section 4.1), with its oscillators co-evolved.
+"""The paper's L-System body encoding (docs/encodings.md), with its oscillators co-evolved.
 
 Genome: 8 symbols (0-3 rectangles, 4-7 circles). Each symbol owns one module parameter set, one
 oscillator and one rewriting rule of up to 3 children ``(site, child symbol)``. The axiom is one
@@ -16,7 +16,7 @@ the 41-node cut and which joint each oscillator drives:
   phase).
 
 ``decode`` returns the full tree; the world prunes nodes that would start below the ground at
-build time (spec 2.2), as the original did, so the pruned count is not the encoding's business.
+build time, as the original did, so the pruned count is not the encoding's business.
 """
 
 from __future__ import annotations
@@ -58,8 +58,8 @@ Rule = tuple[tuple[str, int], ...]
 
 
 def initial_module(symbol: int) -> ModuleParams:
-    """The original's starting shape for a symbol: 0.2 x 0.8 boxes (below the 0.5 width limit,
-    spec 2.1) and r = 0.25 circles, both with angle pi/2."""
+    """The original's starting shape for a symbol: 0.2 x 0.8 boxes (below the 0.5 width limit)
+    and r = 0.25 circles, both with angle pi/2."""
     if SYMBOL_KINDS[symbol] == "rect":
         return ModuleParams("rect", width=0.2, height=0.8, angle=math.pi / 2)
     return ModuleParams("circle", radius=0.25, angle=math.pi / 2)
@@ -97,7 +97,7 @@ class LSystemGenome:
         morph_rate: probability of each shape change and of each rule add/remove (MORPH, 0.01).
         ctrl_rate: probability of each oscillator parameter change (MUT, 0.01).
         sigma: mutation step (0.1; angles use ``sigma*pi``, frequency ``sigma/10``).
-        original_quirks: reproduce the original's mutation bugs (spec 8 item 5): oscillator
+        original_quirks: reproduce the original's mutation bugs (docs/encodings.md): oscillator
             steps ``x += gauss(x, sigma)``, every module mutated twice per call, and rules that
             grow only while they have fewer than 2 children. Off by default: the intended
             operator is ``x + N(0, sigma)``, once per module, growth up to 3 children.
@@ -170,7 +170,7 @@ class LSystemGenome:
 
     # -- variation ---------------------------------------------------------------------------
     def mutate(self, rng: np.random.Generator) -> LSystemGenome:
-        """A mutated copy (spec 4.1 "Mutation"); ``self`` is unchanged.
+        """A mutated copy; ``self`` is unchanged.
 
         1. Each module: each shape parameter with probability ``morph_rate``, then its
            oscillator: each parameter with probability ``ctrl_rate``; clamps always apply (so
@@ -200,7 +200,7 @@ class LSystemGenome:
                 mutate_symbol(i)
             children = list(rule)
             own_sites = symbol_sites(i, quirks)
-            # The original grows a rule only while n < max_children - 1 (spec 8 item 5).
+            # The original grows a rule only while n < max_children - 1.
             grow_limit = len(own_sites) - 1 if quirks else len(own_sites)
             if rng.random() < self.morph_rate and len(children) < grow_limit:
                 sites = free_sites(rule, own_sites)

@@ -1,4 +1,4 @@
-"""Which nodes of a body the original builder would create (spec 2.2), without a simulator.
+"""Which nodes of a body the original builder would create (docs/modular2d.md), without a simulator.
 
 The original builds the tree in list order from the root at (5, 7), angle 0, and skips a node
 (and so its whole subtree) when its centre would start too low: ``y - sqrt(w^2 + h^2) < 5`` for
@@ -21,7 +21,7 @@ from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams
 
 ROOT_POSITION = (5.0, 7.0)
 GROUND_THRESHOLD = 5.0
-#: Site sign ``s`` per module kind (spec 2.1 table): direction phi = pi/2 + s*alpha.
+#: Site sign ``s`` per module kind: direction phi = pi/2 + s*alpha.
 SITE_SIGN = {
     "rect": {"left": -1.0, "right": 1.0, "top": 0.0},
     "circle": {"left": 1.0, "right": -1.0, "top": 0.0},

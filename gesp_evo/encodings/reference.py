@@ -1,7 +1,7 @@
 """Rebuild the original experiment's initial L-System population for a seed, RNG-exactly.
 
-The original seeds Python's global ``random`` module and then draws, in this order (spec 4.1,
-"Random-number call order"):
+The original seeds Python's global ``random`` module and then draws, in this order (docs/encodings.md,
+"The original's initial population"):
 
 1. the shared module list: 8 modules (4 rectangles, then 4 circles), each creating one
    ``Controller()`` that draws ``uniform(0, 1)``, ``uniform(-1, 1)``, ``uniform(-0.1, 0.1)`` and
@@ -16,7 +16,7 @@ We replay exactly these calls on a private ``random.Random(seed)``, never the gl
 draws are the same Mersenne-Twister words consumed the same way (``randint``/``choice`` go
 through ``_randbelow``, which may consume several words; ``uniform(a, b)`` is
 ``a + (b - a) * random()``). All individuals share one module list, whose boxes are the
-unclamped 0.2 x 0.8 ones (spec 8 item 6), so the genomes are marked ``original_quirks``.
+unclamped 0.2 x 0.8 ones, so the genomes are marked ``original_quirks``.
 """
 
 from __future__ import annotations

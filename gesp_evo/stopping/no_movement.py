@@ -1,4 +1,4 @@
-"""``NoMovement``: M-NIPES' problem-specific stop for robots that hardly move (spec section 5).
+"""``NoMovement``: M-NIPES' problem-specific stop for robots that hardly move (docs/stopping.md).
 
 ``M_NIPES::finish_eval`` drops an evaluation when, after 10 s, the robot has moved (more than
 1 mm in a control step) in at most 10 steps. With 0.1 s control steps that is: at the first

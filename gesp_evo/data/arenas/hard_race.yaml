@@ -1,6 +1,7 @@
-# Recovered from hard_race.ttt (arena_nipes.md 1.3, arena_walls.json). Outer walls: centreline on the
-# square's edge, 3 cm thick, so their inner faces sit at +-0.985 m as in the scene (1 mm there);
-# the extra thickness lies outside the arena and keeps Bullet from tunnelling through.
+# Recovered from the original scene hard_race.ttt (segments: tests/data/arena_walls.json;
+# docs/arena.md). Outer walls: centreline on the square's edge, 3 cm thick, so their inner
+# faces sit at +-0.985 m as in the scene (1 mm there); the extra thickness lies outside the
+# arena and keeps Bullet from tunnelling through.
 # Start (-0.75, -0.85) in the left corridor, facing up it (+y); the model's yaw is unknown.
 name: hard_race
 description: 'ExploreHardRace (hard_race.ttt): race track of R, A, P walls'

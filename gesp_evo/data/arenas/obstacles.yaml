@@ -1,6 +1,7 @@
-# Recovered from shapes_exploration.ttt (arena_nipes.md 1.3, arena_walls.json). Outer walls: centreline on the
-# square's edge, 3 cm thick, so their inner faces sit at +-0.985 m as in the scene (1 mm there);
-# the extra thickness lies outside the arena and keeps Bullet from tunnelling through.
+# Recovered from the original scene shapes_exploration.ttt (segments: tests/data/arena_walls.json;
+# docs/arena.md). Outer walls: centreline on the square's edge, 3 cm thick, so their inner
+# faces sit at +-0.985 m as in the scene (1 mm there); the extra thickness lies outside the
+# arena and keeps Bullet from tunnelling through.
 # Start (0, 0) on a cell corner (cell (4, 4)); the model's yaw is unknown, 0 chosen.
 name: obstacles
 description: 'ExploreObstacles (shapes_exploration.ttt): six hollow shapes'

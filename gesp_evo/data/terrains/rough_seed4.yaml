@@ -1,4 +1,4 @@
-# The paper's terrain (spec 1.2): gym 0.18 seeding with seed 4, 200 points 14/30 m apart,
+# The paper's terrain (docs/modular2d.md, "Terrain"): gym 0.18 seeding with seed 4, 200 points 14/30 m apart,
 # flat start pad up to x = 9.33, roughness growing with x, ground ending at x = 92.87.
 kind: rough
 seed: 4

@@ -1,4 +1,4 @@
-"""Coverage: the exploration objective (arena_nipes.md section 1.2).
+"""Coverage: the exploration objective (docs/arena.md, "Conventions").
 
 The floor square is cut into ``grid`` x ``grid`` cells; every control step the cell under the
 robot's root position is marked, and ``f[t] = visited / cells``. The flattened visited grid

@@ -3,7 +3,7 @@
 One episode drops the robot at the arena's start pose and runs ``t_max / control_dt`` control
 steps (300 for the paper's 30 s at 0.1 s). Each step applies the wheel commands, advances Bullet
 ``control_dt / physics_dt`` times, marks the coverage cell under the robot's root and reads the
-distance sensors (arena_nipes.md sections 1-2).
+distance sensors (docs/arena.md).
 
 * observation: the distance readings (m), float32, in ``[0, range]``; 0 means nothing in range.
 * action: one command per wheel in ``[-1, 1]``; wheel target speed = ``max_speed * action``.

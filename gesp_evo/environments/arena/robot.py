@@ -1,7 +1,7 @@
 """``RobotSpec``: a wheeled robot with distance sensors, as frozen data, and its PyBullet builder.
 
 The paper's robot (an evolved ARE body, ``model0.ttm``) is not public, so the default is the
-spec's substitute (arena_nipes.md section 2.3): a 0.20 x 0.15 x 0.06 m chassis of about 0.43 kg,
+substitute described in docs/arena.md ("The robot"): a 0.20 x 0.15 x 0.06 m chassis of about 0.43 kg,
 four 3 cm wheels (skid steer) velocity-controlled up to 10 rad/s with 0.183 N m, and two
 forward-facing time-of-flight sensors of 1 m range and 0.218 rad opening (the ARE proximity
 sensor's angle), turned +-12.5 degrees so the two readings differ.
@@ -106,7 +106,7 @@ class RobotSpec:
 
     @classmethod
     def default(cls) -> RobotSpec:
-        """The spec's four-wheel, two-sensor substitute (section 2.3)."""
+        """The four-wheel, two-sensor substitute (docs/arena.md, "The robot")."""
         return cls()
 
     @property

@@ -1,7 +1,7 @@
 """Build a pymunk world (ground + creature) from a :class:`Terrain` and a :class:`BodySpec`.
 
 Everything that makes the rebuild faithful to the Box2D original lives here as named constants
-in :class:`PhysicsParams` (spec sections 2 and 9): module masses and skins, friction mixing,
+in :class:`PhysicsParams` (docs/modular2d.md): module masses and skins, friction mixing,
 collision filtering, joint limits around the attach pose, motors with a torque cap, and the
 build-time pruning rule. The environment only steps what this module builds.
 
@@ -38,7 +38,7 @@ def _shape_props(shape: pymunk.Shape, friction: float, filt: pymunk.ShapeFilter,
         shape.friction, shape.filter, shape.collision_type = friction, filt, ctype
 
 
-#: Collision categories of the original (spec 2.4): modules touch only the ground.
+#: Collision categories of the original: modules touch only the ground.
 GROUND_CATEGORY = 0x0001
 MODULE_CATEGORY = 0x0020
 GROUND_FILTER = pymunk.ShapeFilter(categories=GROUND_CATEGORY)
@@ -56,7 +56,7 @@ def _bias_per_step(fraction: float, dt: float) -> float:
 
 @dataclass(frozen=True)
 class PhysicsParams:
-    """Simulation constants (defaults: the paper's world, spec Appendix A and section 9).
+    """Simulation constants (defaults: the paper's world, docs/modular2d.md).
 
     Attributes:
         dt: step length; one physics step per control frame (50 Hz).
@@ -89,7 +89,7 @@ class PhysicsParams:
             iteration count), where Box2D's limit engages just before; the cap brings the
             overshoot of motor-driven joints down to what the solver leaves.
         spawn: centre of the root module at reset (angle 0).
-        prune_height: children whose centre sits too low are not built (spec 2.2).
+        prune_height: children whose centre sits too low are not built.
     """
 
     dt: float = 1.0 / 50.0
@@ -136,7 +136,7 @@ class BuiltBody:
     """The creature as built: bodies in build order (root first) and joints in build order.
 
     ``node_of_body[k]`` is the spec node index of body ``k``; joint ``k`` hangs body ``k + 1``
-    from its parent and is driven by the oscillator of that node (spec 2.5).
+    from its parent and is driven by the oscillator of that node.
     """
 
     spec: BodySpec

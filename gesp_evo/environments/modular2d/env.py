@@ -3,12 +3,12 @@
 One episode drops a creature built from a :class:`BodySpec` at (5, 7) onto a terrain and runs
 one 1/50 s physics step per ``env.step``. Before each step every oscillator advances once and
 sets its joints' motor speeds through the original P-servo; after it, ``info["objective"]`` is
-the root module's x (spec 1.3). The wall of death is *not* here: it is a stopper
+the root module's x (docs/modular2d.md). The wall of death is *not* here: it is a stopper
 (``ProgressRate(0.04)``) so every stopping rule sees the same world.
 
 Modes:
     ``mode="train"`` (default): ``t_max`` 4800 frames; the episode terminates when the root's
-    x < 0, as the original's did. ``mode="test"``: the re-evaluation of spec 6.4, 10000 frames
+    x < 0, as the original's did. ``mode="test"``: the no-stopping re-evaluation, 10000 frames
     and no kill.
 
 Control:
