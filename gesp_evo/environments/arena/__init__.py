@@ -14,6 +14,7 @@ from gesp_evo.environments.arena.spec import (
     load_arena,
     resolve_arena_path,
     shipped_arenas,
+    shipped_dir,
 )
 
 __all__ = [
@@ -27,4 +28,5 @@ __all__ = [
     "render_arena_png",
     "resolve_arena_path",
     "shipped_arenas",
+    "shipped_dir",
 ]
