@@ -18,6 +18,7 @@ import numpy as np
 from scipy.stats import mannwhitneyu
 
 from gesp_evo.analysis.runs import RunData, load_runs
+from gesp_evo.stopping import STOPPED
 
 ALPHA = 0.01
 GRID_POINTS = 200
@@ -118,7 +119,7 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
     for name, rs in variants.items():
         evals = [r.evaluations_within(budget) for r in rs]
         n_used = [max(e, 1) for e in evals]
-        stopped = sum(int((r.outcome[:n] == "stopped").sum()) for r, n in zip(rs, n_used,
+        stopped = sum(int((r.outcome[:n] == STOPPED).sum()) for r, n in zip(rs, n_used,
                                                                                strict=True))
         steps = sum(int(r.steps[:n].sum()) for r, n in zip(rs, n_used, strict=True))
         per_seed = [e / base_evals[r.seed] for r, e in zip(rs, evals, strict=True)
