@@ -100,7 +100,7 @@ class Elman:
         w_bo = take(no)
         take(ni)  # input-unit biases: genome entries without effect (input units are fixed)
         b_h = take(nh)
-        b_c = take(nh) if self.recurrent else None
+        b_c = take(nh) if self.recurrent else np.zeros(0)
         b_o = take(no)
         assert k == theta.shape[0]
         b = self.bias_input

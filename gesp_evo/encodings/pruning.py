@@ -78,7 +78,7 @@ def built_mask(body: BodySpec, *, float32: bool = True) -> list[bool]:
     for i in range(1, n):
         node = body.nodes[i]
         parent_pose = pose[node.parent]
-        if not built[node.parent] or parent_pose is None:
+        if not built[node.parent] or parent_pose is None or node.site is None:
             continue
         sx, sy, theta = site_pose(body.nodes[node.parent].module, *parent_pose, node.site)
         m = node.module

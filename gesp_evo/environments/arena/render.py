@@ -1,7 +1,8 @@
 """Top-down pictures of arenas (matplotlib, no simulator): walls, obstacles, the coverage grid,
 the start pose, and optionally a trajectory and the visited cells.
 
-Used by ``gesp-evo arena show FILE.yaml`` (or a shipped name) to check a new arena by eye before running anything.
+Used by ``gesp-evo arena show FILE.yaml`` (or a shipped name) to check a new arena by eye
+before running anything.
 Uses matplotlib's object API with the Agg canvas (no pyplot state), so it is safe in workers.
 """
 
