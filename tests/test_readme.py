@@ -47,6 +47,14 @@ SMALL: dict[str, list[str]] = {
         "--set", "budget.steps=300", "--set", "learner.popsize=3"],
     "configs/suites/quickstart.yaml": _SUITE_SMALL,
     "configs/suites/lsystem_stoppers.yaml": _SUITE_SMALL,
+    "configs/nested/lsystem_gesp_two_level.yaml": [
+        "--set", "budget.generations=2", "--set", "learner.mu=2", "--set", "learner.lambda=2",
+        "--set", "nested.budget.evaluations=4", "--set", "task.t_max=600",
+        "--set", "reevaluate.final_episodes=0"],
+    "configs/suites/nested_stoppers.yaml": [
+        "--set", "budget.generations=1", "--set", "learner.mu=2", "--set", "learner.lambda=2",
+        "--set", "nested.budget.evaluations=3", "--set", "task.t_max=300",
+        "--set", "reevaluate.final_episodes=0"],
 }
 
 
