@@ -1,0 +1,229 @@
+"""Where a run's wall time goes: physics step, env reset/build, stopper, learner, store, rest.
+
+For a Standard and a GESP run of each world (2D L-System, arena with NIPES; serial, the shipped
+configs with ``stopper_sync: 1``) this times every part by wrapping the methods that do it
+(``env.step``, ``env.reset``/``set_body``, genome ``decode``, the learner's ``ask``/``tell``,
+``Store.write_generation``, the stopper's ``frozen``/``end``; ``report`` is counted per call and
+costed by a micro-benchmark in the same run, since wrapping it would cost more than it does).
+Then it compares wall-clock evaluations per second GESP / Standard with the frames-per-
+evaluation ratio Standard / GESP (1.0 means the frame savings show up in seconds in full), and
+measures one GESP run on 1 worker against 2 process and 2 Ray workers with the speculative
+sequential mode (same store), with the speculative share of simulated steps.
+
+    python benchmarks/run_overhead.py [--frames 300000] [--arena-steps 15000] [--no-parallel]
+
+The wrappers add about half a microsecond per call, charged to the wrapped part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import shutil
+import sqlite3
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.runner import run_experiment
+from gesp_evo.stopping import GESP
+
+ROOT = Path(__file__).resolve().parents[1]
+WORLDS = {
+    "2D L-System": ("configs/modular2d/lsystem_standard.yaml", "configs/modular2d/lsystem_gesp.yaml",
+                    "frames"),
+    "arena NIPES": ("configs/arena/obstacles_nipes_standard.yaml",
+                    "configs/arena/obstacles_nipes_gesp.yaml", "arena"),
+}
+
+
+class Timers:
+    """Accumulated seconds and calls per part, from wrapped methods."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+        self._undo: list[tuple[Any, str, Any]] = []
+
+    def wrap(self, owner: Any, name: str, part: str) -> None:
+        original = owner.__dict__[name]
+        seconds, calls = self.seconds, self.calls
+
+        @functools.wraps(original)
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                seconds[part] += time.perf_counter() - t0
+                calls[part] += 1
+
+        setattr(owner, name, timed)
+        self._undo.append((owner, name, original))
+
+    def restore(self) -> None:
+        for owner, name, original in reversed(self._undo):
+            setattr(owner, name, original)
+        self._undo.clear()
+
+
+def report_cost_ns(reps: int = 200_000) -> float:
+    """GESP.report per call on a full reference (the paper rule), in this process now."""
+    g = GESP(4800, 130)
+    import numpy as np
+
+    from gesp_evo.evaluation import Evaluation
+
+    g.end(Evaluation(10.0, 4800, "completed", curve=np.linspace(0, 10, 4800)))
+    v = g.frozen()
+    v.begin()
+    t0 = time.perf_counter()
+    for i in range(reps):
+        v.report(1 + i % 4799, 0.0 + 1e-9 * i)
+    return (time.perf_counter() - t0) / reps * 1e9
+
+
+def timed_run(config: str, over: dict[str, Any], out: Path) -> dict[str, Any]:
+    from gesp_evo.encodings import GENOMES
+    from gesp_evo.environments.arena.env import ExploreArenaEnv
+    from gesp_evo.environments.modular2d.env import Modular2DEnv
+    from gesp_evo.evolvers.generational import GenerationalEA
+    from gesp_evo.evolvers.nipes import NIPES
+    from gesp_evo.experiment.store import Store
+
+    cfg, raw = load_experiment(ROOT / config, over)
+    tm = Timers()
+    for env_cls in (Modular2DEnv, ExploreArenaEnv):
+        tm.wrap(env_cls, "step", "physics step (env.step)")
+        tm.wrap(env_cls, "reset", "env reset / body build")
+        if "set_body" in env_cls.__dict__:
+            tm.wrap(env_cls, "set_body", "env reset / body build")
+    for cls in {c for c in GENOMES.values() if "decode" in c.__dict__}:
+        tm.wrap(cls, "decode", "genome decode")
+    for cls in (GenerationalEA, NIPES):
+        for name in ("ask", "tell"):
+            if name in cls.__dict__:
+                tm.wrap(cls, name, "learner")
+    from gesp_evo.evolvers.base import Learner
+
+    for name in ("ask", "tell"):
+        tm.wrap(Learner, name, "learner")
+    tm.wrap(Store, "write_generation", "store")
+    tm.wrap(GESP, "frozen", "stopper (frozen, end, report)")
+    tm.wrap(GESP, "end", "stopper (frozen, end, report)")
+    t0 = time.perf_counter()
+    try:
+        summary = run_experiment(cfg, raw, out, progress=False)
+    finally:
+        tm.restore()
+    wall = time.perf_counter() - t0
+    stops = cfg.stopper.type == "gesp"
+    asked = summary.steps if stops else 0
+    report_s = asked * report_cost_ns() * 1e-9
+    parts = dict(tm.seconds)
+    parts["stopper (frozen, end, report)"] = parts.get("stopper (frozen, end, report)", 0.0) + report_s
+    # the learner's base-class methods run inside the subclass ones: count the outer layer once
+    inner = sum(parts.values())
+    parts["rest (rollout loop, executor, runner)"] = max(0.0, wall - inner)
+    return {"wall": wall, "evaluations": summary.evaluations, "steps": summary.steps,
+            "parts": parts}
+
+
+def split_table(name: str, runs: dict[str, dict[str, Any]]) -> None:
+    print(f"\n## {name}: where the wall time goes (serial, stopper_sync 1)\n")
+    keys = list(runs)
+    print("| part | " + " | ".join(keys) + " |")
+    print("|---|" + "---|" * len(keys))
+    parts = sorted({p for r in runs.values() for p in r["parts"]},
+                   key=lambda p: -runs[keys[-1]]["parts"].get(p, 0.0))
+    for p in parts:
+        cells = [f"{100 * r['parts'].get(p, 0.0) / r['wall']:.1f} %" for r in runs.values()]
+        print(f"| {p} | " + " | ".join(cells) + " |")
+    for label, key in (("wall seconds", "wall"), ("evaluations", "evaluations"),
+                       ("simulated steps", "steps")):
+        print(f"| {label} | " + " | ".join(f"{r[key]:,.1f}" if key == "wall" else f"{r[key]:,}"
+                                          for r in runs.values()) + " |")
+    print("| evaluations / s | " + " | ".join(f"{r['evaluations'] / r['wall']:.1f}"
+                                             for r in runs.values()) + " |")
+    print("| steps / s | " + " | ".join(f"{r['steps'] / r['wall']:,.0f}" for r in runs.values())
+          + " |")
+    if len(runs) == 2:
+        std, gesp = runs[keys[0]], runs[keys[1]]
+        eps = (gesp["evaluations"] / gesp["wall"]) / (std["evaluations"] / std["wall"])
+        fpe = (std["steps"] / std["evaluations"]) / (gesp["steps"] / gesp["evaluations"])
+        print(f"\nevaluations/s GESP / Standard = {eps:.2f}; frames per evaluation Standard / GESP "
+              f"= {fpe:.2f}; the seconds keep {eps / fpe:.2f} of the frame savings (target >= 0.8)")
+
+
+def parallel(frames: int, tmp: Path) -> None:
+    print(f"\n## One GESP run (2D L-System, stopper_sync 1, {frames:,} frames): workers\n")
+    print("| executor | wall s | evaluations / s | vs 1 worker | speculative steps | cuts | re-runs "
+          "| store = serial |")
+    print("|---|---|---|---|---|---|---|---|")
+    base = {"budget.steps": frames, "reevaluate.each_generation": False}
+    variants = {
+        "serial (1 worker)": {},
+        "process, 2 workers, speculative": {"executor.type": "process", "executor.workers": 2,
+                                            "executor.speculative": True},
+        "ray, 2 workers, speculative": {"executor.type": "ray", "executor.workers": 2,
+                                        "executor.speculative": True},
+    }
+    ref_rows = None
+    ref_rate = None
+    for label, over in variants.items():
+        if "ray" in label:
+            try:
+                import ray  # noqa: F401
+            except ImportError:
+                print(f"| {label} | (ray extra not installed) | | | | | | |")
+                continue
+        out = tmp / label.split()[0]
+        cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp.yaml", {**base, **over})
+        t0 = time.perf_counter()
+        s = run_experiment(cfg, raw, out, progress=False)
+        wall = time.perf_counter() - t0
+        conn = sqlite3.connect(out / "run.db")
+        rows = conn.execute("SELECT fitness, steps, outcome, eligible FROM evaluations"
+                            " ORDER BY id").fetchall()
+        spec = conn.execute("SELECT value FROM meta WHERE key = 'speculation'").fetchone()
+        conn.close()
+        spec = json.loads(spec[0]) if spec else {"speculative_steps": 0, "cuts": 0, "reruns": 0}
+        rate = s.evaluations / wall
+        if ref_rows is None:
+            ref_rows, ref_rate = rows, rate
+        share = spec["speculative_steps"] / max(s.steps, 1)
+        print(f"| {label} | {wall:.1f} | {rate:.1f} | {rate / ref_rate:.2f}x | "
+              f"{spec['speculative_steps']:,} ({100 * share:.1f} %) | {spec['cuts']} | "
+              f"{spec['reruns']} | {rows == ref_rows} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=300_000, help="2D budget per run")
+    ap.add_argument("--arena-steps", type=int, default=15_000, help="arena budget per run")
+    ap.add_argument("--no-parallel", action="store_true")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="run_overhead_"))
+    try:
+        for name, (std, gesp, kind) in WORLDS.items():
+            budget = args.frames if kind == "frames" else args.arena_steps
+            over = {"budget.steps": budget}
+            if kind == "frames":
+                over["reevaluate.each_generation"] = False
+            runs = {
+                "Standard": timed_run(std, {**over, "stopper_sync": 1}, tmp / f"{kind}_std"),
+                "GESP": timed_run(gesp, over, tmp / f"{kind}_gesp"),
+            }
+            split_table(name, runs)
+        if not args.no_parallel:
+            parallel(args.frames, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
