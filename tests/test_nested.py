@@ -304,3 +304,23 @@ def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
                                                        np.asarray(getattr(y, "values", y)))
                                         for x, y in zip(a, b, strict=True)), model
     assert C.MuLambdaConfig in LEARNERS
+
+
+def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
+    from gesp_evo.experiment.errors import UserError
+
+    db = run(tmp_path, "a", **{"budget.generations": 1})
+    conn = sqlite3.connect(db)
+    conn.execute("DELETE FROM meta WHERE key = 'schema_version'")  # as a version-1 file
+    conn.execute("DROP TABLE bodies")
+    conn.commit()
+    conn.close()
+    s = Store.open(db)  # read as version 1: the nested tables come back empty
+    assert s.bodies() == [] and len(s.evaluations()["fitness"]) == 2
+    s.close()
+    conn = sqlite3.connect(db)
+    conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '99')")
+    conn.commit()
+    conn.close()
+    with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
+        Store.open(db)
