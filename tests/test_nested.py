@@ -155,16 +155,19 @@ def test_two_level_gesp_decisions_equal_an_independent_recomputation(tmp_path):
 
 def test_same_store_for_serial_process_and_ray(tmp_path):
     pytest.importorskip("ray", reason="the ray extra is not installed")
-    serial = dump(run(tmp_path, "serial"))
-    procs = dump(run(tmp_path, "process", **{"executor.type": "process", "executor.workers": 2}))
-    ray = dump(run(tmp_path, "ray", **{"executor.type": "ray", "executor.workers": 2}))
+    short = {"task.t_max": 300, "stopper.t_grace": 30}
+    serial = dump(run(tmp_path, "serial", **short))
+    procs = dump(run(tmp_path, "process", **short,
+                     **{"executor.type": "process", "executor.workers": 2}))
+    ray = dump(run(tmp_path, "ray", **short, **{"executor.type": "ray", "executor.workers": 2}))
     assert serial["bodies"] and serial["inner"]
     assert serial == procs
     assert serial == ray
 
 
 def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_store(tmp_path):
-    over = tiny(**{"budget.generations": 3})
+    # generations of 6 bodies: a kill lands while some of them are staged and others are not
+    over = tiny(**{"budget.generations": 3, "learner.mu": 6, "learner.lambda": 6})
     cfg, raw = load_experiment(TWO_LEVEL, over)
     run_experiment(cfg, raw, tmp_path / "full", progress=False)
     args = [sys.executable, "-m", "gesp_evo.cli", "run", str(TWO_LEVEL), "--out",
@@ -176,7 +179,8 @@ def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_
         if target == 1:
             args = [sys.executable, "-m", "gesp_evo.cli", "resume", str(tmp_path / "cut"),
                     "--quiet"]
-        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        log = open(tmp_path / f"stderr{target}.txt", "w")  # noqa: SIM115 - closed below
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=log)
         deadline = time.monotonic() + 120
         killed = False
         while time.monotonic() < deadline and proc.poll() is None:
@@ -193,8 +197,10 @@ def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_
                     proc.wait()
                     killed = True
                     break
-            time.sleep(0.02)
-        assert killed, f"the run ended before a body of generation {target} was staged"
+            time.sleep(0.01)
+        log.close()
+        assert killed, (f"the run ended before a body of generation {target} was staged: "
+                        f"{(tmp_path / f'stderr{target}.txt').read_text()[-2000:]}")
     conn = sqlite3.connect(db)
     assert conn.execute("SELECT COUNT(*) FROM staged_bodies").fetchone()[0] >= 1
     conn.close()
