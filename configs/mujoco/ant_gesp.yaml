@@ -1,0 +1,24 @@
+# Ant-v5, linear policy learned by CMA-ES (the paper's mujoco testbed).
+# Stopper: GESP, t_grace = 0.2 t_max as in the paper.
+# The task's own problem-specific stopper is on: the episode ends when the agent is
+# unhealthy (gymnasium's terminate_when_unhealthy, recorded as outcome 'terminated').
+# Observations leave out the 78 contact forces (include_cfrc_ext_in_observation: false),
+# so the linear policy has 224 weights instead of 848 (the paper is silent).
+name: ant_gesp
+seed: 0
+task:
+  type: gym
+  env_id: Ant-v5
+  t_max: 1000
+  env_kwargs: {include_cfrc_ext_in_observation: false, terminate_when_unhealthy: true}
+  policy: {type: linear}
+  random_starts: true
+learner:
+  type: cmaes
+  sigma0: 1.0
+  censoring: value_at_stop
+stopper: {type: gesp, grace_fraction: 0.2}
+budget:
+  steps: 1000000
+reevaluate:
+  final_episodes: 5

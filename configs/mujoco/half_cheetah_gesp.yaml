@@ -1,0 +1,20 @@
+# HalfCheetah-v5, linear policy learned by CMA-ES (the paper's mujoco testbed).
+# Stopper: GESP, t_grace = 0.2 t_max as in the paper.
+# The task has no problem-specific stopper.
+name: half_cheetah_gesp
+seed: 0
+task:
+  type: gym
+  env_id: HalfCheetah-v5
+  t_max: 1000
+  policy: {type: linear}
+  random_starts: true
+learner:
+  type: cmaes
+  sigma0: 1.0
+  censoring: value_at_stop
+stopper: {type: gesp, grace_fraction: 0.2}
+budget:
+  steps: 1000000
+reevaluate:
+  final_episodes: 5

@@ -1,0 +1,22 @@
+# Hopper-v5, linear policy learned by CMA-ES (the paper's mujoco testbed).
+# Stopper: Standard (no early stopping).
+# The task's own stopper is OFF (terminate_when_unhealthy: false): the paper's runs
+# "without stopping when unhealthy".
+name: hopper_no_unhealthy_stop
+seed: 0
+task:
+  type: gym
+  env_id: Hopper-v5
+  t_max: 1000
+  env_kwargs: {terminate_when_unhealthy: false}
+  policy: {type: linear}
+  random_starts: true
+learner:
+  type: cmaes
+  sigma0: 1.0
+  censoring: value_at_stop
+stopper: {type: never}
+budget:
+  steps: 1000000
+reevaluate:
+  final_episodes: 5
