@@ -12,6 +12,7 @@ from gesp_evo.encodings.base import EncodingError, Genome
 from gesp_evo.encodings.cppn import CPPNGenome
 from gesp_evo.encodings.direct import DirectGenome
 from gesp_evo.encodings.lsystem import LSystemGenome
+from gesp_evo.encodings.neat import NEATGenome
 from gesp_evo.encodings.reference import reference_initial_population
 
 #: Genome classes by their ``kind``.
@@ -19,6 +20,7 @@ GENOMES: dict[str, type] = {
     LSystemGenome.kind: LSystemGenome,
     DirectGenome.kind: DirectGenome,
     CPPNGenome.kind: CPPNGenome,
+    NEATGenome.kind: NEATGenome,
 }
 
 
@@ -39,6 +41,7 @@ __all__ = [
     "EncodingError",
     "Genome",
     "LSystemGenome",
+    "NEATGenome",
     "genome_from_dict",
     "reference_initial_population",
 ]

@@ -9,6 +9,7 @@ import gymnasium as gym
 _ENVS = {
     "gesp_evo/Modular2D-v0": "gesp_evo.environments.modular2d.env:Modular2DEnv",
     "gesp_evo/ExploreArena-v0": "gesp_evo.environments.arena.env:ExploreArenaEnv",
+    "gesp_evo/SuperMarioTiles-v0": "gesp_evo.environments.mario:SuperMarioTilesEnv",
 }
 
 

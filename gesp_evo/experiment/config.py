@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from gesp_evo.evolvers.neat import NEATConfig
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import StopperError, resolve_grace
 
@@ -94,7 +95,7 @@ AnyOfConfig.model_rebuild()
 
 # -- tasks -----------------------------------------------------------------------------------
 class PolicyConfig(Strict):
-    type: Literal["linear", "mlp"] = "linear"
+    type: Literal["linear", "mlp", "neat"] = "linear"
     hidden: list[Annotated[int, Field(gt=0)]] = Field(default_factory=lambda: [16])
 
 
@@ -185,7 +186,8 @@ class NIPESConfig(Strict):
 
 
 LearnerConfig = Annotated[
-    CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig, Field(discriminator="type")
+    CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig | NEATConfig,
+    Field(discriminator="type"),
 ]
 
 
@@ -283,7 +285,7 @@ def _read_yaml(path: str | Path) -> dict[str, Any]:
 
 _UNION_TAGS = {
     "never", "gesp", "progress_rate", "no_progress", "threshold", "no_movement", "any_of",
-    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda", "nipes",
+    "gym", "modular2d", "arena", "cmaes", "generational", "mu_lambda", "nipes", "neat",
 }
 
 

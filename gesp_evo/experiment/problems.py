@@ -74,8 +74,14 @@ class GymProblem(Problem):
         except gym.error.Error as exc:
             raise UserError(f"task.env_id: {exc}") from None
         policy = task.get("policy") or {"type": "linear"}
-        hidden = tuple(policy.get("hidden", [16])) if policy.get("type") == "mlp" else ()
-        self.policy = MLPPolicy(self.env.observation_space, self.env.action_space, hidden)
+        if policy.get("type") == "neat":  # candidates are NEAT genomes (gesp_evo.evolvers.neat)
+            from gesp_evo.controllers.neat import NEATPolicy
+
+            self.policy = NEATPolicy(self.env.observation_space, self.env.action_space)
+            self.genome_factory = self.policy.genome_factory
+        else:
+            hidden = tuple(policy.get("hidden", [16])) if policy.get("type") == "mlp" else ()
+            self.policy = MLPPolicy(self.env.observation_space, self.env.action_space, hidden)
         self.n_params = self.policy.n_params
         self.random_starts = bool(task.get("random_starts", True))
 

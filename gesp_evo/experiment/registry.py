@@ -112,6 +112,10 @@ def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, dire
                      population_stagnation_threshold=cfg.population_stagnation_threshold,
                      incr_pop=cfg.incr_pop, elitist_restart=cfg.elitist_restart,
                      censoring=cfg.censoring, direction=direction)
+    if isinstance(cfg, C.NEATConfig):
+        if not hasattr(genome_factory, "n_inputs"):
+            raise UserError("learner.type=neat needs a gym task with policy.type=neat")
+        return cfg.build(genome_factory.n_inputs, genome_factory.n_outputs, rng, direction)
     if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     if isinstance(cfg, C.GenerationalConfig):
