@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from gesp_evo.environments.mario import ENEMY, MARIO, SOLID
+from gesp_evo.environments.mario import ENEMY, MARIO, SOLID, tiles
 from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import expand_suite, load_experiment, load_suite
 from gesp_evo.experiment.errors import UserError
@@ -35,6 +35,18 @@ def test_the_suite_is_the_papers_levels_and_stoppers():
                  getattr(c.stopper, "window", None)) for _, _, c, _ in cells}
     assert stoppers == {("never", None, None), ("no_progress", None, 50), ("gesp", 50, None)}
     assert all(c.learner.type == "neat" and c.task.t_max == 1000 for _, _, c, _ in cells)
+
+
+def test_tiles_read_the_tile_map_enemies_and_mario_from_ram():
+    ram = np.zeros(0x800, dtype=np.uint8)
+    ram[0x071A], ram[0x071C] = 1, 32  # the screen's left edge is at level x = 288
+    # level x 288 + 16 * 3 = 336: page 1, column 5; row 11 is the ground row
+    ram[0x500 + 208 + 11 * 16 + 5] = 0x54
+    ram[0x0F], ram[0x6E], ram[0x87], ram[0xCF] = 1, 1, 32 + 16 * 7, 32 + 16 * 10  # enemy 0
+    ram[0x6D], ram[0x86], ram[0x03B8] = 1, 32 + 16 * 2, 32 + 16 * 9  # Mario's box: rows 9-10
+    grid = tiles(ram).reshape(13, 16)
+    assert grid[11, 3] == SOLID and grid[10, 7] == ENEMY and grid[10, 2] == MARIO
+    assert (grid != 0).sum() == 3
 
 
 def test_without_the_extra_the_task_says_how_to_install_it(monkeypatch):
