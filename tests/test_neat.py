@@ -186,3 +186,29 @@ def test_neat_needs_a_neat_policy(tmp_path):
     cfg, raw = load_experiment(p)
     with pytest.raises(UserError, match="policy.type=neat"):
         run_experiment(cfg, raw, tmp_path / "bad", progress=False)
+
+
+def test_a_resumed_neat_run_under_gesp_matches_the_uninterrupted_one(tmp_path):
+    stopper = {"stopper": {"type": "gesp", "grace_fraction": 0.2}}
+    cfg, raw = neat_cartpole(tmp_path, **stopper)
+    raw["task"] = {"type": "gym", "env_id": "Pendulum-v1", "t_max": 200, "policy": {"type": "neat"}}
+    raw["budget"] = {"generations": 4}
+    raw["learner"]["population"] = 12
+    full = tmp_path / "full.yaml"
+    full.write_text(yaml.safe_dump(raw))
+    cfg, raw = load_experiment(full)
+    run_experiment(cfg, raw, tmp_path / "full", progress=False)
+    short, raw_s = load_experiment(full, {"budget": {"generations": 2}})
+    run_experiment(short, raw_s, tmp_path / "cut", progress=False)
+    run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
+    tables = []
+    for d in ("full", "cut"):
+        store = Store.open(tmp_path / d)
+        try:
+            tables.append(store.evaluations())
+        finally:
+            store.close()
+    a, b = tables
+    assert len(a["fitness"]) == 4 * 12 and (a["outcome"] == "stopped").any()
+    for col in ("fitness", "steps", "outcome"):
+        assert np.array_equal(a[col], b[col]), col
