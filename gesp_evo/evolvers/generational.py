@@ -1,4 +1,4 @@
-"""The paper's evolutionary algorithm (spec section 5): generational, tournament, no elitism.
+"""The paper's evolutionary algorithm (docs/learners.md): generational, tournament, no elitism.
 
 It is not a (mu+lambda)-ES. Each generation, from the population just evaluated:
 
@@ -34,7 +34,7 @@ from gesp_evo.evolvers.base import (
 
 
 class GenerationalEA(Learner):
-    """Generational EA with tournament selection and no elitism (spec 5).
+    """Generational EA with tournament selection and no elitism (docs/learners.md).
 
     Args:
         genome_factory: a genome class (its ``random`` is used) or a callable

@@ -162,12 +162,20 @@ def _mu_lambda(cfg: C.MuLambdaConfig, n_params: int | None, rng: np.random.Gener
                         initial_population=_seeded_population(genome_factory, rng, x0, cfg.mu))
 
 
+def _neat(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
+          genome_factory: Any, x0: np.ndarray | None) -> Any:
+    if not hasattr(genome_factory, "n_inputs"):
+        raise UserError("learner.type=neat needs a gym task with policy.type=neat")
+    return cfg.build(genome_factory.n_inputs, genome_factory.n_outputs, rng, direction)
+
+
 #: learner config model -> builder ``(cfg, n_params, rng, direction, genome_factory, x0)``
 LEARNERS: dict[type, Callable[..., Any]] = {
     C.CMAESConfig: _cmaes,
     C.NIPESConfig: _nipes,
     C.GenerationalConfig: _generational,
     C.MuLambdaConfig: _mu_lambda,
+    C.NEATConfig: _neat,
 }
 
 #: learners whose candidates are genomes (the ones that can evolve bodies in a nested run)
