@@ -51,7 +51,7 @@ class MuPlusLambda(Learner):
         rng: np.random.Generator,
         *,
         mu: int = 10,
-        lambda_: int = 20,
+        lambda_: int = 40,
         generations: int | None = None,
         censoring: Censoring = "value_at_stop",
         direction: Direction = "maximize",

@@ -64,7 +64,7 @@ def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
 
 
 def show_arena(file: str | Path, out: str | Path | None = None) -> Path:
-    """Render an arena YAML file top-down to PNG (default: beside the file)."""
+    """Render an arena YAML file top-down to PNG (default: ``<name>.png`` in the working directory)."""
     from gesp_evo.environments.arena.render import render_arena_png
 
     target = Path(out) if out else Path(file).with_suffix(".png").name

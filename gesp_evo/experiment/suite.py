@@ -1,8 +1,9 @@
 """Run every cell of a suite (a grid of experiments), then report.
 
-Cells run in separate processes (``jobs``), each on its own serial executor, so a suite uses all
-cores without nesting pools. A cell whose store says ``done`` is skipped and an interrupted one
-is resumed, so re-running a suite after a failure loses nothing.
+With ``jobs > 1`` cells run in separate spawned processes, with ``jobs=1`` in this one; each cell
+uses the executor its own config names (so keep ``jobs x workers`` within the cores). A cell whose
+store says ``done`` is skipped and an interrupted one is resumed, so re-running a suite after a
+failure loses nothing.
 """
 
 from __future__ import annotations
