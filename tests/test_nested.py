@@ -302,8 +302,11 @@ def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
     for model in LEARNERS:
         cfg = model.model_validate({"type": model.model_fields["type"].annotation.__args__[0]})
         rng = np.random.default_rng(0)
-        learner = build_learner(cfg, 6, rng, "maximize",
-                                lambda r: VectorGenome.random(r, size=6))
+        if model.__name__ == "NEATConfig":  # NEAT grows networks: sized by inputs and outputs
+            learner = cfg.build(3, 1, rng, "maximize")
+        else:
+            learner = build_learner(cfg, 6, rng, "maximize",
+                                    lambda r: VectorGenome.random(r, size=6))
         assert isinstance(learner, AskTellLearner), model
         a, b = learner.ask(), learner.ask()
         assert len(a) == len(b) and all(np.array_equal(np.asarray(getattr(x, "values", x)),

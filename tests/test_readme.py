@@ -24,6 +24,7 @@ import io
 import re
 import shlex
 import shutil
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -172,7 +173,10 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
     ran = []
     for command in commands:
         if command.startswith("pip install"):
-            assert command in ("pip install -e .", 'pip install -e ".[dev]"'), command
+            extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"][
+                "optional-dependencies"]
+            allowed = {"pip install -e ."} | {f'pip install -e ".[{x}]"' for x in extras}
+            assert command in allowed, command
             continue
         if command in ("python -m mypy", "python -m pytest -q"):
             continue  # the CI command, checked against .ci/run above

@@ -291,6 +291,7 @@ class NEAT:
         self.next_species_id = 1
         self.species: dict[int, Species] = {}
         self.population = self._fresh_population()
+        self._best: tuple[NEATGenome, float] | None = None
         self._speciate()
 
     # -- the contract ------------------------------------------------------------------------
@@ -298,6 +299,19 @@ class NEAT:
     def done(self) -> bool:
         """NEAT never finishes by itself (extinction restarts it); the run's budget ends it."""
         return False
+
+    @property
+    def best(self) -> tuple[NEATGenome, float] | None:
+        """The best eligible genome told so far and its fitness (None before any): a GESP-stopped
+        or failed evaluation never qualifies (Modification 1)."""
+        return self._best
+
+    def _consider_best(self, genome: NEATGenome, ev: Any) -> None:
+        rec = record_of(ev)
+        if not rec["eligible"] or rec["outcome"] == "failed" or rec["fitness"] != rec["fitness"]:
+            return
+        if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]:
+            self._best = (genome, float(rec["fitness"]))
 
     def ask(self) -> list[NEATGenome]:
         """The population to evaluate (the same list until ``tell``)."""
@@ -310,6 +324,8 @@ class NEAT:
             raise LearnerError("neat: tell() must receive the population that ask() returned")
         if len(evaluations) != len(candidates):
             raise LearnerError("neat: tell() needs one evaluation per candidate")
+        for genome, ev in zip(candidates, evaluations, strict=True):
+            self._consider_best(genome, ev)
         n = len(candidates)
         scores = [float(n - 1) - r for r in ranks(evaluations, self.censoring, self.sign)]
         keys = [rank_key(record_of(ev), self.censoring, self.sign) for ev in evaluations]
@@ -441,6 +457,8 @@ class NEAT:
             "species": [sp.to_json() for sp in self.species.values()],
             "mutation": {**asdict(self.mutation),
                          "activation_options": list(self.mutation.activation_options)},
+            "best": None if self._best is None else {"genome": self._best[0].to_dict(),
+                                                     "fitness": _enc(self._best[1])},
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -451,6 +469,9 @@ class NEAT:
         self.next_node_id = int(state["next_node_id"])
         self.next_species_id = int(state["next_species_id"])
         self.population = [NEATGenome.from_dict(g) for g in state["population"]]
+        best = state.get("best")
+        self._best = (None if best is None else
+                      (NEATGenome.from_dict(best["genome"]), float(best["fitness"])))
         self.species = {}
         for d in state["species"]:
             sp = Species.from_json(d)
