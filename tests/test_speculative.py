@@ -131,3 +131,14 @@ def test_a_stopper_that_learns_between_evaluations_is_refused():
 def test_speculative_needs_sequential_semantics():
     with pytest.raises(UserError, match="needs stopper_sync: 1"):
         load_experiment(CASES["modular2d"][0], {"stopper_sync": 4, "executor.speculative": True})
+
+
+def test_every_executor_meets_the_executor_protocol():
+    from gesp_evo.experiment.executors import Executor, make_executor
+
+    for kind, workers in (("serial", 1), ("process", 2)):
+        ex = make_executor(kind, workers)
+        try:
+            assert isinstance(ex, Executor), kind
+        finally:
+            ex.close()

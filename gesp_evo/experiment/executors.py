@@ -14,7 +14,7 @@ import multiprocessing as mp
 import os
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment.errors import UserError
@@ -24,6 +24,22 @@ log = logging.getLogger(__name__)
 
 _BLAS_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "NUMEXPR_NUM_THREADS", "VECLIB_MAXIMUM_THREADS")
+
+
+@runtime_checkable
+class Executor(Protocol):
+    """What the runner needs from an executor: results in submission order (``map``), as each
+    finishes (``completed``), or one task at a time as a future (``submit``, speculative runs)."""
+
+    workers: int
+
+    def map(self, tasks: Sequence[Any]) -> list[Evaluation]: ...
+
+    def completed(self, tasks: Sequence[Any]) -> Iterator[tuple[int, Evaluation]]: ...
+
+    def submit(self, task: Any) -> Future: ...
+
+    def close(self) -> None: ...
 
 
 class SerialExecutor:
@@ -133,7 +149,7 @@ class RayExecutor:
         pass
 
 
-def make_executor(kind: str, workers: int = 1, address: str | None = None) -> Any:
+def make_executor(kind: str, workers: int = 1, address: str | None = None) -> Executor:
     """The executor named in the config."""
     if kind == "serial" or (kind == "process" and workers == 1):
         return SerialExecutor()

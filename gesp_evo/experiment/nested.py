@@ -22,7 +22,7 @@ import copy
 import json
 import math
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -144,7 +144,7 @@ def learn_body(t: BodyTask) -> Evaluation:
     def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> InnerTask:
         return InnerTask(cand, frozen, spawn_seed(t.seed, *t.key, 1, g, i))
 
-    def evaluate(tasks: list[InnerTask]) -> Iterator[Evaluation]:
+    def evaluate(tasks: Sequence[InnerTask]) -> Iterator[Evaluation]:
         for it in tasks:  # lazily: a halt after one evaluation leaves the rest unsimulated
             yield problem.evaluate_controller(body, space, as_vector(it.candidate), it.stopper,
                                               it.seed, keep_curve=need_curves)

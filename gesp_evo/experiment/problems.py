@@ -41,6 +41,22 @@ class Problem:
     ) -> Evaluation:
         raise NotImplementedError
 
+    # -- nested runs: a body apart from its controller (tasks with bodies override these) --------
+    def decode_body(self, genome: Any) -> Any:
+        """The body a genome encodes, without its controller."""
+        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+
+    def controller_space(self, body: Any) -> Any:
+        """The controller vector ``body`` needs (``.size``, and ``.joint_paths`` to inherit)."""
+        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+
+    def evaluate_controller(
+        self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
+        keep_curve: bool = True, trace: bool = False,
+    ) -> Evaluation:
+        """One inner evaluation: ``body`` driven by the (normalised) controller ``x``."""
+        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
         """The no-stopping re-evaluation (``reeval_t_max`` steps, fixed start)."""
         return self.evaluate(candidate, None, seed, t_max=self.reeval_t_max, keep_curve=False)
@@ -74,6 +90,7 @@ class GymProblem(Problem):
         except gym.error.Error as exc:
             raise UserError(f"task.env_id: {exc}") from None
         policy = task.get("policy") or {"type": "linear"}
+        self.policy: Any
         if policy.get("type") == "neat":  # candidates are NEAT genomes (gesp_evo.evolvers.neat)
             from gesp_evo.controllers.neat import NEATPolicy
 

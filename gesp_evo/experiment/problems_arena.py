@@ -29,8 +29,10 @@ class ArenaProblem(Problem):
         self.t_max = steps
         self.reeval_t_max = steps
         self.recurrent = task.get("controller", "elman") == "elman"
-        n_in = int(env.observation_space.shape[0])
-        n_out = int(env.action_space.shape[0])
+        obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
+        assert obs_shape is not None and act_shape is not None  # Box spaces
+        n_in = int(obs_shape[0])
+        n_out = int(act_shape[0])
         self._shape = {"n_in": n_in, "n_out": n_out, "recurrent": self.recurrent}
         self._elman = Elman
         self.n_params = elman_n_params(n_in, 8, n_out, self.recurrent)

@@ -28,7 +28,7 @@ class Modular2DProblem(Problem):
         self.t_max = int(task["t_max"])
         self.reeval_t_max = int(task["reeval_t_max"])
         genome = task.get("genome") or {"type": "lsystem"}
-        cls = GENOMES.get(genome["type"])
+        cls: Any = GENOMES.get(genome["type"])
         if cls is None:
             raise UserError(f"task.genome.type: unknown encoding {genome['type']!r}")
         params = dict(genome.get("params") or {})

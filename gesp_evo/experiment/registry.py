@@ -24,6 +24,7 @@ from gesp_evo.stopping import (
     StopperError,
     Threshold,
 )
+from gesp_evo.stopping.base import Direction
 
 
 def _no_movement(cfg: C.NoMovementConfig, t_max: int, direction: str) -> Stopper:
@@ -37,7 +38,7 @@ def _no_movement(cfg: C.NoMovementConfig, t_max: int, direction: str) -> Stopper
         raise UserError(f"stopper.params: {exc}") from None
 
 
-_LEAVES: dict[type, Callable[[Any, int, str], Stopper]] = {
+_LEAVES: dict[type, Callable[[Any, int, Direction], Stopper]] = {
     C.NeverConfig: lambda c, t_max, d: NeverStop(direction=d),
     C.GESPConfig: lambda c, t_max, d: GESP(
         t_max, c.t_grace, grace_fraction=c.grace_fraction, rule=c.rule, direction=d, k=c.k,
@@ -50,8 +51,18 @@ _LEAVES: dict[type, Callable[[Any, int, str], Stopper]] = {
 }
 
 
+def as_direction(direction: str) -> Direction:
+    """``direction`` checked against the two the library knows (a typo must not minimise)."""
+    if direction == "maximize":
+        return "maximize"
+    if direction == "minimize":
+        return "minimize"
+    raise UserError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
+
+
 def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:
     """A stopper from its config (``AnyOf`` for ``type: any_of``)."""
+    direction = as_direction(direction)
     try:
         if isinstance(cfg, C.AnyOfConfig):
             return AnyOf(*(build_stopper(c, t_max, direction) for c in cfg.stoppers))
@@ -140,7 +151,7 @@ def _seeded_population(genome_factory: Any, rng: np.random.Generator, x0: np.nda
 
 
 def _generational(cfg: C.GenerationalConfig, n_params: int | None, rng: np.random.Generator,
-                  direction: str, genome_factory: Any, x0: np.ndarray | None) -> Any:
+                  direction: Direction, genome_factory: Any, x0: np.ndarray | None) -> Any:
     if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     from gesp_evo.evolvers.generational import GenerationalEA
@@ -152,7 +163,7 @@ def _generational(cfg: C.GenerationalConfig, n_params: int | None, rng: np.rando
 
 
 def _mu_lambda(cfg: C.MuLambdaConfig, n_params: int | None, rng: np.random.Generator,
-               direction: str, genome_factory: Any, x0: np.ndarray | None) -> Any:
+               direction: Direction, genome_factory: Any, x0: np.ndarray | None) -> Any:
     if genome_factory is None:
         raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     from gesp_evo.evolvers.mu_lambda import MuPlusLambda
@@ -191,4 +202,4 @@ def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, dire
         builder = LEARNERS[type(cfg)]
     except KeyError:
         raise UserError(f"learner.type: unknown learner {cfg!r}") from None
-    return builder(cfg, n_params, rng, direction, genome_factory, x0)
+    return builder(cfg, n_params, rng, as_direction(direction), genome_factory, x0)

@@ -137,7 +137,6 @@ def run_experiment(
     sign = 1.0 if direction == "maximize" else -1.0
     rng = learner_rng(cfg.seed)
     nested = cfg.nested
-    stopper: Stopper
     if nested is None:
         learner = build_learner(cfg.learner, problem.n_params, rng, direction,
                                 problem.genome_factory)
@@ -188,14 +187,15 @@ def run_experiment(
         raise
 
     b = cfg.budget
+    total: float
     if b.steps is not None:
         total, unit = b.steps, "steps"
     elif b.evaluations is not None:
         total, unit = b.evaluations, "evals"
     elif b.generations is not None:
         total, unit = b.generations, "gens"
-    else:
-        total, unit = b.wall_seconds, "s"
+    else:  # the config guarantees one limit is set
+        total, unit = float(b.wall_seconds or 0.0), "s"
     bar = _Progress(progress, total, unit, cfg.name)
     t0 = time.perf_counter()
 
@@ -258,7 +258,8 @@ def run_experiment(
 
             parent_space = problem.controller_space(problem.decode_body(parent))
             child_space = problem.controller_space(problem.decode_body(cand))
-            return [float(v) for v in inherit_controller(parent_space, found[1], child_space)]
+            start = inherit_controller(parent_space, np.asarray(found[1], dtype=float), child_space)
+            return [float(v) for v in start]
 
         def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
             return BodyTask(task, direction, cand, nested_data, stopper_data,

@@ -165,7 +165,7 @@ class Store:
     # -- writing one generation --------------------------------------------------------------
     def add_genome(self, data: Any) -> int:
         cur = self.conn.execute("INSERT INTO genomes (data) VALUES (?)", (json.dumps(data),))
-        return int(cur.lastrowid)
+        return int(cur.lastrowid or 0)  # always set after an INSERT
 
     def write_generation(
         self,
@@ -196,7 +196,7 @@ class Store:
                         float(ev.wall_seconds), gid, _blob(ev.curve) if keep_curves else None,
                     ),
                 )
-                ids[row["idx"]] = int(cur.lastrowid)
+                ids[row["idx"]] = int(cur.lastrowid or 0)
                 if gid is not None:
                     gids[row["idx"]] = gid
             for row in rows:
