@@ -13,10 +13,8 @@ pycma does the algorithm; this class adds what the project needs around it:
 
 from __future__ import annotations
 
-import base64
 import logging
 import math
-import pickle
 from collections.abc import Sequence
 from typing import Any
 
@@ -24,6 +22,7 @@ import cma
 import numpy as np
 
 from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ranks
+from gesp_evo.evolvers.checkpoint import dump_es, load_es
 
 log = logging.getLogger(__name__)
 
@@ -156,9 +155,10 @@ class CMAES:
             self._es = self._new_es(np.asarray(self._es.mean))
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue identically (pycma state is pickled, base64)."""
+        """Everything needed to continue identically (pycma's state pickled, base64,
+        and loaded back through an allow-list: ``gesp_evo.evolvers.checkpoint``)."""
         return {
-            "es": base64.b64encode(pickle.dumps(self._es)).decode("ascii"),
+            "es": dump_es(self._es),
             "rng": self.rng.bit_generator.state,
             "generation": self.generation,
             "restarts": self.restarts,
@@ -167,7 +167,7 @@ class CMAES:
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self._es = pickle.loads(base64.b64decode(state["es"]))
+        self._es = load_es(state["es"])
         randn = self._es.opts["randn"]
         if isinstance(randn, GeneratorRandn):
             self.rng = randn.rng

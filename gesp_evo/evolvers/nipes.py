@@ -76,10 +76,8 @@ Deviations from the original (each deliberate):
 
 from __future__ import annotations
 
-import base64
 import logging
 import math
-import pickle
 from collections.abc import Sequence
 from typing import Any
 
@@ -87,6 +85,7 @@ import cma
 import numpy as np
 
 from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, rank_key, record_of
+from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
 
@@ -345,10 +344,11 @@ class NIPES:
 
     # -- checkpoints -------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue identically, JSON-safe (pycma pickled, base64)."""
+        """Everything needed to continue identically, JSON-safe (pycma pickled, base64,
+        loaded back through an allow-list: ``gesp_evo.evolvers.checkpoint``)."""
         return {
             "learner": self.name,
-            "es": base64.b64encode(pickle.dumps(self._es)).decode("ascii"),
+            "es": dump_es(self._es),
             "rng": self.rng.bit_generator.state,
             "x0": self.x0.tolist(),
             "popsize": self.popsize,
@@ -367,7 +367,7 @@ class NIPES:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state.get("learner", self.name) != self.name:
             raise LearnerError(f"state is for {state.get('learner')!r}, not {self.name!r}")
-        self._es = pickle.loads(base64.b64decode(state["es"]))
+        self._es = load_es(state["es"])
         randn = self._es.opts["randn"]
         if isinstance(randn, GeneratorRandn):  # one Generator for pycma, archive and restarts
             self.rng = randn.rng

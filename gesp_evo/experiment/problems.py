@@ -9,6 +9,7 @@ the candidate and the stopper, never a live simulator.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +19,11 @@ import numpy as np
 from gesp_evo.controllers.linear import MLPPolicy
 from gesp_evo.evaluation import Evaluation, rollout
 from gesp_evo.experiment.errors import UserError
-from gesp_evo.stopping import Stopper
+from gesp_evo.experiment.faults import inject
+from gesp_evo.stopping import FAILED, Stopper, StopperError
+
+#: the environment seed of every evaluation of a gym task with ``random_starts: false``
+FIXED_START_SEED = 0
 
 
 class Problem:
@@ -66,24 +71,39 @@ class GymProblem(Problem):
         super().__init__(task, direction)
         self.t_max = int(task["t_max"])
         self.reeval_t_max = self.t_max
+        kwargs = dict(task.get("env_kwargs") or {})
         try:
             self.env = gym.make(
-                task["env_id"], max_episode_steps=self.t_max, disable_env_checker=True,
-                **task.get("env_kwargs", {}),
+                task["env_id"], max_episode_steps=self.t_max, disable_env_checker=True, **kwargs,
             )
         except gym.error.Error as exc:
             raise UserError(f"task.env_id: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise env_kwargs_error(kwargs, exc) from None
+        if kwargs:  # a bad value often shows only when the physics runs: try one step now
+            try:
+                from gesp_evo.evaluation import null_action
+
+                self.env.reset(seed=FIXED_START_SEED)
+                self.env.step(null_action(self.env.action_space))
+            except Exception as exc:
+                raise env_kwargs_error(kwargs, exc) from None
         policy = task.get("policy") or {"type": "linear"}
         hidden = tuple(policy.get("hidden", [16])) if policy.get("type") == "mlp" else ()
         self.policy = MLPPolicy(self.env.observation_space, self.env.action_space, hidden)
         self.n_params = self.policy.n_params
+        #: False: every evaluation (and re-evaluation) starts from the one state
+        #: ``FIXED_START_SEED`` gives; True: each from the state its own seed gives
         self.random_starts = bool(task.get("random_starts", True))
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
+        inject(seed)
         self.policy.set_params(candidate)
+        if not self.random_starts:
+            seed = FIXED_START_SEED
         return rollout(self.env, self.policy, stopper, t_max or self.t_max, seed=seed,
                        keep_curve=keep_curve, trace=trace)
 
@@ -104,11 +124,42 @@ class EvalTask:
 
     def run(self) -> Evaluation:
         problem = get_problem(self.task, self.direction)
-        if self.trace:
+        try:
+            if self.trace:
+                return problem.evaluate(self.candidate, self.stopper, self.seed,
+                                        t_max=self.t_max, keep_curve=self.keep_curve, trace=True)
             return problem.evaluate(self.candidate, self.stopper, self.seed, t_max=self.t_max,
-                                    keep_curve=self.keep_curve, trace=True)
-        return problem.evaluate(self.candidate, self.stopper, self.seed, t_max=self.t_max,
-                                keep_curve=self.keep_curve)
+                                    keep_curve=self.keep_curve)
+        except StopperError:  # a stopper used outside its contract is a bug of the run's set-up
+            raise
+        except Exception as exc:  # a candidate that cannot be built or run is a result
+            return failed_evaluation(self, f"{type(exc).__name__}: {exc}")
+
+
+def failed_evaluation(task: Any, error: str) -> Evaluation:
+    """The ``failed`` record of a task that raised or whose worker died: the worst fitness for
+    the task's direction, no step, ineligible, ``error`` kept. Shaped as the task's own result
+    would be (an empty curve where one is kept, a body's empty inner run), so every consumer
+    reads it like any other evaluation."""
+    direction = getattr(task, "direction", "maximize")
+    worst = -math.inf if direction == "maximize" else math.inf
+    if hasattr(task, "genome"):  # a nested body
+        extra: dict[str, Any] = {"inner": [], "controller": None, "inner_evaluations": 0}
+        curve: np.ndarray | None = np.zeros(0)
+    else:
+        extra = {"asked": 0, "descriptors": None} if getattr(task, "trace", False) else {}
+        curve = np.zeros(0) if getattr(task, "keep_curve", True) else None
+    return Evaluation(worst, 0, FAILED, eligible=False, curve=curve, error=error, extra=extra)
+
+
+def env_kwargs_error(kwargs: dict[str, Any], exc: BaseException) -> BaseException:
+    """What to raise when building an environment with ``task.env_kwargs`` raised ``exc``
+    (a ``TypeError`` or ``ValueError``): a one-line config error naming the keyword arguments,
+    or ``exc`` itself when there were none or it is already one of the project's own errors."""
+    if not kwargs or type(exc).__module__.startswith("gesp_evo"):
+        return exc
+    msg = " ".join(str(exc).split()) or type(exc).__name__
+    return UserError(f"task.env_kwargs {kwargs!r}: {msg}")
 
 
 _CACHE: dict[str, Problem] = {}

@@ -7,7 +7,8 @@ from __future__ import annotations
 from typing import Any
 
 from gesp_evo.evaluation import Evaluation, rollout
-from gesp_evo.experiment.problems import Problem
+from gesp_evo.experiment.faults import inject
+from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
 
 
@@ -20,11 +21,15 @@ class ArenaProblem(Problem):
         from gesp_evo.environments.arena.env import ExploreArenaEnv
 
         kwargs = dict(task.get("env_kwargs") or {})
-        env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
         steps = int(task["t_max"])
-        if env.max_steps != steps:  # the task's step count wins over the arena file's seconds
-            env.close()
-            env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt, **kwargs)
+        try:
+            env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
+            if env.max_steps != steps:  # the task's step count wins over the file's seconds
+                env.close()
+                env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt,
+                                      **kwargs)
+        except (TypeError, ValueError) as exc:
+            raise env_kwargs_error(kwargs, exc) from None
         self.env = env
         self.t_max = steps
         self.reeval_t_max = steps
@@ -39,6 +44,7 @@ class ArenaProblem(Problem):
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
+        inject(seed)
         policy = self._elman(candidate, **self._shape)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
                        keep_curve=keep_curve, trace=trace)

@@ -14,7 +14,8 @@ from typing import Any
 from gesp_evo.encodings import GENOMES, genome_from_dict
 from gesp_evo.evaluation import Evaluation, rollout
 from gesp_evo.experiment.errors import UserError
-from gesp_evo.experiment.problems import Problem
+from gesp_evo.experiment.faults import inject
+from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
 
 
@@ -39,7 +40,10 @@ class Modular2DProblem(Problem):
         kwargs = dict(task.get("env_kwargs") or {})
         self._make = functools.partial(Modular2DEnv, None, task.get("terrain", "rough_seed4"),
                                        **kwargs)
-        self.train_env = self._make(mode="train", t_max=self.t_max)
+        try:
+            self.train_env = self._make(mode="train", t_max=self.t_max)
+        except (TypeError, ValueError) as exc:
+            raise env_kwargs_error(kwargs, exc) from None
         self._test_env: Any = None
 
     def evaluate(
@@ -47,6 +51,7 @@ class Modular2DProblem(Problem):
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         env = self.train_env
+        inject(seed)
         env.set_body(candidate.decode())
         return rollout(env, None, stopper, t_max or self.t_max, seed=seed, keep_curve=keep_curve, trace=trace)
 
