@@ -9,8 +9,13 @@ import argparse
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 from gesp_evo.experiment.errors import UserError
+
+
+class _Interrupted(Exception):
+    """Ctrl-C in a run whose store exists: the message says what resume will do."""
 
 
 def _overrides(items: list[str] | None) -> dict:
@@ -28,10 +33,24 @@ def cmd_run(args: argparse.Namespace) -> None:
         overrides.update({"executor.type": "process", "executor.workers": args.workers})
     cfg, raw = load_experiment(args.config, overrides)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
-    s = run_experiment(cfg, raw, out, progress=not args.quiet)
+    s = _interruptible(out, lambda: run_experiment(cfg, raw, out, progress=not args.quiet))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} simulated steps, "
           f"best eligible f = {s.best_fitness}, {s.wall_seconds:.1f} s")
+    if s.stop_reason:
+        print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
     print(f"store: {out / 'run.db'}")
+
+
+def _interruptible(out: Path, run: Any) -> Any:
+    """Run ``run()``; on Ctrl-C say exactly what ``gesp-evo resume`` will do with ``out``."""
+    from gesp_evo.experiment.runner import resume_hint
+
+    try:
+        return run()
+    except KeyboardInterrupt:
+        if (out / "run.db").exists():
+            raise _Interrupted(f"gesp-evo: interrupted; {resume_hint(out)}") from None
+        raise
 
 
 def cmd_compare(args: argparse.Namespace) -> None:
@@ -66,9 +85,13 @@ def cmd_resume(args: argparse.Namespace) -> None:
     if meta.get("status") == "done":
         raise UserError(f"{args.dir}: this run is already finished")
     cfg = validate_experiment(meta["raw_config"], str(args.dir))
-    s = run_experiment(cfg, meta["raw_config"], Path(store.path).parent,
-                       labels=meta.get("labels"), progress=not args.quiet, resume=True)
+    out = Path(store.path).parent
+    s = _interruptible(out, lambda: run_experiment(cfg, meta["raw_config"], out,
+                                                   labels=meta.get("labels"),
+                                                   progress=not args.quiet, resume=True))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} steps, best {s.best_fitness}")
+    if s.stop_reason:
+        print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
 
 
 def cmd_replay(args: argparse.Namespace) -> None:
@@ -113,7 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--compare", default="stopper")
     rep.set_defaults(func=cmd_report)
 
-    res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
+    res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint "
+                         "(from the start, in the same directory, when it had none)")
     res.add_argument("dir")
     res.add_argument("--quiet", action="store_true")
     res.set_defaults(func=cmd_resume)
@@ -160,8 +184,12 @@ def main(argv: list[str] | None = None) -> int:
     except _user_errors() as exc:
         print(f"gesp-evo: error: {exc}", file=sys.stderr)
         return 2
+    except _Interrupted as exc:
+        print(str(exc), file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
-        print("gesp-evo: interrupted; 'gesp-evo resume DIR' continues a run", file=sys.stderr)
+        print("gesp-evo: interrupted; 'gesp-evo resume DIR' continues an interrupted run from "
+              "its last checkpoint (from the start when it had none)", file=sys.stderr)
         return 130
     return 0
 

@@ -47,6 +47,11 @@ log = logging.getLogger(__name__)
 #: seeds of the fixed start states used for the final no-stopping re-evaluation
 REEVAL_SEED_BASE = 1_000_003
 
+#: a run ends (cleanly, status ``done``) after this many generations in a row in which every
+#: evaluation failed: nothing is being learned, and failures that simulate no step would never
+#: spend a step budget
+FAILED_GENERATIONS_LIMIT = 3
+
 
 def eval_seed(seed: int, generation: int, index: int) -> int:
     """The environment seed of one evaluation (independent of workers and order)."""
@@ -66,6 +71,8 @@ class RunSummary:
     steps: int
     best_fitness: float | None
     wall_seconds: float
+    #: why the run ended before its budget, if it did (e.g. every evaluation failing)
+    stop_reason: str | None = None
 
 
 class _Progress:
@@ -104,6 +111,37 @@ def run_label(cfg: C.ExperimentConfig) -> str:
     if cfg.nested is not None and cfg.nested.body_stopper is not None:
         label += "+body_" + stopper_label(cfg.nested.body_stopper)
     return label
+
+
+def _reevaluate(problem: Any, cand: Any, seed: int, direction: str) -> Any:
+    """A no-stopping re-evaluation that raised is a failed re-evaluation, not a crashed run."""
+    from gesp_evo.experiment.problems import failed_evaluation
+    from gesp_evo.stopping import StopperError
+
+    try:
+        return problem.reevaluate(cand, seed)
+    except StopperError:
+        raise
+    except Exception as exc:
+        return failed_evaluation(EvalTask({}, direction, cand, None, seed, keep_curve=False),
+                                 f"{type(exc).__name__}: {exc}")
+
+
+def resume_hint(out: str | Path) -> str:
+    """What ``gesp-evo resume`` would do with the run in ``out``, in words (for the messages
+    printed when a run is interrupted)."""
+    try:
+        store = Store.open(out)
+    except Exception:
+        return f"'gesp-evo resume {out}' restarts it from the start"
+    try:
+        ck = store.last_checkpoint()
+    finally:
+        store.close()
+    if ck is None:
+        return (f"it had no checkpoint yet: 'gesp-evo resume {out}' restarts it from the start "
+                "in the same directory")
+    return f"'gesp-evo resume {out}' continues it after generation {ck[0]} (its last checkpoint)"
 
 
 def _body_key(genome: Any) -> str:
@@ -158,6 +196,7 @@ def run_experiment(
     wall_before = 0.0
     best_fitness: float | None = None
     spec_before: dict[str, Any] = {}
+    failed_streak = 0
     try:
         if resume:
             store = Store.open(out)
@@ -173,6 +212,7 @@ def run_experiment(
                 generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
                 wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
                 spec_before = state.get("speculation") or {}
+                failed_streak = int(state.get("failed_streak", 0))
                 log.info("resuming %s at generation %d", out, generation)
             store.set_meta(status="running")
         else:
@@ -208,6 +248,7 @@ def run_experiment(
             or (b.evaluations is not None and n_evals >= b.evaluations)
             or (b.generations is not None and generation >= b.generations)
             or (b.wall_seconds is not None and wall() >= b.wall_seconds)
+            or failed_streak >= FAILED_GENERATIONS_LIMIT
         )
 
     keep_curves = cfg.output.keep_curves
@@ -293,7 +334,7 @@ def run_experiment(
         return problem.to_json(cand)
 
     def on_generation(gen: Generation) -> None:
-        nonlocal used_steps, n_evals, best_fitness, generation
+        nonlocal used_steps, n_evals, best_fitness, generation, failed_streak
         rows, bests, refs = [], [], []
         gen_best: tuple[int, float] | None = None
         for i, (cand, ev) in enumerate(zip(gen.candidates, gen.evaluations, strict=True)):
@@ -321,15 +362,23 @@ def run_experiment(
         if cfg.reevaluate.each_generation and gen_best is not None:
             i = gen_best[0]
             cand = problem.from_json(rows[i]["genome"])
-            ev = problem.reevaluate(cand, REEVAL_SEED_BASE)
+            ev = _reevaluate(problem, cand, REEVAL_SEED_BASE, direction)
             reevals.append({"idx": i, "kind": "generation_best", "episode": 0,
                             "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
+        if gen.evaluations and all(ev.outcome == "failed" for ev in gen.evaluations):
+            failed_streak += 1
+            if failed_streak == FAILED_GENERATIONS_LIMIT:
+                errors = {ev.error for ev in gen.evaluations if ev.error}
+                log.warning("every evaluation failed in %d generations in a row; ending the run "
+                            "(first error: %s)", failed_streak, next(iter(sorted(errors)), None))
+        else:
+            failed_streak = 0
         checkpoint = None
         if (gen.index + 1) % cfg.output.checkpoint_every == 0:
             checkpoint = {
                 "learner": learner.state_dict(), "stopper": stopper.state_dict(),
                 "evaluations": n_evals, "steps": used_steps, "wall_seconds": wall(),
-                "best_fitness": best_fitness,
+                "best_fitness": best_fitness, "failed_streak": failed_streak,
             }
             if speculator is not None:
                 checkpoint["speculation"] = vars(speculator.stats).copy()
@@ -357,12 +406,15 @@ def run_experiment(
         if cfg.reevaluate.final_episodes and (bg := store.best_genome()) is not None:
             cand = problem.from_json(bg[1])
             for e in range(cfg.reevaluate.final_episodes):
-                ev = problem.reevaluate(cand, REEVAL_SEED_BASE + e)
+                ev = _reevaluate(problem, cand, REEVAL_SEED_BASE + e, direction)
                 final_rows.append({"kind": "final", "episode": e, "fitness": ev.fitness,
                                    "steps": ev.steps, "outcome": ev.outcome, "genome": bg[1]})
             store.write_generation(generation - 1, [], reevaluations=final_rows)
+        stop_reason = (f"every evaluation failed in {failed_streak} generations in a row"
+                       if failed_streak >= FAILED_GENERATIONS_LIMIT else None)
         store.set_meta(status="done", finished=time.time(), wall_seconds=wall(),
-                       generations=generation, evaluations=n_evals, steps=used_steps)
+                       generations=generation, evaluations=n_evals, steps=used_steps,
+                       stop_reason=stop_reason)
     except BaseException:
         store.set_meta(status="interrupted")
         raise
@@ -370,7 +422,7 @@ def run_experiment(
         bar.close()
         executor.close()
         store.close()
-    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall())
+    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall(), stop_reason)
 
 
 def _retrain(cfg: C.ExperimentConfig, task: dict[str, Any], store: Store, executor: Any,

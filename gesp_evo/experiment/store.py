@@ -16,7 +16,9 @@ Tables:
     retrain         nested runs: the two-phase retraining of the best bodies
 
 Each generation is written in one transaction, so a crash leaves the file at a generation
-boundary, which is where ``resume`` continues from.
+boundary, which is where ``resume`` continues from. The file is in WAL mode with full
+synchronisation: a process killed at any moment (even mid-commit) leaves a file that
+``PRAGMA integrity_check`` finds clean and that holds every committed generation.
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ CREATE TABLE IF NOT EXISTS evaluations (
     eligible INTEGER NOT NULL,
     wall_seconds REAL NOT NULL,
     genome_id INTEGER,
-    curve BLOB
+    curve BLOB,
+    error TEXT
 );
 CREATE TABLE IF NOT EXISTS genomes (id INTEGER PRIMARY KEY, data TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS best (
@@ -85,11 +88,21 @@ CREATE TABLE IF NOT EXISTS retrain (
 """
 
 #: Version of the tables above. 1: flat runs only (no ``schema_version`` in meta); 2: adds the
-#: nested tables (bodies, inner_evaluations, staged_bodies, retrain). A version-1 file is read
-#: as it is (its nested tables are created empty); a newer version than this code is refused.
-SCHEMA_VERSION = 2
+#: nested tables (bodies, inner_evaluations, staged_bodies, retrain); 3: ``evaluations.error``
+#: (what a failed evaluation raised). An older file is read as it is (missing tables are
+#: created empty, a missing column added); a newer version than this code is refused.
+SCHEMA_VERSION = 3
 
 DB_NAME = "run.db"
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    """A connection in WAL mode (readers never block the writer, a kill never leaves a
+    half-written page) with synchronous commits (a committed generation survives a power cut)."""
+    conn = sqlite3.connect(path)
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("PRAGMA synchronous=FULL")
+    return conn
 
 
 def _blob(curve: Any) -> bytes | None:
@@ -116,7 +129,7 @@ class Store:
         if path.exists():
             raise UserError(f"{path} already exists: choose another --out or use 'gesp-evo resume'")
         out.mkdir(parents=True, exist_ok=True)
-        conn = sqlite3.connect(path)
+        conn = _connect(path)
         conn.executescript(SCHEMA)
         with conn:
             conn.executemany(
@@ -145,7 +158,12 @@ class Store:
             conn.close()
             raise UserError(f"{p}: store schema version {version!r} is newer than this gesp-evo "
                             f"reads ({SCHEMA_VERSION}); upgrade gesp-evo to open it")
+        conn.close()
+        conn = _connect(p)
         conn.executescript(SCHEMA)  # a version-1 file gains the (empty) nested tables
+        columns = {r[1] for r in conn.execute("PRAGMA table_info(evaluations)")}
+        if "error" not in columns:  # a version-1/2 file gains the error column
+            conn.execute("ALTER TABLE evaluations ADD COLUMN error TEXT")
         return cls(p, conn)
 
     def close(self) -> None:
@@ -188,12 +206,13 @@ class Store:
                 gid = self.add_genome(row["genome"]) if row.get("genome") is not None else None
                 cur = self.conn.execute(
                     "INSERT INTO evaluations (generation, idx, fitness, steps, cum_steps, outcome,"
-                    " stopped_by, eligible, wall_seconds, genome_id, curve)"
-                    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    " stopped_by, eligible, wall_seconds, genome_id, curve, error)"
+                    " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                     (
                         generation, row["idx"], float(ev.fitness), int(ev.steps),
                         int(row["cum_steps"]), ev.outcome, ev.stopped_by, int(bool(ev.eligible)),
                         float(ev.wall_seconds), gid, _blob(ev.curve) if keep_curves else None,
+                        ev.error,
                     ),
                 )
                 ids[row["idx"]] = int(cur.lastrowid)
@@ -251,12 +270,12 @@ class Store:
     def evaluations(self) -> dict[str, np.ndarray]:
         """Columns of the evaluations table, in order, as numpy arrays."""
         cols = ["generation", "idx", "fitness", "steps", "cum_steps", "outcome", "stopped_by",
-                "eligible", "wall_seconds"]
+                "eligible", "wall_seconds", "error"]
         rows = self.conn.execute(f"SELECT {', '.join(cols)} FROM evaluations ORDER BY id").fetchall()
         out: dict[str, np.ndarray] = {}
         for i, c in enumerate(cols):
             vals = [r[i] for r in rows]
-            if c in ("outcome", "stopped_by"):
+            if c in ("outcome", "stopped_by", "error"):
                 out[c] = np.array(vals, dtype=object)
             elif c in ("fitness", "wall_seconds"):
                 out[c] = np.array(vals, dtype=np.float64)
