@@ -5,15 +5,20 @@ which worker processes inherit, so a test can break an evaluation in any world (
 arena) and under any executor without a special build or a config flag. Unset, the hook is
 one dictionary lookup per evaluation. Keys (all optional):
 
-``raise_every: k``
-    an evaluation whose environment seed is ``0 mod k`` raises ``InjectedFault`` while its
-    candidate is being built (``1``: every evaluation).
-``kill_every: k``
+``raise_every: k`` / ``raise_seeds: [seed, ...]``
+    an evaluation whose environment seed is ``0 mod k`` (``1``: every evaluation), or is
+    listed, raises ``InjectedFault`` while its candidate is being built.
+``kill_every: k`` / ``kill_seeds: [seed, ...]``
     such an evaluation sends SIGKILL to the process running it (a worker, or the run itself
     with the serial executor): a crash the evaluation cannot catch.
 ``once_dir: path``
-    with ``kill_every``: kill only the first time a seed is met (a marker file per seed is
-    left in ``path``), so a retried task then succeeds.
+    with the two above: kill only the first time a seed is met (a marker file per seed is
+    left in ``path``), so a retried task, or a resumed run, then goes on.
+``kill_always_seeds: [seed, ...]``
+    kill every time, whatever ``once_dir`` says (a task that never survives its retry).
+
+Seeds are the ones ``gesp_evo.experiment.runner.eval_seed`` gives, so a test can aim at one
+evaluation ``(generation, index)`` of a run.
 
 The problems call ``inject(seed)`` where they build a candidate; the rest of the code treats
 what happens as it would a real fault.
@@ -51,10 +56,12 @@ def inject(seed: int) -> None:
     if not spec:
         return
     k = spec.get("raise_every")
-    if k and seed % int(k) == 0:
+    if (k and seed % int(k) == 0) or seed in spec.get("raise_seeds", ()):
         raise InjectedFault(f"injected fault (seed {seed})")
+    if seed in spec.get("kill_always_seeds", ()):
+        os.kill(os.getpid(), signal.SIGKILL)
     k = spec.get("kill_every")
-    if k and seed % int(k) == 0:
+    if (k and seed % int(k) == 0) or seed in spec.get("kill_seeds", ()):
         once = spec.get("once_dir")
         if once is not None:
             marker = Path(once) / f"killed-{seed}"

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, Stopper
+from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, Stopper, StopperError
 
 #: spawn-key roots: (0,) outer learner, (1, ...) flat evaluations, (2, ...) inner runs,
 #: (3, ...) the two-phase retraining
@@ -79,7 +79,15 @@ class BodyTask:
     sync: int | None = None
 
     def run(self) -> Evaluation:
-        return learn_body(self)
+        from gesp_evo.experiment.problems import failed_evaluation
+        from gesp_evo.stopping import StopperError
+
+        try:
+            return learn_body(self)
+        except StopperError:  # the run's set-up is wrong: not a fault of this body
+            raise
+        except Exception as exc:  # anything else a body raises makes it a failed body
+            return failed_evaluation(self, f"{type(exc).__name__}: {exc}")
 
 
 def learn_body(t: BodyTask) -> Evaluation:
@@ -146,8 +154,15 @@ def learn_body(t: BodyTask) -> Evaluation:
 
     def evaluate(tasks: list[InnerTask]) -> Iterator[Evaluation]:
         for it in tasks:  # lazily: a halt after one evaluation leaves the rest unsimulated
-            yield problem.evaluate_controller(body, space, as_vector(it.candidate), it.stopper,
-                                              it.seed, keep_curve=need_curves)
+            try:
+                yield problem.evaluate_controller(body, space, as_vector(it.candidate),
+                                                  it.stopper, it.seed, keep_curve=need_curves)
+            except StopperError:
+                raise
+            except Exception as exc:  # a controller that cannot run is a failed evaluation
+                yield Evaluation(worst, 0, FAILED, eligible=False,
+                                 curve=np.zeros(0) if need_curves else None,
+                                 error=f"{type(exc).__name__}: {exc}")
 
     def watch(g: int, i: int, cand: Any, ev: Evaluation) -> bool:
         counts["evaluations"] += 1

@@ -81,6 +81,7 @@ class Modular2DProblem(Problem):
         from gesp_evo.encodings.controller2d import apply_controller
 
         env = self.train_env
+        inject(seed)
         env.set_body(apply_controller(body, x, space))
         return rollout(env, None, stopper, self.t_max, seed=seed, keep_curve=keep_curve, trace=trace)
 

@@ -32,7 +32,7 @@ def _no_movement(cfg: C.NoMovementConfig, t_max: int, direction: str) -> Stopper
     except ImportError:  # pragma: no cover - arrives with the arena
         raise UserError("stopper.type=no_movement is not available in this build") from None
     try:
-        return NoMovement(**cfg.params)
+        return NoMovement(**{**cfg.params, "direction": direction})  # any_of needs it to match
     except TypeError as exc:
         raise UserError(f"stopper.params: {exc}") from None
 
