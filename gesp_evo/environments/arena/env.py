@@ -85,6 +85,11 @@ class ExploreArenaEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    #: every this many resets the physics server is rebuilt from scratch: PyBullet keeps about
+    #: 4 kB of every body it removes, so respawning the robot alone grew a long run by ~4 MB per
+    #: 1000 episodes; a rebuild (~0.07 s) frees it, and a fresh server's episodes are the same
+    rebuild_every = 250
+    _resets = 0
 
     def __init__(
         self,
@@ -173,6 +178,11 @@ class ExploreArenaEnv(gym.Env):
         if options and options.get("start") is not None:
             pose = tuple(float(v) for v in options["start"])  # type: ignore[assignment]
             check_start(self.arena, self.robot_spec, pose)
+        self._resets += 1
+        if self._resets % self.rebuild_every == 0:
+            self._p.disconnect()
+            self._p = None
+            self._connect_and_build()
         self._p.removeBody(self._body)
         self._body = self._builder.spawn(pose)
         self._sensors.body = self._body
