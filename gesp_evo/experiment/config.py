@@ -106,6 +106,8 @@ class GymTask(Strict):
     t_max: int = Field(gt=0)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    #: True: each evaluation starts from the state its own seed gives; False: every evaluation
+    #: (and re-evaluation) from one fixed state
     random_starts: bool = True
 
 

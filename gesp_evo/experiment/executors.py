@@ -21,7 +21,7 @@ import multiprocessing as mp
 import os
 import threading
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
@@ -143,7 +143,7 @@ class ProcessExecutor:
         for fut in as_completed(futures):
             try:
                 res = fut.result()
-            except BrokenProcessPool:
+            except (BrokenProcessPool, CancelledError):
                 break
             seen.add(futures[fut])
             yield futures[fut], res
@@ -151,7 +151,7 @@ class ProcessExecutor:
         for f, k in futures.items():
             if k in seen:
                 continue
-            if f.done() and f.exception() is None:
+            if f.done() and not f.cancelled() and f.exception() is None:
                 yield k, f.result()
             else:
                 unfinished.append(k)
@@ -176,10 +176,10 @@ class ProcessExecutor:
         outer.set_running_or_notify_cancel()
 
         def first_done(fut: Future) -> None:
-            exc = fut.exception()
-            if exc is None:
+            exc = None if fut.cancelled() else fut.exception()
+            if exc is None and not fut.cancelled():
                 outer.set_result(fut.result())
-            elif isinstance(exc, BrokenProcessPool):
+            elif fut.cancelled() or isinstance(exc, BrokenProcessPool):
                 # not from the dying pool's own thread, which its shutdown joins
                 threading.Thread(target=retry, daemon=True).start()
             else:

@@ -100,7 +100,10 @@ def _connect(path: Path) -> sqlite3.Connection:
     """A connection in WAL mode (readers never block the writer, a kill never leaves a
     half-written page) with synchronous commits (a committed generation survives a power cut)."""
     conn = sqlite3.connect(path)
-    conn.execute("PRAGMA journal_mode=WAL")
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+    except sqlite3.OperationalError:  # a read-only copy of a run is still readable
+        pass
     conn.execute("PRAGMA synchronous=FULL")
     return conn
 
@@ -164,6 +167,7 @@ class Store:
         columns = {r[1] for r in conn.execute("PRAGMA table_info(evaluations)")}
         if "error" not in columns:  # a version-1/2 file gains the error column
             conn.execute("ALTER TABLE evaluations ADD COLUMN error TEXT")
+            conn.commit()
         return cls(p, conn)
 
     def close(self) -> None:
