@@ -256,6 +256,52 @@ def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(t
     assert rest(b["evaluations"]) == rest(a["evaluations"])
 
 
+def test_a_speculative_run_survives_a_dead_worker_with_the_serial_store(tmp_path, monkeypatch):
+    """The ``submit`` path (speculative sequential GESP) retries a task whose worker died and
+    still writes exactly the serial ``stopper_sync: 1`` store."""
+    data = copy.deepcopy(GYM)
+    data.update(budget={"generations": 3}, reevaluate={}, stopper_sync=1)
+    cfg = validate_experiment(data, "test")
+    run_experiment(cfg, data, tmp_path / "serial", progress=False)
+    once = tmp_path / "once"
+    once.mkdir()
+    killed = [eval_seed(data["seed"], 0, 4), eval_seed(data["seed"], 2, 1)]
+    monkeypatch.setenv(ENV_VAR, json.dumps({"kill_seeds": killed, "once_dir": str(once)}))
+    data["executor"] = {"type": "process", "workers": 2, "speculative": True}
+    cfg = validate_experiment(data, "test")
+    run_experiment(cfg, data, tmp_path / "spec", progress=False)
+    assert all((once / f"killed-{s}").exists() for s in killed)
+    assert dump(tmp_path / "spec" / "run.db") == dump(tmp_path / "serial" / "run.db")
+
+
+@pytest.mark.parametrize("interrupt_at, says", [
+    (3, "it had no checkpoint yet: 'gesp-evo resume {out}' restarts it from the start "
+     "in the same directory"),
+    (6 * 3 + 2, "'gesp-evo resume {out}' continues it after generation 1 (its last checkpoint)"),
+])
+def test_ctrl_c_says_what_resume_will_do_and_resume_does_it(interrupt_at, says, tmp_path,
+                                                            monkeypatch, capsys):
+    from gesp_evo.experiment.problems import GymProblem
+
+    (tmp_path / "exp.json").write_text(json.dumps(GYM))
+    out = tmp_path / "run"
+    real = GymProblem.evaluate
+    calls = [0]
+
+    def evaluate(self: Any, *args: Any, **kwargs: Any) -> Any:
+        calls[0] += 1
+        if calls[0] == interrupt_at:
+            raise KeyboardInterrupt
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(GymProblem, "evaluate", evaluate)
+    assert main(["run", str(tmp_path / "exp.json"), "--out", str(out), "--quiet"]) == 130
+    assert capsys.readouterr().err.strip() == "gesp-evo: interrupted; " + says.format(out=out)
+    monkeypatch.setattr(GymProblem, "evaluate", real)
+    assert main(["resume", str(out), "--quiet"]) == 0
+    assert status(out)[:2] == ("done", 6 * GYM["budget"]["generations"])
+
+
 class _Exploit:
     def __init__(self, marker: Path) -> None:
         self.marker = marker
