@@ -5,7 +5,9 @@ run`` does) for many evaluations in the 2D world and in the arena, each world in
 process, and records after every generation the evaluations done and the process's resident
 memory. Prints, per world, RSS and evaluations per second over the first and the last tenth of
 the run (the first generation is left out of the start window: it pays for imports and the
-world's build), and the RSS growth per 1000 evaluations between them.
+world's build), and the RSS growth per 1000 evaluations between them. Evaluations per second
+are given per wall second and per CPU second of this process: on a shared machine only the
+second compares the start of a run with its end.
 
     python benchmarks/soak.py                       # both worlds, the default sizes below
     python benchmarks/soak.py --world arena --evals 5000 --t-max 30
@@ -65,20 +67,22 @@ def soak_one(world: str, evals: int, t_max: int) -> dict[str, Any]:
     from gesp_evo.experiment.runner import run_experiment
     from gesp_evo.experiment.store import Store
 
-    samples: list[tuple[float, int, float]] = []  # (time, evaluations so far, RSS MB)
+    #: (wall time, evaluations so far, RSS MB, this process's CPU time, steps so far)
+    samples: list[tuple[float, int, float, float, int]] = []
     write = Store.write_generation
-    count = [0]
+    count = [0, 0]
 
     def recording(self: Store, generation: int, rows: Any, *args: Any, **kwargs: Any) -> None:
         write(self, generation, rows, *args, **kwargs)
         count[0] += len(rows)
-        samples.append((time.perf_counter(), count[0], rss_mb()))
+        count[1] += sum(int(r["evaluation"].steps) for r in rows)
+        samples.append((time.perf_counter(), count[0], rss_mb(), time.process_time(), count[1]))
 
     Store.write_generation = recording  # type: ignore[method-assign]
     data = config(world, evals, t_max)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        samples.append((t0, 0, rss_mb()))
+        samples.append((t0, 0, rss_mb(), time.process_time(), 0))
         run_experiment(validate_experiment(data, "soak"), data, Path(tmp) / "run",
                        progress=False)
     n = samples[-1][1]
@@ -87,8 +91,8 @@ def soak_one(world: str, evals: int, t_max: int) -> dict[str, Any]:
     last_start = next(s for s in samples if s[1] >= n - n // 10)
     end = samples[-1]
 
-    def rate(a: tuple[float, int, float], b: tuple[float, int, float]) -> float:
-        return (b[1] - a[1]) / (b[0] - a[0])
+    def rate(a: tuple[float, ...], b: tuple[float, ...], clock: int = 0) -> float:
+        return (b[1] - a[1]) / (b[clock] - a[clock])
 
     return {
         "world": world, "evaluations": n, "t_max": t_max, "wall_s": end[0] - t0,
@@ -96,6 +100,11 @@ def soak_one(world: str, evals: int, t_max: int) -> dict[str, Any]:
         "rss_max_mb": max(s[2] for s in samples),
         "rss_growth_mb_per_1000": 1000 * (end[2] - tenth[2]) / max(1, end[1] - tenth[1]),
         "evals_per_s_start": rate(first, tenth), "evals_per_s_end": rate(last_start, end),
+        "evals_per_cpu_s_start": rate(first, tenth, 3),
+        "evals_per_cpu_s_end": rate(last_start, end, 3),
+        # episodes change length as the learner improves (GESP stops, walls): per step too
+        "steps_per_cpu_s_start": (tenth[4] - first[4]) / (tenth[3] - first[3]),
+        "steps_per_cpu_s_end": (end[4] - last_start[4]) / (end[3] - last_start[3]),
     }
 
 
@@ -120,13 +129,16 @@ def main() -> None:
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         rows.append(json.loads(out.strip().splitlines()[-1]))
     print("| world | evaluations | t_max | wall s | RSS start MB | RSS end MB | MB / 1000 evals "
-          "| evals/s start | evals/s end |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| evals/s start | evals/s end | evals/CPU-s start | evals/CPU-s end "
+          "| steps/CPU-s start | steps/CPU-s end |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['world']} | {r['evaluations']} | {r['t_max']} | {r['wall_s']:.0f} "
               f"| {r['rss_start_mb']:.1f} | {r['rss_end_mb']:.1f} "
               f"| {r['rss_growth_mb_per_1000']:+.2f} | {r['evals_per_s_start']:.1f} "
-              f"| {r['evals_per_s_end']:.1f} |")
+              f"| {r['evals_per_s_end']:.1f} | {r['evals_per_cpu_s_start']:.1f} "
+              f"| {r['evals_per_cpu_s_end']:.1f} | {r['steps_per_cpu_s_start']:.0f} "
+              f"| {r['steps_per_cpu_s_end']:.0f} |")
 
 
 if __name__ == "__main__":
