@@ -411,3 +411,23 @@ def test_arena_server_rebuilds_keep_episodes_bit_identical():
     finally:
         plain.close()
         rebuilt.close()
+
+
+def test_a_version_2_store_gains_the_error_column_and_keeps_its_rows(tmp_path):
+    from gesp_evo.experiment import store as S
+
+    old = S.SCHEMA.replace(",\n    error TEXT", "")
+    assert old != S.SCHEMA
+    conn = sqlite3.connect(tmp_path / "run.db")
+    conn.executescript(old)
+    with conn:
+        conn.execute("INSERT INTO meta VALUES ('schema_version', '2')")
+        conn.execute("INSERT INTO evaluations (generation, idx, fitness, steps, cum_steps, outcome,"
+                     " eligible, wall_seconds) VALUES (0, 0, 1.5, 10, 10, 'completed', 1, 0.1)")
+    conn.close()
+    s = Store.open(tmp_path)
+    try:
+        ev = s.evaluations()
+    finally:
+        s.close()
+    assert list(ev["fitness"]) == [1.5] and list(ev["error"]) == [None]
