@@ -23,15 +23,16 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, Literal, Protocol
+from typing import Any, Literal, Protocol, get_args
 
 import numpy as np
 
 from gesp_evo.encodings import genome_from_dict
+from gesp_evo.stopping.base import Direction
 
 Censoring = Literal["value_at_stop", "rank_below_completed"]
-CENSORING_POLICIES: tuple[str, ...] = ("value_at_stop", "rank_below_completed")
-Direction = Literal["maximize", "minimize"]
+#: the policy names, read off the Literal (one list)
+CENSORING_POLICIES: tuple[str, ...] = get_args(Censoring)
 
 
 class LearnerError(ValueError):

@@ -17,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from gesp_evo.evolvers.neat import NEATConfig
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import StopperError, resolve_grace
+from gesp_evo.stopping.base import Direction
 
 
 class Strict(BaseModel):
@@ -155,7 +156,7 @@ TaskConfig = Annotated[GymTask | Modular2DTask | ArenaTask, Field(discriminator=
 
 
 # -- learners --------------------------------------------------------------------------------
-Censoring = Literal["value_at_stop", "rank_below_completed"]
+from gesp_evo.evolvers.base import Censoring  # noqa: E402 (the one list of policies)
 
 
 class CMAESConfig(Strict):
@@ -319,7 +320,7 @@ NESTED_TASKS: tuple[str, ...] = ("modular2d",)
 class ExperimentConfig(Strict):
     name: str = "experiment"
     seed: int = Field(default=0, ge=0)
-    direction: Literal["maximize", "minimize"] = "maximize"
+    direction: Direction = "maximize"
     task: TaskConfig
     learner: LearnerConfig
     stopper: StopperConfig = Field(default_factory=lambda: NeverConfig(type="never"))
