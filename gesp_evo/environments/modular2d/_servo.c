@@ -55,7 +55,7 @@ typedef struct {
     void **motors;
     Py_ssize_t *active; /* oscillators advanced each frame */
     double *amp, *phase, *freq, *off, *state, *target;
-    double gain, dt, idt, cap;
+    double gain, dt, idt, lim, capw; /* capw = (joint limit + slop) / dt */
     Py_ssize_t root;
     int timing;          /* when set, time every cpSpaceStep (benchmarks only) */
     double step_seconds; /* accumulated time inside cpSpaceStep while timing */
@@ -169,14 +169,14 @@ static void reset_oscillators(ServoLoop *self) {
 static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"keepalive", "space", "functions", "bodies", "parent", "child",
                              "ref", "osc", "motors", "oscillators", "active", "gain", "dt",
-                             "cap", "root", NULL};
+                             "limit", "slop", "root", NULL};
     PyObject *keepalive, *space, *functions, *bodies, *parent, *child, *ref, *osc, *motors;
     PyObject *oscillators, *active;
-    double gain, dt, cap;
+    double gain, dt, lim, slop;
     Py_ssize_t root;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOdddn", kwlist, &keepalive, &space,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOddddn", kwlist, &keepalive, &space,
                                      &functions, &bodies, &parent, &child, &ref, &osc, &motors,
-                                     &oscillators, &active, &gain, &dt, &cap, &root))
+                                     &oscillators, &active, &gain, &dt, &lim, &slop, &root))
         return -1;
     if (self->keepalive) {
         PyErr_SetString(PyExc_RuntimeError, "ServoLoop is initialised once");
@@ -251,7 +251,8 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     self->gain = gain;
     self->dt = dt;
     self->idt = 1.0 / dt;
-    self->cap = cap;
+    self->lim = lim;
+    self->capw = (lim + slop) * self->idt;
     self->root = root;
     reset_oscillators(self);
     Py_INCREF(keepalive);
@@ -277,9 +278,11 @@ static void advance(ServoLoop *self) {
     }
 }
 
-/* The P-servo with the speculative joint-limit cap, for targets indexed by osc[j]. */
+/* The P-servo with Box2D's joint-limit behaviour (see env.py, "Joint limits"), for targets
+ * indexed by osc[j]. */
 static void drive(ServoLoop *self, const double *targets) {
-    const double dt = self->dt, idt = self->idt, cap = self->cap, gain = self->gain;
+    const double dt = self->dt, idt = self->idt, lim = self->lim, capw = self->capw;
+    const double gain = self->gain;
     for (Py_ssize_t b = 0; b < self->n_bodies; b++) {
         void *h = self->bodies[b];
         self->angle[b] = self->get_angle(h) + self->get_avel(h) * dt;
@@ -287,11 +290,15 @@ static void drive(ServoLoop *self, const double *targets) {
     for (Py_ssize_t j = 0; j < self->n_joints; j++) {
         double a = self->angle[self->child[j]] - self->angle[self->parent[j]] - self->ref[j];
         double r = gain * (a - targets[self->osc[j]]);
-        double s = a * idt;
-        if (r < s - cap)
-            r = s - cap;
-        else if (r > s + cap)
-            r = s + cap;
+        if (a >= lim) { /* at the upper limit: no further in, and back to within the slop */
+            double f = a * idt - capw;
+            if (f < 0.0) f = 0.0;
+            if (r < f) r = f;
+        } else if (a <= -lim) {
+            double c = a * idt + capw;
+            if (c > 0.0) c = 0.0;
+            if (r > c) r = c;
+        }
         self->set_rate(self->motors[j], r);
     }
 }

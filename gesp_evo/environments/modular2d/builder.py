@@ -95,6 +95,8 @@ class PhysicsParams:
     dt: float = 1.0 / 50.0
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
+    iterations_per_joint: float = 4.0
+    max_iterations: int = 180
     impact_iterations: int = 120
     impact_speed: float = 1.0
     collision_slop: float = 0.005
@@ -108,8 +110,15 @@ class PhysicsParams:
     p_gain: float = 1.9
     joint_limit: float = math.pi / 2
     speculative_limits: bool = True
+    limit_slop: float = math.radians(2.0)
     spawn: tuple[float, float] = (5.0, 7.0)
     prune_height: float = PRUNE_HEIGHT
+
+    def solver_iterations(self, n_joints: int) -> int:
+        """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each,
+        at least ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
+        scaled = min(self.max_iterations, math.ceil(self.iterations_per_joint * n_joints))
+        return max(self.iterations, scaled)
 
     def module_shape_friction(self, ground_friction: float) -> float:
         """pymunk friction of a module so that module-ground friction is Box2D's mix."""
@@ -318,6 +327,7 @@ def build_body(
     built = BuiltBody(spec)
     friction = params.module_shape_friction(ground_friction)
     bias = _bias_per_step(params.joint_correction, params.dt)
+    outer = params.joint_limit + (params.limit_slop if params.speculative_limits else 0.0)
     poses: dict[int, Pose] = {}
     body_of_node: dict[int, int] = {}
     items: list[object] = []
@@ -348,9 +358,7 @@ def build_body(
         pk = body_of_node[node.parent]
         parent = built.bodies[pk]
         motor = pymunk.SimpleMotor(parent, body, 0.0)
-        limit = pymunk.RotaryLimitJoint(
-            parent, body, att.ref - params.joint_limit, att.ref + params.joint_limit
-        )
+        limit = pymunk.RotaryLimitJoint(parent, body, att.ref - outer, att.ref + outer)
         pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
         # (collide_bodies is moot: the collision filter already keeps modules apart)
         if _cp is not None:

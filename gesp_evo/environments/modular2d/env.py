@@ -8,8 +8,11 @@ the root module's x (spec 1.3). The wall of death is *not* here: it is a stopper
 
 Modes:
     ``mode="train"`` (default): ``t_max`` 4800 frames; the episode terminates when the root's
-    x < 0, as the original's did. ``mode="test"``: the re-evaluation of spec 6.4, 10000 frames
-    and no kill.
+    x < 0, as the original's did, and that frame's objective is the last positive x, not the
+    negative one: the original kept its fitness at the last frame whose x was positive (its
+    reward on the kill frame was a -99 flag that never overwrote it). ``info["root_x"]`` then
+    carries the negative x. ``mode="test"``: the re-evaluation of the original, 10000 frames and
+    no kill; there the final x is the result and may be negative.
 
 Control:
     ``control="open_loop"`` (default): the body's oscillators drive the joints; the action is
@@ -218,8 +221,8 @@ class Modular2DEnv(gym.Env):
         if self.t_max < 1:
             raise ValueError(f"t_max must be >= 1, got {t_max}")
         params = physics or PhysicsParams()
-        if iterations is not None:
-            params = replace(params, iterations=int(iterations))
+        if iterations is not None:  # a fixed count, whatever the body's size
+            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0)
         if params.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {params.iterations}")
         self.params = params
@@ -270,6 +273,11 @@ class Modular2DEnv(gym.Env):
         self._boost = boost
         add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
+        iters = self.params.solver_iterations(len(built.joints))
+        space.iterations = iters
+        if boost is not None:
+            boost.base = iters
+            boost.high = max(boost.high, iters)
         self.space = space
         self.built = built
         used = [j.oscillator for j in built.joints]
@@ -280,6 +288,8 @@ class Modular2DEnv(gym.Env):
         self._t = 0
         root = built.root
         self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
+        # the original's fitness: 0 until a frame's x is positive, then the last positive x
+        self._last_positive = self._x if self._x > 0.0 else 0.0
         self._first_step = True
         if _RAW:
             self._hbodies = [b._body for b in built.bodies]
@@ -296,7 +306,7 @@ class Modular2DEnv(gym.Env):
         self._dt = self.params.dt
         self._idt = 1.0 / self.params.dt
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
-        self._cap = self._lim * self._idt
+        self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
         self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
         # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
@@ -347,7 +357,8 @@ class Modular2DEnv(gym.Env):
             active=active,
             gain=self.params.p_gain,
             dt=self.params.dt,
-            cap=self._cap,
+            limit=self._lim,
+            slop=self.params.limit_slop,
             root=next(i for i, b in enumerate(bodies) if b is self.built.root),
         )
 
@@ -392,17 +403,24 @@ class Modular2DEnv(gym.Env):
                 dt = self._dt
                 ang = [ga(h) + gw(h) * dt for h in self._hbodies]
                 sr = _SET_RATE
-                cap = self._cap
+                lim = self._lim
+                capw = self._capw
                 idt = self._idt
                 for pk, ck, ref, oi, m in jtab:
                     a = ang[ck] - ang[pk] - ref
                     r = gain * (a - targets[oi])
-                    # speculative limit: |a - r*dt| <= lim, i.e. r within a/dt -+ lim/dt
-                    s = a * idt
-                    if r < s - cap:
-                        r = s - cap
-                    elif r > s + cap:
-                        r = s + cap
+                    if a >= lim:  # at a limit: no further in, back to within the slop
+                        f = a * idt - capw
+                        if f < 0.0:
+                            f = 0.0
+                        if r < f:
+                            r = f
+                    elif a <= -lim:
+                        c = a * idt + capw
+                        if c > 0.0:
+                            c = 0.0
+                        if r > c:
+                            r = c
                     sr(m, r)
             _SPACE_STEP(self._hspace, self._dt)
             if boost is not None and boost.boosted:
@@ -425,8 +443,12 @@ class Modular2DEnv(gym.Env):
         obs = 0 if open_loop else self._observe()
         if x - x != 0.0:  # NaN or inf: the simulation broke; rollout records it as failed
             return obs, math.nan, True, False, {"objective": math.nan, "failed": True}
-        terminated = self._kill and x < 0.0
-        return obs, x, terminated, t >= self.t_max, {"objective": x}
+        if x > 0.0:
+            self._last_positive = x
+        elif self._kill and x < 0.0:  # the kill frame keeps the last positive x (see "Modes")
+            f = self._last_positive
+            return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
+        return obs, x, False, t >= self.t_max, {"objective": x}
 
     def _drive_vectorised(self, targets: list[float], gain: float) -> None:
         buf = self._vbuf
@@ -437,18 +459,27 @@ class Modular2DEnv(gym.Env):
         a = ang[self._vc] - ang[self._vp] - self._vref
         r = gain * (a - np.array(targets)[self._vosc])
         s = a * self._idt
-        r = np.minimum(np.maximum(r, s - self._cap), s + self._cap)
+        f = s - self._capw
+        f = np.where(f < 0.0, 0.0, f)
+        c = s + self._capw
+        c = np.where(c > 0.0, 0.0, c)
+        r = np.where(a >= self._lim, np.where(r < f, f, r),
+                     np.where(a <= -self._lim, np.where(r > c, c, r), r))
         sr = _SET_RATE
         for m, v in zip(self._vmotors, r.tolist(), strict=True):
             sr(m, v)
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
-        idt, cap = self._idt, self._cap
+        idt, lim, capw = self._idt, self._lim, self._capw
         for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
             a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
-            s = a * idt
-            j.motor.rate = min(max(gain * (a - targets[oi]), s - cap), s + cap)
+            r = gain * (a - targets[oi])
+            if a >= lim:
+                r = max(r, max(a * idt - capw, 0.0))
+            elif a <= -lim:
+                r = min(r, min(a * idt + capw, 0.0))
+            j.motor.rate = r
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
