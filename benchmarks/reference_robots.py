@@ -147,6 +147,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2, help="seed of a CSV without a seed column")
     ap.add_argument("--limit", type=int, default=None, help="first N robots only")
     ap.add_argument("--min-bodies", type=int, default=1, help="skip robots with fewer bodies")
+    ap.add_argument("--max-bodies", type=int, default=10**9, help="skip robots with more bodies")
     ap.add_argument("--out", default=None, help="write per-robot results here (CSV)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="override a PhysicsParams field (what-if runs; repeatable)")
@@ -163,7 +164,8 @@ def main() -> None:
         physics = PhysicsParams(**over)
     with open(args.csv) as fh:
         rows = list(csv.DictReader(fh))
-    rows = [r for r in rows if int(r["n_bodies"]) >= args.min_bodies][: args.limit]
+    rows = [r for r in rows if args.min_bodies <= int(r["n_bodies"]) <= args.max_bodies]
+    rows = rows[: args.limit]
     traj = np.load(args.traj) if args.traj else None
     t0 = time.perf_counter()
     results = simulate(rows, args.seed, traj, physics)

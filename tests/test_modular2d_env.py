@@ -122,8 +122,9 @@ def test_train_mode_terminates_when_root_x_below_zero():
     off_ground = PhysicsParams(spawn=(-1.0, 7.0))
     env = Modular2DEnv(single_module_body(), "flat", physics=off_ground)
     env.reset()
-    _obs, _r, terminated, _tr, info = env.step(0)
-    assert terminated and info["objective"] < 0
+    _obs, r, terminated, _tr, info = env.step(0)
+    # never at a positive x: the original's fitness stays at its initial 0, not the negative x
+    assert terminated and info["root_x"] < 0 and info["objective"] == r == 0.0
     test_env = Modular2DEnv(single_module_body(), "flat", physics=off_ground, mode="test")
     ev = rollout(test_env, None, None, 100)
     assert ev.steps == 100 and ev.outcome == "completed"

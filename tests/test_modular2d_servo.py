@@ -1,7 +1,7 @@
 """The compiled servo loop (``_servo.c``) against the Python loop it replaces.
 
-The C loop must be a pure speed-up: the same oscillator arithmetic, servo, speculative limit
-cap and physics step in the same order, so every trajectory is bit-identical (float64) to the
+The C loop must be a pure speed-up: the same oscillator arithmetic, servo, joint-limit clamp,
+physics step and landing pass in the same order, so every trajectory is bit-identical (float64) to the
 Python loop's, in open and closed loop, through hard landings (impact boost) and the kill.
 """
 
@@ -46,7 +46,7 @@ def _trajectory(body, compiled: bool, control: str, frames: int, terrain: str, m
         if terminated or truncated:
             break
     boosted = env._boost.count if env._boost is not None else 0
-    return np.array(xs), np.array(states), boosted
+    return np.array(xs), np.array(states), boosted, env.land_events
 
 
 @pytest.mark.parametrize("modules", [1, 2, 7, 15, 40])
@@ -59,16 +59,17 @@ def test_bit_identical_to_python_loop(modules, control):
     assert np.array_equal(fast[0], slow[0])  # float64 objective, every frame
     assert np.array_equal(fast[1], slow[1])  # positions, angles and velocities of every module
     assert fast[2] == slow[2]  # the same frames took the impact boost
+    assert fast[3] == slow[3] > 0  # the same landings went through the landing (TOI) pass
 
 
 def test_bit_identical_through_the_kill_in_train_mode():
     """A body that walks backwards past x = 0 on the rough terrain dies at the same frame."""
     rng = np.random.default_rng(7)
-    backwards = [random_body(rng, 6) for _ in range(4)][-1]  # this one walks backwards
+    backwards = [random_body(rng, 6) for _ in range(26)][-1]  # this one walks backwards
     fast = _trajectory(backwards, True, "open_loop", 4800, "rough_seed4", "train")
     slow = _trajectory(backwards, False, "open_loop", 4800, "rough_seed4", "train")
     assert np.array_equal(fast[0], slow[0])
-    assert len(fast[0]) < 4800 and fast[0][-1] < 0.0  # killed
+    assert len(fast[0]) < 4800 and fast[0][-1] > 0.0  # killed; f is the last positive x
 
 
 def test_oscillator_targets_match_the_python_bank():
@@ -92,13 +93,17 @@ def test_servo_loop_rejects_bad_input():
     loop_type = type(good)
     with pytest.raises(RuntimeError, match="not initialised"):
         loop_type.__new__(loop_type).frame()
-    kwargs = dict(keepalive=None, space=1, functions=[1] * 6, bodies=[1, 1], parent=[0],
+    kwargs = dict(keepalive=None, space=1, functions=[1] * 10, bodies=[1, 1], parent=[0],
                   child=[5], ref=[0.0], osc=[0], motors=[1], oscillators=[(1.0, 0.0, 0.1, 0.0)],
-                  active=[0], gain=1.9, dt=0.02, cap=math.inf, root=0)
+                  active=[0], gain=1.9, dt=0.02, limit=math.inf, slop=0.0, root=0)
     with pytest.raises(IndexError, match=r"child\[0\] = 5 out of range"):
         loop_type(**kwargs)
-    with pytest.raises(ValueError, match="functions: expected 6 items"):
-        loop_type(**{**kwargs, "child": [1], "functions": [1] * 5})
+    with pytest.raises(ValueError, match="functions: expected 10 items"):
+        loop_type(**{**kwargs, "child": [1], "functions": [1] * 9})
+    ground = ([0.0, 1.0], [5.0, 5.0], [0.0], [0.0], [1.0])
+    with pytest.raises(ValueError, match="shapes: expected 2 items"):  # one per body
+        loop_type(**{**kwargs, "child": [1], "ground": ground, "shapes": [(0, 0.1, 0.4, 0.02,
+                                                                           0.16, 0.01)]})
     with pytest.raises(ValueError, match="dt must be > 0"):
         loop_type(**{**kwargs, "child": [1], "dt": 0.0})
     with pytest.raises(ValueError, match=r"oscillator \(amplitude"):

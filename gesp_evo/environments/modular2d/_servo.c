@@ -38,6 +38,7 @@ typedef void (*step_fn)(void *, double);
 typedef double (*get_double_fn)(void *);
 typedef Vect (*get_vect_fn)(void *);
 typedef void (*set_double_fn)(void *, double);
+typedef void (*set_vect_fn)(void *, Vect);
 
 typedef struct {
     PyObject_HEAD
@@ -47,6 +48,8 @@ typedef struct {
     get_double_fn get_angle, get_avel;
     get_vect_fn get_pos, get_vel;
     set_double_fn set_rate;
+    set_vect_fn set_pos, set_vel;
+    set_double_fn set_angle, set_avel;
     Py_ssize_t n_bodies, n_joints, n_osc, n_active;
     void **bodies;
     double *angle;      /* per body: angle + spin*dt (the look-ahead of env.py) */
@@ -57,6 +60,14 @@ typedef struct {
     double *amp, *phase, *freq, *off, *state, *target;
     double gain, dt, idt, lim, capw; /* capw = (joint limit + slop) / dt */
     Py_ssize_t root;
+    /* the landing (TOI) pass of landing.py: ground pieces and module shapes */
+    int land_on;
+    Py_ssize_t n_ground;
+    double *gx, *gy, *gk, *gnx, *gny;
+    int *kind;
+    double *hx, *hy, *rad, *mass, *moment;
+    double mu, slop; /* module-ground friction, Box2D's linear slop */
+    long long land_events;
     int timing;          /* when set, time every cpSpaceStep (benchmarks only) */
     double step_seconds; /* accumulated time inside cpSpaceStep while timing */
     long long step_calls;
@@ -82,6 +93,17 @@ static void servo_dealloc(ServoLoop *self) {
     PyMem_Free(self->off);
     PyMem_Free(self->state);
     PyMem_Free(self->target);
+    PyMem_Free(self->gx);
+    PyMem_Free(self->gy);
+    PyMem_Free(self->gk);
+    PyMem_Free(self->gnx);
+    PyMem_Free(self->gny);
+    PyMem_Free(self->kind);
+    PyMem_Free(self->hx);
+    PyMem_Free(self->hy);
+    PyMem_Free(self->rad);
+    PyMem_Free(self->mass);
+    PyMem_Free(self->moment);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -169,14 +191,16 @@ static void reset_oscillators(ServoLoop *self) {
 static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"keepalive", "space", "functions", "bodies", "parent", "child",
                              "ref", "osc", "motors", "oscillators", "active", "gain", "dt",
-                             "limit", "slop", "root", NULL};
+                             "limit", "slop", "root", "ground", "shapes", "mu", "linear_slop",
+                             NULL};
     PyObject *keepalive, *space, *functions, *bodies, *parent, *child, *ref, *osc, *motors;
-    PyObject *oscillators, *active;
-    double gain, dt, lim, slop;
+    PyObject *oscillators, *active, *ground = Py_None, *shapes = Py_None;
+    double gain, dt, lim, slop, mu = 0.0, linear_slop = 0.0;
     Py_ssize_t root;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOddddn", kwlist, &keepalive, &space,
-                                     &functions, &bodies, &parent, &child, &ref, &osc, &motors,
-                                     &oscillators, &active, &gain, &dt, &lim, &slop, &root))
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOddddn|OOdd", kwlist, &keepalive,
+                                     &space, &functions, &bodies, &parent, &child, &ref, &osc,
+                                     &motors, &oscillators, &active, &gain, &dt, &lim, &slop,
+                                     &root, &ground, &shapes, &mu, &linear_slop))
         return -1;
     if (self->keepalive) {
         PyErr_SetString(PyExc_RuntimeError, "ServoLoop is initialised once");
@@ -186,14 +210,18 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
         PyErr_SetString(PyExc_ValueError, "dt must be > 0");
         return -1;
     }
-    void *fns[6];
-    if (read_pointers(functions, 6, fns, "functions") < 0) return -1;
+    void *fns[10];
+    if (read_pointers(functions, 10, fns, "functions") < 0) return -1;
     self->step = (step_fn)fns[0];
     self->get_angle = (get_double_fn)fns[1];
     self->get_avel = (get_double_fn)fns[2];
     self->get_pos = (get_vect_fn)fns[3];
     self->get_vel = (get_vect_fn)fns[4];
     self->set_rate = (set_double_fn)fns[5];
+    self->set_pos = (set_vect_fn)fns[6];
+    self->set_angle = (set_double_fn)fns[7];
+    self->set_vel = (set_vect_fn)fns[8];
+    self->set_avel = (set_double_fn)fns[9];
     self->space = as_pointer(space);
     if (!self->space) {
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "space is NULL");
@@ -248,6 +276,55 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
         self->off[i] = p[3];
     }
     Py_DECREF(fast);
+    if (ground != Py_None) { /* (xs, ys, k, nx, ny) of landing.Ground; shapes per body */
+        PyObject *g = fast_of_length(ground, 5, "ground");
+        if (!g) return -1;
+        Py_ssize_t ng = PySequence_Size(PySequence_Fast_GET_ITEM(g, 0));
+        if (ng < 2) {
+            Py_DECREF(g);
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "ground needs >= 2 points");
+            return -1;
+        }
+        self->n_ground = ng;
+        ALLOC(gx, double, ng);
+        ALLOC(gy, double, ng);
+        ALLOC(gk, double, ng - 1);
+        ALLOC(gnx, double, ng - 1);
+        ALLOC(gny, double, ng - 1);
+        int rc = read_doubles(PySequence_Fast_GET_ITEM(g, 0), ng, self->gx, "ground xs");
+        if (!rc) rc = read_doubles(PySequence_Fast_GET_ITEM(g, 1), ng, self->gy, "ground ys");
+        if (!rc) rc = read_doubles(PySequence_Fast_GET_ITEM(g, 2), ng - 1, self->gk, "ground k");
+        if (!rc) rc = read_doubles(PySequence_Fast_GET_ITEM(g, 3), ng - 1, self->gnx, "ground nx");
+        if (!rc) rc = read_doubles(PySequence_Fast_GET_ITEM(g, 4), ng - 1, self->gny, "ground ny");
+        Py_DECREF(g);
+        if (rc) return -1;
+        ALLOC(kind, int, nb);
+        ALLOC(hx, double, nb);
+        ALLOC(hy, double, nb);
+        ALLOC(rad, double, nb);
+        ALLOC(mass, double, nb);
+        ALLOC(moment, double, nb);
+        PyObject *sh = fast_of_length(shapes, nb, "shapes");
+        if (!sh) return -1;
+        for (Py_ssize_t b = 0; b < nb; b++) {
+            double q[6];
+            if (read_doubles(PySequence_Fast_GET_ITEM(sh, b), 6, q,
+                             "shape (kind, hx, hy, rad, mass, moment)") < 0) {
+                Py_DECREF(sh);
+                return -1;
+            }
+            self->kind[b] = (int)q[0];
+            self->hx[b] = q[1];
+            self->hy[b] = q[2];
+            self->rad[b] = q[3];
+            self->mass[b] = q[4];
+            self->moment[b] = q[5];
+        }
+        Py_DECREF(sh);
+        self->mu = mu;
+        self->slop = linear_slop;
+        self->land_on = 1;
+    }
     self->gain = gain;
     self->dt = dt;
     self->idt = 1.0 / dt;
@@ -324,6 +401,206 @@ static int load_targets(ServoLoop *self, PyObject *seq) {
     return read_doubles(seq, self->n_osc, self->target, "targets");
 }
 
+
+/* ---- the landing (TOI) pass: a line-by-line mirror of landing.py, keep the two in step ---- */
+#define BISECT_STEPS 24
+#define SOLVE_STEPS 30
+#define PUSH_STEPS 20
+
+static Py_ssize_t ground_piece(ServoLoop *self, double x) {
+    Py_ssize_t lo = 0, hi = self->n_ground; /* bisect_left */
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) / 2;
+        if (self->gx[mid] < x)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    Py_ssize_t i = lo - 1;
+    if (i < 0) i = 0;
+    if (i > self->n_ground - 2) i = self->n_ground - 2;
+    return i;
+}
+
+static double vertex_overlap(ServoLoop *self, double px, double py, double rad, Py_ssize_t *piece) {
+    if (px < self->gx[0] || px > self->gx[self->n_ground - 1]) {
+        *piece = -1;
+        return -1.0;
+    }
+    Py_ssize_t i = ground_piece(self, px);
+    double yg = self->gy[i] + self->gk[i] * (px - self->gx[i]);
+    *piece = i;
+    return (yg - py) * self->gny[i] + rad;
+}
+
+static const double CORNER[4][2] = {{-1.0, -1.0}, {1.0, -1.0}, {1.0, 1.0}, {-1.0, 1.0}};
+
+static double module_overlap(ServoLoop *self, Py_ssize_t b, double x, double y, double a,
+                             Py_ssize_t *piece) {
+    if (self->kind[b] == 1) return vertex_overlap(self, x, y, self->rad[b], piece);
+    double c = cos(a), s = sin(a), best = -1.0;
+    *piece = -1;
+    for (int q = 0; q < 4; q++) {
+        double lx = CORNER[q][0] < 0 ? -self->hx[b] : self->hx[b];
+        double ly = CORNER[q][1] < 0 ? -self->hy[b] : self->hy[b];
+        Py_ssize_t i;
+        double d = vertex_overlap(self, x + c * lx - s * ly, y + s * lx + c * ly, self->rad[b],
+                                  &i);
+        if (d > best) {
+            best = d;
+            *piece = i;
+        }
+    }
+    return best;
+}
+
+static void land_body(ServoLoop *self, Py_ssize_t b) {
+    void *h = self->bodies[b];
+    const double dt = self->dt, slop = self->slop, target = 3.0 * slop, hx = self->hx[b];
+    const double hy = self->hy[b], rad = self->rad[b];
+    Vect p = self->get_pos(h), v = self->get_vel(h);
+    double a = self->get_angle(h), w = self->get_avel(h);
+    double x = p.x, y = p.y, vx = v.x, vy = v.y;
+    double dx = vx * dt, dy = vy * dt, da = w * dt;
+    Py_ssize_t piece;
+    if (module_overlap(self, b, x + dx, y + dy, a + da, &piece) <= target) return;
+    if (module_overlap(self, b, x, y, a, &piece) >= target) return;
+    double lo = 0.0, hi = 1.0;
+    for (int k = 0; k < BISECT_STEPS; k++) {
+        double mid = 0.5 * (lo + hi);
+        if (module_overlap(self, b, x + mid * dx, y + mid * dy, a + mid * da, &piece) > target)
+            hi = mid;
+        else
+            lo = mid;
+    }
+    double xa = x + lo * dx, ya = y + lo * dy, aa = a + lo * da;
+    for (int k = 0; k < PUSH_STEPS; k++) {
+        double d = module_overlap(self, b, xa, ya, aa, &piece);
+        if (d <= 1.5 * slop || piece < 0) break;
+        double push = 0.75 * (d - slop);
+        xa += push * self->gnx[piece];
+        ya += push * self->gny[piece];
+    }
+    double cr[4][4] = {{0.0}}; /* rx, ry, nx, ny */
+    int nc = 0;
+    if (self->kind[b] == 1) {
+        double d = vertex_overlap(self, xa, ya, rad, &piece);
+        if (d > 0.0) {
+            cr[0][0] = -self->gnx[piece] * hx;
+            cr[0][1] = -self->gny[piece] * hx;
+            cr[0][2] = self->gnx[piece];
+            cr[0][3] = self->gny[piece];
+            nc = 1;
+        }
+    } else {
+        double c = cos(aa), s = sin(aa);
+        for (int q = 0; q < 4; q++) {
+            double lx = CORNER[q][0] < 0 ? -hx : hx;
+            double ly = CORNER[q][1] < 0 ? -hy : hy;
+            double px = xa + c * lx - s * ly;
+            double py = ya + s * lx + c * ly;
+            double d = vertex_overlap(self, px, py, rad, &piece);
+            if (d > 0.0) {
+                cr[nc][0] = px - xa;
+                cr[nc][1] = py - ya;
+                cr[nc][2] = self->gnx[piece];
+                cr[nc][3] = self->gny[piece];
+                nc++;
+            }
+        }
+    }
+    double im = 1.0 / self->mass[b], ii = 1.0 / self->moment[b], mu = self->mu;
+    double jn[4] = {0.0, 0.0, 0.0, 0.0}, jt[4] = {0.0, 0.0, 0.0, 0.0}, rns[4];
+    for (int j = 0; j < nc; j++) rns[j] = cr[j][0] * cr[j][3] - cr[j][1] * cr[j][2];
+    int block = 0;
+    double k11 = 0.0, k22 = 0.0, k12 = 0.0, det = 0.0;
+    if (nc == 2) {
+        k11 = im + ii * rns[0] * rns[0];
+        k22 = im + ii * rns[1] * rns[1];
+        k12 = im * (cr[0][2] * cr[1][2] + cr[0][3] * cr[1][3]) + ii * rns[0] * rns[1];
+        det = k11 * k22 - k12 * k12;
+        block = k11 * k11 < 1000.0 * det;
+    }
+    for (int k = 0; k < SOLVE_STEPS; k++) {
+        for (int j = 0; j < nc; j++) {
+            double rx = cr[j][0], ry = cr[j][1], nx = cr[j][2], ny = cr[j][3];
+            double tx = ny, ty = -nx;
+            double rt = rx * ty - ry * tx;
+            double vt = (vx - w * ry) * tx + (vy + w * rx) * ty;
+            double lam = -vt / (im + rt * rt * ii);
+            double lim = mu * jn[j];
+            double nw = jt[j] + lam;
+            if (nw > lim)
+                nw = lim;
+            else if (nw < -lim)
+                nw = -lim;
+            lam = nw - jt[j];
+            jt[j] = nw;
+            vx += lam * tx * im;
+            vy += lam * ty * im;
+            w += lam * rt * ii;
+        }
+        if (block) {
+            double r1x = cr[0][0], r1y = cr[0][1], n1x = cr[0][2], n1y = cr[0][3];
+            double r2x = cr[1][0], r2y = cr[1][1], n2x = cr[1][2], n2y = cr[1][3];
+            double a1 = jn[0], a2 = jn[1];
+            double bx = (vx - w * r1y) * n1x + (vy + w * r1x) * n1y - (k11 * a1 + k12 * a2);
+            double by = (vx - w * r2y) * n2x + (vy + w * r2x) * n2y - (k12 * a1 + k22 * a2);
+            double x1 = -(k22 * bx - k12 * by) / det;
+            double x2 = -(k11 * by - k12 * bx) / det;
+            if (!(x1 >= 0.0 && x2 >= 0.0)) {
+                x1 = -bx / k11;
+                x2 = 0.0;
+                if (!(x1 >= 0.0 && k12 * x1 + by >= 0.0)) {
+                    x1 = 0.0;
+                    x2 = -by / k22;
+                    if (!(x2 >= 0.0 && k12 * x2 + bx >= 0.0)) {
+                        x1 = 0.0;
+                        x2 = 0.0;
+                        if (!(bx >= 0.0 && by >= 0.0)) {
+                            x1 = a1;
+                            x2 = a2;
+                        }
+                    }
+                }
+            }
+            double d1 = x1 - a1, d2 = x2 - a2;
+            jn[0] = x1;
+            jn[1] = x2;
+            vx += (d1 * n1x + d2 * n2x) * im;
+            vy += (d1 * n1y + d2 * n2y) * im;
+            w += (d1 * rns[0] + d2 * rns[1]) * ii;
+            continue;
+        }
+        for (int j = 0; j < nc; j++) {
+            double rx = cr[j][0], ry = cr[j][1], nx = cr[j][2], ny = cr[j][3];
+            double rn = rns[j];
+            double vn = (vx - w * ry) * nx + (vy + w * rx) * ny;
+            double lam = -vn / (im + rn * rn * ii);
+            double nw = jn[j] + lam;
+            if (nw < 0.0) nw = 0.0;
+            lam = nw - jn[j];
+            jn[j] = nw;
+            vx += lam * nx * im;
+            vy += lam * ny * im;
+            w += lam * rn * ii;
+        }
+    }
+    double rest = (1.0 - lo) * dt;
+    Vect np = {xa + rest * vx - dt * vx, ya + rest * vy - dt * vy};
+    Vect nv = {vx, vy};
+    self->set_pos(h, np);
+    self->set_angle(h, aa + rest * w - dt * w);
+    self->set_vel(h, nv);
+    self->set_avel(h, w);
+    self->land_events++;
+}
+
+static void land_pass(ServoLoop *self) {
+    if (!self->land_on) return;
+    for (Py_ssize_t b = 0; b < self->n_bodies; b++) land_body(self, b);
+}
+
 static PyObject *servo_drive(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
     if (check_ready(self) < 0) return NULL;
     advance(self);
@@ -337,6 +614,7 @@ static PyObject *servo_frame(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
     drive(self, self->target);
     physics_step(self);
     if (PyErr_Occurred()) return NULL; /* a collision callback may have failed */
+    land_pass(self);
     return PyFloat_FromDouble(root_x(self));
 }
 
@@ -351,6 +629,7 @@ static PyObject *servo_frame_with(ServoLoop *self, PyObject *targets) {
     drive(self, self->target);
     physics_step(self);
     if (PyErr_Occurred()) return NULL;
+    land_pass(self);
     return PyFloat_FromDouble(root_x(self));
 }
 
@@ -394,6 +673,8 @@ static PyGetSetDef servo_getset[] = {
 };
 
 static PyMemberDef servo_members[] = {
+    {"land_events", T_LONGLONG, offsetof(ServoLoop, land_events), 0,
+     "Modules put back to their time of impact so far (the landing pass)."},
     {"timing", T_INT, offsetof(ServoLoop, timing), 0,
      "Nonzero: time every physics step into step_seconds / step_calls (benchmarks)."},
     {"step_seconds", T_DOUBLE, offsetof(ServoLoop, step_seconds), 0,

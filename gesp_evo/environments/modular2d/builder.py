@@ -111,6 +111,7 @@ class PhysicsParams:
     joint_limit: float = math.pi / 2
     speculative_limits: bool = True
     limit_slop: float = math.radians(2.0)
+    continuous_landing: bool = True
     spawn: tuple[float, float] = (5.0, 7.0)
     prune_height: float = PRUNE_HEIGHT
 
@@ -119,6 +120,10 @@ class PhysicsParams:
         at least ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
         scaled = min(self.max_iterations, math.ceil(self.iterations_per_joint * n_joints))
         return max(self.iterations, scaled)
+
+    def landing_friction(self, ground_friction: float) -> float:
+        """Module-ground friction as Box2D mixes it: sqrt(f_module * f_ground)."""
+        return math.sqrt(self.module_friction * max(ground_friction, 0.0))
 
     def module_shape_friction(self, ground_friction: float) -> float:
         """pymunk friction of a module so that module-ground friction is Box2D's mix."""

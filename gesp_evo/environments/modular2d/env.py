@@ -80,6 +80,7 @@ from gesp_evo.environments.modular2d.builder import (
     build_body,
     make_space,
 )
+from gesp_evo.environments.modular2d.landing import CIRCLE, RECT, Ground, land
 from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
 
 try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python properties.
@@ -308,6 +309,20 @@ class Modular2DEnv(gym.Env):
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
         self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
+        self._land_events = 0
+        self._land = None
+        if self.params.continuous_landing:
+            p = self.params
+            self._land = (self._ground(), p.landing_friction(self.terrain.friction),
+                          p.collision_slop, p.dt)
+            self._land_tab = []
+            for body, k in zip(built.bodies, built.node_of_body, strict=True):
+                m = self.body.nodes[k].module
+                if m.kind == "rect":
+                    row = (RECT, 0.5 * m.width, 0.5 * m.height, p.skin + p.ground_skin)
+                else:
+                    row = (CIRCLE, m.radius, m.radius, m.radius + p.ground_skin)
+                self._land_tab.append((body, *row, body.mass, body.moment))
         self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
         # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
         self._vec = (self._servo is None and _BATCH
@@ -334,7 +349,13 @@ class Modular2DEnv(gym.Env):
 
         functions = [address(_ffi.addressof(_cp, name)) for name in (
             "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
-            "cpBodyGetVelocity", "cpSimpleMotorSetRate")]
+            "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
+            "cpBodySetVelocity", "cpBodySetAngularVelocity")]
+        land: dict[str, Any] = {}
+        if self._land is not None:
+            g, mu, slop, _dt = self._land
+            land = {"ground": (g.xs, g.ys, g.k, g.nx, g.ny), "mu": mu, "linear_slop": slop,
+                    "shapes": [tuple(float(v) for v in row[1:]) for row in self._land_tab]}
         jtab = self._jtab
         if self._open:
             params = [(o.amplitude, o.phase, o.frequency, o.offset) for o in oscillators]
@@ -360,7 +381,15 @@ class Modular2DEnv(gym.Env):
             limit=self._lim,
             slop=self.params.limit_slop,
             root=next(i for i, b in enumerate(bodies) if b is self.built.root),
+            **land,
         )
+
+    def _ground(self) -> Ground:
+        """The terrain as the landing pass reads it (built once per terrain object)."""
+        cached = getattr(self, "_ground_cache", None)
+        if cached is None or cached[0] is not self.terrain:
+            cached = self._ground_cache = (self.terrain, Ground(self.terrain.points))
+        return cached[1]
 
     def _observe(self) -> Any:
         if self.control == "open_loop":
@@ -425,6 +454,8 @@ class Modular2DEnv(gym.Env):
             _SPACE_STEP(self._hspace, self._dt)
             if boost is not None and boost.boosted:
                 boost.restore()
+            if self._land is not None:
+                self._land_pass()
             x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
             if servo is None:
@@ -436,6 +467,8 @@ class Modular2DEnv(gym.Env):
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
             if boost is not None and boost.boosted:
                 boost.restore()
+            if self._land is not None:
+                self._land_pass()
             self._first_step = False
             root = self.built.root
             x = root.position.x + root.velocity.x * self._dt
@@ -449,6 +482,31 @@ class Modular2DEnv(gym.Env):
             f = self._last_positive
             return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
         return obs, x, False, t >= self.t_max, {"objective": x}
+
+    def _land_pass(self) -> int:
+        """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
+        loop runs the same arithmetic in C after its own steps); how many modules landed."""
+        g, mu, slop, dt = self._land
+        before = self._land_events
+        for body, kind, hx, hy, rad, mass, moment in self._land_tab:
+            p = body.position
+            v = body.velocity
+            out = land(g, kind, hx, hy, rad, mass, moment, mu, slop, dt,
+                       p.x, p.y, body.angle, v.x, v.y, body.angular_velocity)
+            if out is not None:
+                body.position = (out[0], out[1])
+                body.angle = out[2]
+                body.velocity = (out[3], out[4])
+                body.angular_velocity = out[5]
+                self._land_events += 1
+        return self._land_events - before
+
+    @property
+    def land_events(self) -> int:
+        """Modules put back to their time of impact since the last reset (landing pass)."""
+        if self._servo is not None:
+            return self._land_events + self._servo.land_events
+        return self._land_events
 
     def _drive_vectorised(self, targets: list[float], gain: float) -> None:
         buf = self._vbuf

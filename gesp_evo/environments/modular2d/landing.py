@@ -1,0 +1,231 @@
+"""Box2D's continuous collision for landings, rebuilt as a pass after each Chipmunk step.
+
+Why: Box2D (the original's engine) runs a time-of-impact (TOI) pass after every step for each
+dynamic body against the static ground. A module that would move more than three linear slops
+(0.015 m) into the ground during the step is put back to the pose where it first reaches that
+depth, its contacts with the ground are solved for that body alone (joints are not part of a
+TOI sub-step), and it moves on with the solved velocity for the rest of the step. Chipmunk has
+no such pass: a module falling at 5 m/s sinks ~0.04 m before its contact pushes back over the
+next frames, and the contact is solved at that deep pose, so a box landing on a corner spins
+differently. Measured against Box2D 2.3.10 (``tests/test_modular2d_fidelity.py``): a dropped
+0.2 x 0.8 box comes to rest 0.0152 m above its resting height in Box2D in the landing frame,
+while plain Chipmunk sinks to 0.024 m below it for two frames; with this pass the 2-5 module
+reference robots follow the original's trajectories through their landing (the median frame at
+which the two worlds part by more than 0.1 m went from 128 to past 4000).
+
+How (Chipmunk moves bodies at the *start* of a step with the velocities solved in the previous
+one, so the sweep Box2D tests in step ``t`` is the one Chipmunk will move through at the start of
+step ``t + 1``): after ``cpSpaceStep``, for every module, sweep its pose linearly from ``p`` to
+``p + v dt`` (angle likewise). If the end pose overlaps the ground by more than three slops and
+the start pose does not, bisect for the fraction ``alpha`` where the overlap reaches three slops,
+push the module out to within 1.5 slops as Box2D's TOI position pass does, solve the module's ground contacts there (friction, then the normal impulses, two points with
+Box2D's block solver; Coulomb friction ``mu``, no restitution), and set its state so that Chipmunk's next position update
+lands it where Box2D's TOI sub-step would: the TOI pose plus ``(1 - alpha) dt`` times the new
+velocity. The overlap of a box is taken at its four core corners, of a circle at its centre,
+perpendicular to the ground segment under each point (exact on straight pieces of ground).
+
+This module is the reference the compiled loop (``_servo.c``, ``land``) is held to bit for bit:
+the same float operations in the same order, so keep the two in step.
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left
+from collections.abc import Sequence
+
+#: Bisection steps for the TOI fraction (2^-24 of a step: far below Box2D's TOI tolerance).
+BISECT_STEPS = 24
+#: Sequential-impulse iterations of the single-body contact sub-step (1-2 contact points).
+SOLVE_STEPS = 30
+#: Push-out passes of the TOI position solve (Box2D: 20 TOI position iterations).
+PUSH_STEPS = 20
+#: kind codes shared with the C loop
+RECT, CIRCLE = 0, 1
+
+
+class Ground:
+    """The terrain polyline with each piece's slope and upward unit normal, precomputed once so
+    the Python and C passes use identical doubles."""
+
+    __slots__ = ("xs", "ys", "k", "nx", "ny", "n")
+
+    def __init__(self, points: Sequence[Sequence[float]]) -> None:
+        self.xs = [float(p[0]) for p in points]
+        self.ys = [float(p[1]) for p in points]
+        self.n = len(self.xs)
+        self.k, self.nx, self.ny = [], [], []
+        for i in range(self.n - 1):
+            dx = self.xs[i + 1] - self.xs[i]
+            if dx <= 0.0:  # a riser: treated as level (its side belongs to the next piece)
+                k, nx, ny = 0.0, 0.0, 1.0
+            else:
+                k = (self.ys[i + 1] - self.ys[i]) / dx
+                inv = 1.0 / math.sqrt(1.0 + k * k)
+                nx, ny = -k * inv, inv
+            self.k.append(k)
+            self.nx.append(nx)
+            self.ny.append(ny)
+
+    def piece(self, x: float) -> int:
+        """Index of the piece under ``x`` (which must lie within the terrain)."""
+        i = bisect_left(self.xs, x) - 1
+        if i < 0:
+            i = 0
+        if i > self.n - 2:
+            i = self.n - 2
+        return i
+
+
+def _vertex_overlap(g: Ground, px: float, py: float, rad: float) -> tuple[float, int]:
+    """How far a point carrying ``rad`` of skin reaches into the ground, and the piece; -1.0
+    (and -1) off the terrain."""
+    if px < g.xs[0] or px > g.xs[-1]:
+        return -1.0, -1
+    i = g.piece(px)
+    yg = g.ys[i] + g.k[i] * (px - g.xs[i])
+    return (yg - py) * g.ny[i] + rad, i
+
+
+def deepest(g: Ground, kind: int, hx: float, hy: float, rad: float,
+            x: float, y: float, a: float) -> tuple[float, int]:
+    """Deepest overlap of a module at pose (x, y, a) with the ground (negative: clear) and the
+    ground piece under that point (-1 off the terrain)."""
+    if kind == CIRCLE:
+        return _vertex_overlap(g, x, y, rad)
+    c = math.cos(a)
+    s = math.sin(a)
+    best = -1.0
+    piece = -1
+    for lx, ly in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)):
+        d, i = _vertex_overlap(g, x + c * lx - s * ly, y + s * lx + c * ly, rad)
+        if d > best:
+            best = d
+            piece = i
+    return best, piece
+
+
+def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, moment: float,
+         mu: float, slop: float, dt: float,
+         x: float, y: float, a: float, vx: float, vy: float, w: float
+         ) -> tuple[float, float, float, float, float, float] | None:
+    """The TOI pass for one module (state as Chipmunk holds it after a step). Returns the new
+    (x, y, angle, vx, vy, w), or None when the module does not land in this step."""
+    target = 3.0 * slop
+    dx = vx * dt
+    dy = vy * dt
+    da = w * dt
+    if deepest(g, kind, hx, hy, rad, x + dx, y + dy, a + da)[0] <= target:
+        return None
+    if deepest(g, kind, hx, hy, rad, x, y, a)[0] >= target:
+        return None  # already in contact at the start: Box2D's TOI leaves it to the solver
+    lo, hi = 0.0, 1.0
+    for _ in range(BISECT_STEPS):
+        mid = 0.5 * (lo + hi)
+        if deepest(g, kind, hx, hy, rad, x + mid * dx, y + mid * dy, a + mid * da)[0] > target:
+            hi = mid
+        else:
+            lo = mid
+    xa = x + lo * dx
+    ya = y + lo * dy
+    aa = a + lo * da
+    # Box2D's TOI position pass: push out (75 % of the overlap past one slop per pass, along
+    # the deepest point's normal) until the overlap is within 1.5 slops
+    for _ in range(PUSH_STEPS):
+        d, i = deepest(g, kind, hx, hy, rad, xa, ya, aa)
+        if d <= 1.5 * slop or i < 0:
+            break
+        push = 0.75 * (d - slop)
+        xa += push * g.nx[i]
+        ya += push * g.ny[i]
+    # contacts at the TOI pose: lever arm (rx, ry) and ground normal (nx, ny)
+    contacts: list[tuple[float, float, float, float]] = []
+    if kind == CIRCLE:
+        d, i = _vertex_overlap(g, xa, ya, rad)
+        if d > 0.0:
+            contacts.append((-g.nx[i] * hx, -g.ny[i] * hx, g.nx[i], g.ny[i]))  # hx: radius
+    else:
+        c = math.cos(aa)
+        s = math.sin(aa)
+        for lx, ly in ((-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)):
+            px = xa + c * lx - s * ly
+            py = ya + s * lx + c * ly
+            d, i = _vertex_overlap(g, px, py, rad)
+            if d > 0.0:
+                contacts.append((px - xa, py - ya, g.nx[i], g.ny[i]))
+    im = 1.0 / mass
+    ii = 1.0 / moment
+    n = len(contacts)
+    jn = [0.0] * n
+    jt = [0.0] * n
+    rns = [rx * ny - ry * nx for rx, ry, nx, ny in contacts]
+    block = False
+    if n == 2:  # Box2D's two-point block solver: both normal impulses at once, symmetric
+        (r1x, r1y, n1x, n1y), (r2x, r2y, n2x, n2y) = contacts
+        rn1, rn2 = rns
+        k11 = im + ii * rn1 * rn1
+        k22 = im + ii * rn2 * rn2
+        k12 = im * (n1x * n2x + n1y * n2y) + ii * rn1 * rn2
+        det = k11 * k22 - k12 * k12
+        block = k11 * k11 < 1000.0 * det
+    for _ in range(SOLVE_STEPS):
+        for j, (rx, ry, nx, ny) in enumerate(contacts):  # friction first, as Box2D does
+            tx = ny
+            ty = -nx
+            rt = rx * ty - ry * tx
+            vt = (vx - w * ry) * tx + (vy + w * rx) * ty
+            lam = -vt / (im + rt * rt * ii)
+            lim = mu * jn[j]
+            new = jt[j] + lam
+            if new > lim:
+                new = lim
+            elif new < -lim:
+                new = -lim
+            lam = new - jt[j]
+            jt[j] = new
+            vx += lam * tx * im
+            vy += lam * ty * im
+            w += lam * rt * ii
+        if block:
+            a1 = jn[0]
+            a2 = jn[1]
+            bx = (vx - w * r1y) * n1x + (vy + w * r1x) * n1y - (k11 * a1 + k12 * a2)
+            by = (vx - w * r2y) * n2x + (vy + w * r2x) * n2y - (k12 * a1 + k22 * a2)
+            x1 = -(k22 * bx - k12 * by) / det
+            x2 = -(k11 * by - k12 * bx) / det
+            if not (x1 >= 0.0 and x2 >= 0.0):
+                x1 = -bx / k11
+                x2 = 0.0
+                if not (x1 >= 0.0 and k12 * x1 + by >= 0.0):
+                    x1 = 0.0
+                    x2 = -by / k22
+                    if not (x2 >= 0.0 and k12 * x2 + bx >= 0.0):
+                        x1 = 0.0
+                        x2 = 0.0
+                        if not (bx >= 0.0 and by >= 0.0):
+                            x1 = a1  # no solution: leave the impulses (Box2D gives up too)
+                            x2 = a2
+            d1 = x1 - a1
+            d2 = x2 - a2
+            jn[0] = x1
+            jn[1] = x2
+            vx += (d1 * n1x + d2 * n2x) * im
+            vy += (d1 * n1y + d2 * n2y) * im
+            w += (d1 * rn1 + d2 * rn2) * ii
+            continue
+        for j, (rx, ry, nx, ny) in enumerate(contacts):
+            rn = rns[j]
+            vn = (vx - w * ry) * nx + (vy + w * rx) * ny
+            lam = -vn / (im + rn * rn * ii)
+            new = jn[j] + lam
+            if new < 0.0:
+                new = 0.0
+            lam = new - jn[j]
+            jn[j] = new
+            vx += lam * nx * im
+            vy += lam * ny * im
+            w += lam * rn * ii
+    rest = (1.0 - lo) * dt
+    # Chipmunk's next position update adds v*dt: start from where that lands at pose + rest*v
+    return (xa + rest * vx - dt * vx, ya + rest * vy - dt * vy, aa + rest * w - dt * w,
+            vx, vy, w)
