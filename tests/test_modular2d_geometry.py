@@ -1,4 +1,4 @@
-"""Attachment geometry (spec 2.2), pruning, the ground's anti-tunnelling fill, rendering."""
+"""Attachment geometry, pruning, the ground's anti-tunnelling fill, rendering."""
 
 from __future__ import annotations
 

@@ -98,7 +98,7 @@ def test_motor_with_target_zero_holds_its_joint():
 
 
 def test_servo_moves_joint_towards_target():
-    # the sign convention of pymunk's SimpleMotor is the opposite of Box2D's (spec 9)
+    # the sign convention of pymunk's SimpleMotor is the opposite of Box2D's
     for target in (0.6, -0.6):
         env = Modular2DEnv(_two_modules(Oscillator(offset=target)), "flat")
         env.reset()

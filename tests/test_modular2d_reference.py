@@ -1,4 +1,4 @@
-"""Fidelity against the original Box2D world (spec Appendix B, seed 2 reference robots).
+"""Fidelity against the original Box2D world (seed 2 reference robots).
 
 Full 4800-frame trajectories of larger robots are chaotic (contact order and solver
 convergence differ between Box2D and Chipmunk), so this checks what must hold: exact counts,

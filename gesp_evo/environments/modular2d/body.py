@@ -42,7 +42,7 @@ def _num(value: Any, where: str, *, positive: bool = False) -> float:
 
 @dataclass(frozen=True)
 class ModuleParams:
-    """Shape of one module. ``angle`` is the module's angle parameter alpha (spec 2.2): it sets
+    """Shape of one module. ``angle`` is the module's angle parameter alpha: it sets
     where the left/right sites sit and the range of its oscillator's offset."""
 
     kind: ModuleKind = "rect"
@@ -84,7 +84,7 @@ class ModuleParams:
 
 @dataclass(frozen=True)
 class Oscillator:
-    """Open-loop sine controller (spec section 3): each frame ``phase_state += frequency`` and the
+    """Open-loop sine controller: each frame ``phase_state += frequency`` and the
     joint target is ``amplitude * sin(phase_state + phase) + offset``."""
 
     amplitude: float = 0.0

@@ -1,7 +1,7 @@
 """Build a pymunk world (ground + creature) from a :class:`Terrain` and a :class:`BodySpec`.
 
 Everything that makes the rebuild faithful to the Box2D original lives here as named constants
-in :class:`PhysicsParams` (spec sections 2 and 9): module masses and skins, friction mixing,
+in :class:`PhysicsParams`: module masses and skins, friction mixing,
 collision filtering, joint limits around the attach pose, motors with a torque cap, and the
 build-time pruning rule. The environment only steps what this module builds.
 
@@ -38,7 +38,7 @@ def _shape_props(shape: pymunk.Shape, friction: float, filt: pymunk.ShapeFilter,
         shape.friction, shape.filter, shape.collision_type = friction, filt, ctype
 
 
-#: Collision categories of the original (spec 2.4): modules touch only the ground.
+#: Collision categories of the original: modules touch only the ground.
 GROUND_CATEGORY = 0x0001
 MODULE_CATEGORY = 0x0020
 GROUND_FILTER = pymunk.ShapeFilter(categories=GROUND_CATEGORY)
@@ -56,14 +56,17 @@ def _bias_per_step(fraction: float, dt: float) -> float:
 
 @dataclass(frozen=True)
 class PhysicsParams:
-    """Simulation constants (defaults: the paper's world, spec Appendix A and section 9).
+    """Simulation constants (defaults: the original Box2D world of the paper).
 
     Attributes:
         dt: step length; one physics step per control frame (50 Hz).
         gravity: world gravity in m/s^2.
-        iterations: Chipmunk solver iterations per step (contacts and joints share them). The
-            original ran 180 velocity + 60 position iterations in Box2D; see ``env.py`` for why
-            this default is lower and what it costs in joint-limit overshoot.
+        iterations: fewest Chipmunk solver iterations per step (contacts and joints share
+            them). The original ran 180 velocity + 60 position iterations in Box2D, a converged
+            solve; Chipmunk's Gauss-Seidel needs more sweeps the more joints a creature has.
+        iterations_per_joint: iterations per joint of the creature (see ``env.py``, "Solver
+            convergence"); 0 makes ``iterations`` a fixed count.
+        max_iterations: the most iterations any creature gets (Box2D's 180).
         impact_iterations: iterations used instead on a step where a module starts touching
             the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
             hard landing solved with few iterations leaves an asymmetric impulse that slides a
@@ -71,7 +74,7 @@ class PhysicsParams:
             at a small average cost (landings are rare frames).
         impact_speed: the boost applies only when the touching module moves at least this fast
             (m/s): gentle touch-downs of walking feet converge without it.
-        collision_slop: allowed overlap before contacts push apart (Box2D's linearSlop).
+        collision_slop: allowed overlap before contacts push apart (Box2D's linear slop).
         contact_correction: share of contact overlap removed per step (Box2D's Baumgarte 0.2).
         joint_correction: share of joint error (pivot drift, limit overshoot) removed per step.
         module_friction: the modules' Box2D friction; mixed Box2D-style with the ground's as
@@ -83,13 +86,17 @@ class PhysicsParams:
         motor_max_torque: torque cap of every joint motor (N m).
         p_gain: servo gain: motor speed = p_gain * (target - joint angle) in rad/s.
         joint_limit: joints move within +-joint_limit of their attach pose.
-        speculative_limits: cap each motor's speed so it cannot carry its joint past a limit
-            within one step. Chipmunk's rotary limit only acts once a joint is already past
-            it, so a motor arriving at ~9 rad/s overshoots by up to speed*dt (~0.15 rad at any
-            iteration count), where Box2D's limit engages just before; the cap brings the
-            overshoot of motor-driven joints down to what the solver leaves.
+        speculative_limits: make the servo act as Box2D's revolute limit does: a joint at or
+            past a limit cannot be driven further in, and one more than ``limit_slop`` past it
+            is driven back; inside the limits the motor is free, so a joint arriving at speed
+            overshoots for a step, as in Box2D. Chipmunk's own limit joint then sits at
+            ``joint_limit + limit_slop`` and only catches loads beyond the motor's torque.
+            False: Chipmunk's limits at ``joint_limit`` alone (they push back with velocity).
+        limit_slop: how far past a limit a joint may rest (Box2D's angular slop, 2 deg).
+        continuous_landing: run the landing (time-of-impact) pass of :mod:`landing` after each
+            step, as Box2D's continuous collision does (``collision_slop`` is its linear slop).
         spawn: centre of the root module at reset (angle 0).
-        prune_height: children whose centre sits too low are not built (spec 2.2).
+        prune_height: children whose centre sits too low are not built.
     """
 
     dt: float = 1.0 / 50.0
@@ -150,7 +157,7 @@ class BuiltBody:
     """The creature as built: bodies in build order (root first) and joints in build order.
 
     ``node_of_body[k]`` is the spec node index of body ``k``; joint ``k`` hangs body ``k + 1``
-    from its parent and is driven by the oscillator of that node (spec 2.5).
+    from its parent and is driven by the oscillator of that node.
     """
 
     spec: BodySpec

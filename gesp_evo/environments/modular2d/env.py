@@ -3,7 +3,7 @@
 One episode drops a creature built from a :class:`BodySpec` at (5, 7) onto a terrain and runs
 one 1/50 s physics step per ``env.step``. Before each step every oscillator advances once and
 sets its joints' motor speeds through the original P-servo; after it, ``info["objective"]`` is
-the root module's x (spec 1.3). The wall of death is *not* here: it is a stopper
+the root module's x. The wall of death is *not* here: it is a stopper
 (``ProgressRate(0.04)``) so every stopping rule sees the same world.
 
 Modes:
@@ -22,11 +22,11 @@ Control:
     followed by the joint speeds, for learned controllers.
 
 Hot loop: per frame the oscillators advance, the servo reads every body's angle and sets every
-joint's motor rate, and Chipmunk steps. Done from Python that costs as much as the physics step
-itself (a 10-module body: ~10 us each), so it runs in the compiled ``_servo.c`` when the install
-built it (``Modular2DEnv.use_compiled``), leaving ~2.5 us of Python per frame (env.step,
-wrappers, rollout). The Python loops below remain as the fallback and as the reference the
-tests hold the compiled loop to, bit for bit.
+joint's motor rate, Chipmunk steps and the landing pass runs. Done from Python that costs as
+much as the physics step itself, so it runs in the compiled ``_servo.c`` when the install built
+it (``Modular2DEnv.use_compiled``), leaving a few us of Python per frame (env.step, wrappers,
+rollout). The Python loops below remain as the fallback and as the reference the tests hold the
+compiled loop to, bit for bit.
 
 Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
 the previous velocities first and then solves. Both detect contacts at the same positions, so
@@ -35,23 +35,35 @@ behind what Box2D would report. The world therefore reads every position one upd
 (``x + vx*dt``, ``angle + w*dt``, the values the next step starts from): the objective, the
 joint angles fed to the servo and the observations are the ones the original would have seen.
 
-Solver choice (``PhysicsParams.iterations = 30``). Box2D ran 180 velocity + 60 position
-iterations; Chipmunk's cost grows linearly with iterations (a 10-module chain steps ~73k/s at
-10, ~34k/s at 30, ~19k/s at 60 on one core). What more iterations buy, measured:
+Where large creatures parted from the original, and what the world does about it (each cause
+has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbers):
 
-- joint limits: a 6-box chain driven into its limits (targets +-pi) overshoots 0.19 rad at 10
-  iterations; at 20 to 60 only the landing impact leaves 0.02-0.03 rad, and the driven joints
-  then sit on their limits (< 0.001 rad). That needs the speculative cap on motor speed
-  (``PhysicsParams.speculative_limits``): Chipmunk's limit acts only once a joint is past it,
-  so without the cap driven joints sit 0.06 rad past their limits at any iteration count.
-- trajectories: against a converged 200-iteration run (60 reference robots, 1500 frames), the
-  final x differs by 2.0 m on average at 20 iterations (big bodies diverge in the air), 0.7 at
-  30, 1.5 at 40 and 0.8 at 60: beyond 30 the differences are chaos, not convergence.
-- hard landings get 120 iterations for that one step (``impact_iterations``), which keeps a
-  dropped box at x = 5.0 to 2e-5 m, as Box2D's two-point block solver does.
+- Landings. Box2D's continuous collision stops a module that would sink more than three linear
+  slops into the ground at its time of impact and solves its contacts there; Chipmunk let it
+  sink (a dropped box 0.04 m deeper than in Box2D) and solved the contact at that pose, so
+  every creature already parted from the original in the frame it landed. The landing pass of
+  :mod:`landing` (``PhysicsParams.continuous_landing``) rebuilds Box2D's pass.
+- Joint limits. Box2D stops a joint only once it is at or past a limit and pulls it back only
+  beyond 2 deg (its angular slop), with no velocity; Chipmunk's limit pushed joints back to the
+  limit with velocity, and the speculative cap this world had instead stopped them exactly on
+  it. A creature lying on its limits then rocked on one corner and crept (robots of 30+ bodies
+  slid off the terrain backwards at up to 2 m/s where the original's rest). The servo now
+  clamps the motor the way Box2D's limit acts (``speculative_limits`` with ``limit_slop``),
+  and Chipmunk's own limit sits at the slop's edge for loads beyond the motor's torque.
+- Solver convergence. Box2D ran 180 velocity + 60 position iterations: converged. Gauss-Seidel
+  needs more sweeps the more joints it couples; at a fixed 30 the joint motors of a 30-module
+  creature miss their rates by 0.5 rad/s RMS and its state after 150 frames sits 0.35-0.8 m
+  from a converged run's (0.03 m for 5 modules). So iterations scale with the joint count
+  (``iterations_per_joint = 4``, at least 30, at most Box2D's 180: 36 for 10 modules), which
+  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. A fixed
+  count ``iterations=`` (or ``physics=``) trades differently.
+- Not causes (measured): sleeping (Box2D's motors wake their bodies every frame, so only a
+  lone box ever sleeps; it rests at x = 5.0 here too), restitution (0 in both), friction (the
+  Box2D mix 0.5: a box on a 30 deg slope slides as in Box2D, to 1%), joint error correction and
+  contact bias (changing them moved nothing at the population level).
 
-So 30 iterations: the cheapest setting that is converged in these senses, leaving a 10-module
-body at well over 20k frames/s. Pass ``iterations=`` (or ``physics=``) to trade differently.
+Hard landings still get ``impact_iterations`` (120) for that one step: Chipmunk has no two-point
+block solver, and the extra sweeps keep a dropped box from sliding sideways.
 """
 
 from __future__ import annotations

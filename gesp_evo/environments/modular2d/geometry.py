@@ -1,4 +1,4 @@
-"""Attachment geometry of the 2D modules (spec section 2.2), as pure math with no pymunk.
+"""Attachment geometry of the 2D modules, as pure math with no pymunk.
 
 Kept apart from the builder so the rules that decide *where* a child goes and *whether* it is
 built can be tested (and reused by renderers or encodings) without a physics engine.
@@ -16,14 +16,14 @@ from dataclasses import dataclass
 
 from gesp_evo.environments.modular2d.body import ModuleParams
 
-#: Site sign ``s`` per module kind (spec 2.1): the direction to a site is ``pi/2 + s*alpha``.
+#: Site sign ``s`` per module kind: the direction to a site is ``pi/2 + s*alpha``.
 SITE_SIGN: dict[str, dict[str, int]] = {
     "rect": {"left": -1, "right": 1, "top": 0},
     "circle": {"left": 1, "right": -1, "top": 0},
 }
 #: What the original code returns for ``x / 0`` in the rectangle boundary distance.
 _DIV_ZERO = 10000.0
-#: Pruning threshold of the original: a constant, not the local ground height (spec 2.2).
+#: Pruning threshold of the original: a constant, not the local ground height.
 PRUNE_HEIGHT = 5.0
 
 
@@ -55,7 +55,7 @@ class Attachment:
 
 def site_offset(parent: ModuleParams, site: str) -> tuple[float, float, float]:
     """Direction ``phi``, distance ``d`` and angle offset ``s*alpha`` of a site in the parent's
-    frame (spec 2.2 steps 1, 2 and 4)."""
+    frame."""
     s = SITE_SIGN[parent.kind][site]
     phi = math.pi / 2 + s * parent.angle
     if parent.kind == "circle":
@@ -75,7 +75,7 @@ def child_extent(child: ModuleParams) -> float:
 
 
 def attach(parent_pose: Pose, parent: ModuleParams, site: str, child: ModuleParams) -> Attachment:
-    """Pose of ``child`` hung from ``site`` of ``parent`` at ``parent_pose`` (spec 2.2)."""
+    """Pose of ``child`` hung from ``site`` of ``parent`` at ``parent_pose``."""
     phi, d, turn = site_offset(parent, site)
     world_dir = parent_pose.theta + phi
     sx = parent_pose.x + d * math.cos(world_dir)
@@ -95,7 +95,7 @@ def attach(parent_pose: Pose, parent: ModuleParams, site: str, child: ModulePara
 
 
 def is_pruned(child: ModuleParams, pose: Pose, threshold: float = PRUNE_HEIGHT) -> bool:
-    """The original's build-time pruning rule (spec 2.2): a child whose centre sits too low is
+    """The original's build-time pruning rule: a child whose centre sits too low is
     not built, nor is its subtree. The rectangle test uses the full diagonal, as the original
     did, and the threshold is a constant (5.0), not the ground height below the child."""
     if child.kind == "rect":

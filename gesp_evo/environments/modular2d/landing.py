@@ -3,29 +3,30 @@
 Why: Box2D (the original's engine) runs a time-of-impact (TOI) pass after every step for each
 dynamic body against the static ground. A module that would move more than three linear slops
 (0.015 m) into the ground during the step is put back to the pose where it first reaches that
-depth, its contacts with the ground are solved for that body alone (joints are not part of a
-TOI sub-step), and it moves on with the solved velocity for the rest of the step. Chipmunk has
-no such pass: a module falling at 5 m/s sinks ~0.04 m before its contact pushes back over the
-next frames, and the contact is solved at that deep pose, so a box landing on a corner spins
-differently. Measured against Box2D 2.3.10 (``tests/test_modular2d_fidelity.py``): a dropped
-0.2 x 0.8 box comes to rest 0.0152 m above its resting height in Box2D in the landing frame,
-while plain Chipmunk sinks to 0.024 m below it for two frames; with this pass the 2-5 module
-reference robots follow the original's trajectories through their landing (the median frame at
-which the two worlds part by more than 0.1 m went from 128 to past 4000).
+depth, pushed out to within 1.5 slops, its contacts with the ground are solved for that body
+alone (joints are not part of a TOI sub-step), and it moves on with the solved velocity for the
+rest of the step. Chipmunk has no such pass: a module falling at 5 m/s sinks ~0.04 m before its
+contact pushes back over the next frames, and the contact is solved at that deep pose, so a box
+landing on a corner spins differently. Measured against Box2D 2.3.10
+(``tests/test_modular2d_fidelity.py``): a dropped 0.2 x 0.8 box is 0.0152 m above its resting
+height in Box2D in its landing frame, while plain Chipmunk sinks to 0.024 m below it for two
+frames. On the 2-5 body reference robots the median frame at which the two worlds first part by
+more than 0.1 m went from 128 (right after landing) to about 1900.
 
 How (Chipmunk moves bodies at the *start* of a step with the velocities solved in the previous
-one, so the sweep Box2D tests in step ``t`` is the one Chipmunk will move through at the start of
-step ``t + 1``): after ``cpSpaceStep``, for every module, sweep its pose linearly from ``p`` to
-``p + v dt`` (angle likewise). If the end pose overlaps the ground by more than three slops and
-the start pose does not, bisect for the fraction ``alpha`` where the overlap reaches three slops,
-push the module out to within 1.5 slops as Box2D's TOI position pass does, solve the module's ground contacts there (friction, then the normal impulses, two points with
-Box2D's block solver; Coulomb friction ``mu``, no restitution), and set its state so that Chipmunk's next position update
-lands it where Box2D's TOI sub-step would: the TOI pose plus ``(1 - alpha) dt`` times the new
-velocity. The overlap of a box is taken at its four core corners, of a circle at its centre,
-perpendicular to the ground segment under each point (exact on straight pieces of ground).
+one, so the sweep Box2D tests in step ``t`` is the one Chipmunk will move through at the start
+of step ``t + 1``): after ``cpSpaceStep``, for every module, sweep its pose linearly from ``p``
+to ``p + v dt`` (angle likewise). If the end pose overlaps the ground by more than three slops
+and the start pose does not, bisect for the fraction ``alpha`` where the overlap reaches three
+slops, push the module out along the ground normal as Box2D's TOI position pass does, solve its
+ground contacts there (friction, then the normal impulses, two points with Box2D's block
+solver; Coulomb friction ``mu``, no restitution), and set its state so that Chipmunk's next
+position update lands it where Box2D's TOI sub-step would: the TOI pose plus ``(1 - alpha) dt``
+times the new velocity. The overlap of a box is taken at its four core corners, of a circle at
+its centre, perpendicular to the ground piece under each point (exact on straight ground).
 
-This module is the reference the compiled loop (``_servo.c``, ``land``) is held to bit for bit:
-the same float operations in the same order, so keep the two in step.
+This module is the reference the compiled loop (``_servo.c``, ``land_body``) is held to bit for
+bit: the same float operations in the same order, so keep the two in step.
 """
 
 from __future__ import annotations
@@ -110,7 +111,11 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
          x: float, y: float, a: float, vx: float, vy: float, w: float
          ) -> tuple[float, float, float, float, float, float] | None:
     """The TOI pass for one module (state as Chipmunk holds it after a step). Returns the new
-    (x, y, angle, vx, vy, w), or None when the module does not land in this step."""
+    (x, y, angle, vx, vy, w), or None when the module does not land in this step.
+
+    A box is ``kind=RECT`` with half extents ``hx, hy`` and ``rad`` its skin plus the ground's;
+    a circle is ``kind=CIRCLE`` with ``hx`` its radius and ``rad`` radius plus ground skin.
+    ``slop`` is Box2D's linear slop; ``mu`` the module-ground friction."""
     target = 3.0 * slop
     dx = vx * dt
     dy = vy * dt

@@ -1,7 +1,7 @@
 """Random creatures for tests and benchmarks (not an encoding: no genome, no mutation).
 
 Bodies are grown one module at a time on a random free site of a random module, with module
-and oscillator parameters drawn from the ranges of the paper's L-System (spec 2.1 and 3), then
+and oscillator parameters drawn from the ranges of the paper's L-System, then
 put in depth-first pre-order. With ``all_built=True`` a candidate child that the build-time
 pruning rule would drop is redrawn, so a body of ``n`` modules really builds ``n`` bodies
 (benchmarks then measure what they claim to).
@@ -41,7 +41,7 @@ def random_module(rng: np.random.Generator, kind: str | None = None) -> ModulePa
 
 
 def random_oscillator(rng: np.random.Generator) -> Oscillator:
-    """Initial-population ranges (spec 3): offsets in (-pi, pi) drive some joints into limits."""
+    """Initial-population ranges: offsets in (-pi, pi) drive some joints into limits."""
     return Oscillator(
         amplitude=float(rng.uniform(0, 1)),
         phase=float(rng.uniform(-1, 1)),

@@ -3,7 +3,7 @@
 Four kinds exist (DESIGN section 4: a new terrain needs a YAML file and nothing else):
 
 - ``flat``: a level floor.
-- ``rough``: the paper's procedural terrain (spec 1.2), rebuilt from the algorithm with gym
+- ``rough``: the paper's procedural terrain, rebuilt from the algorithm with gym
   0.18's seeding so it matches the original bit for bit (to 1e-9 against the spec's CSV).
 - ``points``: any polyline read from a CSV file (``x,y`` columns, an optional header).
 - ``steps``: a flat pad followed by a staircase.
@@ -28,7 +28,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-#: The paper's terrain constants (spec 1.2).
+#: The paper's terrain constants.
 TERRAIN_STEP = 14 / 30
 TERRAIN_LENGTH = 200
 TERRAIN_HEIGHT = 5.0
@@ -114,7 +114,7 @@ def gym018_random_state(seed: int) -> np.random.RandomState:
 
     SHA-512 of the decimal seed, first 8 bytes as two little-endian 32-bit words, then
     ``RandomState.seed([w0, w1])`` (a zero high word dropped). The paper's terrain depends on
-    exactly this, so it is rebuilt here rather than taken from a newer gym (spec 1.2).
+    exactly this, so it is rebuilt here rather than taken from a newer gym.
     """
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise TerrainError(f"seed must be a non-negative integer, got {seed!r}")
@@ -135,7 +135,7 @@ def rough_points(
     grass: int = TERRAIN_GRASS,
     max_perturbance: float = MAX_PERTURBANCE,
 ) -> np.ndarray:
-    """The paper's procedural terrain (spec 1.2, the branches that actually ran).
+    """The paper's procedural terrain (the branches that actually ran).
 
     The velocity ``v`` relaxes towards the base height and gets a uniform kick that grows with
     x past the start pad; every ``randint(grass//2, grass)`` points one point repeats the last
