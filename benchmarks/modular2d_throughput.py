@@ -9,6 +9,9 @@ repeats), so machine load affects both sides of the ratio alike.
 
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
 
+``--resets N`` adds the per-evaluation overhead of ``env.reset`` with the ground built once per
+env (the default) against rebuilt every reset.
+
 With the compiled servo loop (``_servo.c``) built, each body also runs on the pure-Python loop
 right after (bit-identical trajectory, asserted), and the last column is the wall-time ratio
 of the two, measured side by side. ``--python-servo`` makes the Python loop the one measured.
@@ -137,6 +140,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="best-of repeats per body")
     ap.add_argument("--python-servo", action="store_true",
                     help="run the pure-Python servo loop instead of the compiled one")
+    ap.add_argument("--resets", type=int, default=0,
+                    help="also time N resets per body size, ground reused vs rebuilt")
     args = ap.parse_args()
     Modular2DEnv.use_compiled = not args.python_servo
     rng = np.random.default_rng(args.seed)
@@ -165,6 +170,31 @@ def main() -> None:
         speedup = "-" if math.isnan(slow) else f"{slow / secs:.2f}x faster"
         print(f"{n:>7} {frames:>8} {secs:>8.3f} {frames / secs:>9.0f} {us:>9.1f} {us_in:>8.1f} "
               f"{inside / secs:>8.1%} {us - us_in:>6.1f} {boosted / frames:>8.1%} {speedup:>14}")
+    if args.resets:
+        reset_table(args.sizes, args.resets, args.terrain, args.seed)
+
+
+def reset_table(sizes: list[int], resets: int, terrain: str, seed: int) -> None:
+    """Per-evaluation overhead of ``env.reset`` (space, ground, body, servo loop), in ms, with
+    the ground built once per env (the default) and rebuilt every reset, interleaved."""
+    print(f"\nenv.reset, ms per reset (best of 3 x {resets} resets, interleaved)")
+    print(f"{'modules':>7} {'ground reused':>14} {'rebuilt':>8} {'saved':>6}")
+    rng = np.random.default_rng(seed + 1)
+    for n in sizes:
+        bodies = [random_body(rng, n) for _ in range(5)]
+        best = {True: math.inf, False: math.inf}
+        for _ in range(3):
+            for reuse in (True, False):
+                Modular2DEnv.reuse_ground = reuse
+                env = Modular2DEnv(bodies[0], terrain)
+                t0 = time.perf_counter()
+                for k in range(resets):
+                    env.set_body(bodies[k % len(bodies)])
+                    env.reset()
+                best[reuse] = min(best[reuse], (time.perf_counter() - t0) / resets)
+        Modular2DEnv.reuse_ground = True
+        print(f"{n:>7} {1e3 * best[True]:>14.2f} {1e3 * best[False]:>8.2f} "
+              f"{1 - best[True] / best[False]:>6.0%}")
 
 
 if __name__ == "__main__":

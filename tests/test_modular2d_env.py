@@ -217,3 +217,28 @@ def test_body_without_oscillators_has_idle_joints():
     spec = BodySpec((Node(box), Node(box, parent=0, site="top", oscillator=3)), ())
     ev = rollout(Modular2DEnv(spec, "flat"), None, None, 200)
     assert ev.outcome == "completed" and ev.fitness == pytest.approx(5.0, abs=1e-3)
+
+
+def test_reusing_the_ground_across_resets_changes_no_trajectory():
+    """The ground is built once per env and moved into each episode's fresh space; a sequence
+    of evaluations gives bit-identical curves to rebuilding it every reset, also after close()."""
+    rng = np.random.default_rng(11)
+    bodies = [random_body(rng, n) for n in (1, 4, 9, 3)]
+    curves = {}
+    for reuse in (True, False):
+        env = Modular2DEnv(bodies[0])
+        env.reuse_ground = reuse
+        out = []
+        for k, b in enumerate(bodies + bodies):
+            env.set_body(b)
+            out.append(rollout(env, None, None, 300).curve)
+            if k == 3:
+                env.close()  # the ground must survive its space being dropped
+        curves[reuse] = out
+    assert all(np.array_equal(a, b) for a, b in zip(curves[True], curves[False], strict=True))
+    env = Modular2DEnv(bodies[1])
+    env.reset()
+    static = env._static
+    env.reset()
+    assert env._static is static and static.body.space is env.space  # built once, moved
+    assert len(env.space.shapes) == len(static.shapes) + len(env.built.shapes)

@@ -286,9 +286,9 @@ def ground_polygons(terrain: Terrain) -> list[list[tuple[float, float]]]:
 _GROUND_CACHE: dict[int, tuple[Terrain, list[list[tuple[float, float]]]]] = {}
 
 
-def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
-    """Fill the ground below the terrain polyline with convex polygons (see
-    :func:`ground_polygons`) whose top edges are the exact surface.
+def ground_shapes(body: pymunk.Body, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """The ground's filled convex polygons (see :func:`ground_polygons`) on a static ``body``,
+    not yet in any space.
 
     The filling reaches ``fill_depth`` below the surface, so a module moving fast enough to
     cross a thin segment in one step still lands inside solid ground and is pushed back up.
@@ -299,12 +299,50 @@ def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> 
         hit = _GROUND_CACHE[id(terrain)] = (terrain, ground_polygons(terrain))
         if len(_GROUND_CACHE) > 64:
             _GROUND_CACHE.pop(next(iter(_GROUND_CACHE)))
-    body = space.static_body
     shapes = [pymunk.Poly(body, verts, radius=params.ground_skin) for verts in hit[1]]
     for quad in shapes:
         _shape_props(quad, terrain.friction, GROUND_FILTER, GROUND_TYPE)
+    return shapes
+
+
+def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """Fill the ground below the terrain polyline (:func:`ground_shapes`) on the space's own
+    static body. ``Modular2DEnv`` instead builds its ground once and moves it from space to
+    space (see :class:`StaticGround`)."""
+    shapes = ground_shapes(space.static_body, terrain, params)
     space.add(*shapes)
     return shapes
+
+
+class StaticGround:
+    """A terrain's ground shapes on their own static body, built once and moved into each new
+    space (why: creating ~100 pymunk polygons was the largest cost of a reset, more than the
+    simulation of a short evaluation).
+
+    Each episode still gets a fresh space (see the module docstring): the shapes are removed
+    from the previous space and added to the new one in the same order, so they get the same
+    shape ids and the same broad-phase order as freshly built ones, and the trajectories are
+    bit-identical. A space that is freed while it holds them would detach them from their
+    body, so :meth:`release` takes them out first.
+    """
+
+    __slots__ = ("terrain", "body", "shapes")
+
+    def __init__(self, terrain: Terrain, params: PhysicsParams) -> None:
+        self.terrain = terrain
+        self.body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        self.shapes = ground_shapes(self.body, terrain, params)
+
+    def move_to(self, space: pymunk.Space) -> None:
+        """Take the ground out of the space holding it (if any) and put it into ``space``."""
+        self.release()
+        space.add(self.body, *self.shapes)
+
+    def release(self) -> None:
+        """Take the ground out of the space holding it (call before dropping that space)."""
+        old = self.body.space
+        if old is not None:
+            old.remove(self.body, *self.shapes)
 
 
 def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: float):

@@ -88,6 +88,7 @@ from gesp_evo.environments.modular2d.body import (
 from gesp_evo.environments.modular2d.builder import (
     BuiltBody,
     PhysicsParams,
+    StaticGround,
     add_ground,
     build_body,
     make_space,
@@ -190,6 +191,9 @@ class Modular2DEnv(gym.Env):
     #: built. Same arithmetic in the same order, so the curves are bit-identical to the Python
     #: loop; False forces the Python loop (tests compare the two).
     use_compiled = True
+    #: Build the ground once per env and move it into each episode's fresh space (False: build
+    #: it anew every reset; the trajectories are the same, tests compare the two).
+    reuse_ground = True
 
     def __init__(
         self,
@@ -240,6 +244,7 @@ class Modular2DEnv(gym.Env):
             raise ValueError(f"iterations must be >= 1, got {params.iterations}")
         self.params = params
         self.terrain = load_terrain(terrain)
+        self._static: StaticGround | None = None
         self.space = None
         self.built: BuiltBody | None = None
         self._t = 0
@@ -284,7 +289,12 @@ class Modular2DEnv(gym.Env):
             self.set_body(options["body"])
         space, boost = make_space(self.params)
         self._boost = boost
-        add_ground(space, self.terrain, self.params)
+        if self.reuse_ground:
+            if self._static is None or self._static.terrain is not self.terrain:
+                self._static = StaticGround(self.terrain, self.params)
+            self._static.move_to(space)
+        else:
+            add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
         iters = self.params.solver_iterations(len(built.joints))
         space.iterations = iters
@@ -561,6 +571,8 @@ class Modular2DEnv(gym.Env):
         return draw_frame(self.built, self.terrain, size=self.render_size)
 
     def close(self) -> None:
+        if self._static is not None:
+            self._static.release()
         self.space = None
         self.built = None
 
