@@ -61,9 +61,12 @@ class PhysicsParams:
     Attributes:
         dt: step length; one physics step per control frame (50 Hz).
         gravity: world gravity in m/s^2.
-        iterations: Chipmunk solver iterations per step (contacts and joints share them). The
-            original ran 180 velocity + 60 position iterations in Box2D; see ``env.py`` for why
-            this default is lower and what it costs in joint-limit overshoot.
+        iterations: fewest Chipmunk solver iterations per step (contacts and joints share
+            them). The original ran 180 velocity + 60 position iterations in Box2D, a converged
+            solve; Chipmunk's Gauss-Seidel needs more sweeps the more joints a creature has.
+        iterations_per_joint: iterations per joint of the creature (see ``env.py``, "Solver
+            convergence"); 0 makes ``iterations`` a fixed count.
+        max_iterations: the most iterations any creature gets (Box2D's 180).
         impact_iterations: iterations used instead on a step where a module starts touching
             the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
             hard landing solved with few iterations leaves an asymmetric impulse that slides a
@@ -71,7 +74,7 @@ class PhysicsParams:
             at a small average cost (landings are rare frames).
         impact_speed: the boost applies only when the touching module moves at least this fast
             (m/s): gentle touch-downs of walking feet converge without it.
-        collision_slop: allowed overlap before contacts push apart (Box2D's linearSlop).
+        collision_slop: allowed overlap before contacts push apart (Box2D's linear slop).
         contact_correction: share of contact overlap removed per step (Box2D's Baumgarte 0.2).
         joint_correction: share of joint error (pivot drift, limit overshoot) removed per step.
         module_friction: the modules' Box2D friction; mixed Box2D-style with the ground's as
@@ -83,11 +86,15 @@ class PhysicsParams:
         motor_max_torque: torque cap of every joint motor (N m).
         p_gain: servo gain: motor speed = p_gain * (target - joint angle) in rad/s.
         joint_limit: joints move within +-joint_limit of their attach pose.
-        speculative_limits: cap each motor's speed so it cannot carry its joint past a limit
-            within one step. Chipmunk's rotary limit only acts once a joint is already past
-            it, so a motor arriving at ~9 rad/s overshoots by up to speed*dt (~0.15 rad at any
-            iteration count), where Box2D's limit engages just before; the cap brings the
-            overshoot of motor-driven joints down to what the solver leaves.
+        speculative_limits: make the servo act as Box2D's revolute limit does: a joint at or
+            past a limit cannot be driven further in, and one more than ``limit_slop`` past it
+            is driven back; inside the limits the motor is free, so a joint arriving at speed
+            overshoots for a step, as in Box2D. Chipmunk's own limit joint then sits at
+            ``joint_limit + limit_slop`` and only catches loads beyond the motor's torque.
+            False: Chipmunk's limits at ``joint_limit`` alone (they push back with velocity).
+        limit_slop: how far past a limit a joint may rest (Box2D's angular slop, 2 deg).
+        continuous_landing: run the landing (time-of-impact) pass of :mod:`landing` after each
+            step, as Box2D's continuous collision does (``collision_slop`` is its linear slop).
         spawn: centre of the root module at reset (angle 0).
         prune_height: children whose centre sits too low are not built.
     """
@@ -95,6 +102,8 @@ class PhysicsParams:
     dt: float = 1.0 / 50.0
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
+    iterations_per_joint: float = 4.0
+    max_iterations: int = 180
     impact_iterations: int = 120
     impact_speed: float = 1.0
     collision_slop: float = 0.005
@@ -108,8 +117,20 @@ class PhysicsParams:
     p_gain: float = 1.9
     joint_limit: float = math.pi / 2
     speculative_limits: bool = True
+    limit_slop: float = math.radians(2.0)
+    continuous_landing: bool = True
     spawn: tuple[float, float] = (5.0, 7.0)
     prune_height: float = PRUNE_HEIGHT
+
+    def solver_iterations(self, n_joints: int) -> int:
+        """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each,
+        at least ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
+        scaled = min(self.max_iterations, math.ceil(self.iterations_per_joint * n_joints))
+        return max(self.iterations, scaled)
+
+    def landing_friction(self, ground_friction: float) -> float:
+        """Module-ground friction as Box2D mixes it: sqrt(f_module * f_ground)."""
+        return math.sqrt(self.module_friction * max(ground_friction, 0.0))
 
     def module_shape_friction(self, ground_friction: float) -> float:
         """pymunk friction of a module so that module-ground friction is Box2D's mix."""
@@ -265,9 +286,9 @@ def ground_polygons(terrain: Terrain) -> list[list[tuple[float, float]]]:
 _GROUND_CACHE: dict[int, tuple[Terrain, list[list[tuple[float, float]]]]] = {}
 
 
-def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
-    """Fill the ground below the terrain polyline with convex polygons (see
-    :func:`ground_polygons`) whose top edges are the exact surface.
+def ground_shapes(body: pymunk.Body, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """The ground's filled convex polygons (see :func:`ground_polygons`) on a static ``body``,
+    not yet in any space.
 
     The filling reaches ``fill_depth`` below the surface, so a module moving fast enough to
     cross a thin segment in one step still lands inside solid ground and is pushed back up.
@@ -278,12 +299,50 @@ def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> 
         hit = _GROUND_CACHE[id(terrain)] = (terrain, ground_polygons(terrain))
         if len(_GROUND_CACHE) > 64:
             _GROUND_CACHE.pop(next(iter(_GROUND_CACHE)))
-    body = space.static_body
     shapes = [pymunk.Poly(body, verts, radius=params.ground_skin) for verts in hit[1]]
     for quad in shapes:
         _shape_props(quad, terrain.friction, GROUND_FILTER, GROUND_TYPE)
+    return shapes
+
+
+def add_ground(space: pymunk.Space, terrain: Terrain, params: PhysicsParams) -> list[pymunk.Poly]:
+    """Fill the ground below the terrain polyline (:func:`ground_shapes`) on the space's own
+    static body. ``Modular2DEnv`` instead builds its ground once and moves it from space to
+    space (see :class:`StaticGround`)."""
+    shapes = ground_shapes(space.static_body, terrain, params)
     space.add(*shapes)
     return shapes
+
+
+class StaticGround:
+    """A terrain's ground shapes on their own static body, built once and moved into each new
+    space (why: creating ~100 pymunk polygons was the largest cost of a reset, more than the
+    simulation of a short evaluation).
+
+    Each episode still gets a fresh space (see the module docstring): the shapes are removed
+    from the previous space and added to the new one in the same order, so they get the same
+    shape ids and the same broad-phase order as freshly built ones, and the trajectories are
+    bit-identical. A space that is freed while it holds them would detach them from their
+    body, so :meth:`release` takes them out first.
+    """
+
+    __slots__ = ("terrain", "body", "shapes")
+
+    def __init__(self, terrain: Terrain, params: PhysicsParams) -> None:
+        self.terrain = terrain
+        self.body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        self.shapes = ground_shapes(self.body, terrain, params)
+
+    def move_to(self, space: pymunk.Space) -> None:
+        """Take the ground out of the space holding it (if any) and put it into ``space``."""
+        self.release()
+        space.add(self.body, *self.shapes)
+
+    def release(self) -> None:
+        """Take the ground out of the space holding it (call before dropping that space)."""
+        old = self.body.space
+        if old is not None:
+            old.remove(self.body, *self.shapes)
 
 
 def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: float):
@@ -318,6 +377,7 @@ def build_body(
     built = BuiltBody(spec)
     friction = params.module_shape_friction(ground_friction)
     bias = _bias_per_step(params.joint_correction, params.dt)
+    outer = params.joint_limit + (params.limit_slop if params.speculative_limits else 0.0)
     poses: dict[int, Pose] = {}
     body_of_node: dict[int, int] = {}
     items: list[object] = []
@@ -348,9 +408,7 @@ def build_body(
         pk = body_of_node[node.parent]
         parent = built.bodies[pk]
         motor = pymunk.SimpleMotor(parent, body, 0.0)
-        limit = pymunk.RotaryLimitJoint(
-            parent, body, att.ref - params.joint_limit, att.ref + params.joint_limit
-        )
+        limit = pymunk.RotaryLimitJoint(parent, body, att.ref - outer, att.ref + outer)
         pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
         # (collide_bodies is moot: the collision filter already keeps modules apart)
         if _cp is not None:

@@ -8,8 +8,11 @@ the root module's x (docs/modular2d.md). The wall of death is *not* here: it is 
 
 Modes:
     ``mode="train"`` (default): ``t_max`` 4800 frames; the episode terminates when the root's
-    x < 0, as the original's did. ``mode="test"``: the no-stopping re-evaluation, 10000 frames
-    and no kill.
+    x < 0, as the original's did, and that frame's objective is the last positive x, not the
+    negative one: the original kept its fitness at the last frame whose x was positive (its
+    reward on the kill frame was a -99 flag that never overwrote it). ``info["root_x"]`` then
+    carries the negative x. ``mode="test"``: the re-evaluation of the original, 10000 frames and
+    no kill; there the final x is the result and may be negative.
 
 Control:
     ``control="open_loop"`` (default): the body's oscillators drive the joints; the action is
@@ -19,11 +22,11 @@ Control:
     followed by the joint speeds, for learned controllers.
 
 Hot loop: per frame the oscillators advance, the servo reads every body's angle and sets every
-joint's motor rate, and Chipmunk steps. Done from Python that costs as much as the physics step
-itself (a 10-module body: ~10 us each), so it runs in the compiled ``_servo.c`` when the install
-built it (``Modular2DEnv.use_compiled``), leaving ~2.5 us of Python per frame (env.step,
-wrappers, rollout). The Python loops below remain as the fallback and as the reference the
-tests hold the compiled loop to, bit for bit.
+joint's motor rate, Chipmunk steps and the landing pass runs. Done from Python that costs as
+much as the physics step itself, so it runs in the compiled ``_servo.c`` when the install built
+it (``Modular2DEnv.use_compiled``), leaving a few us of Python per frame (env.step, wrappers,
+rollout). The Python loops below remain as the fallback and as the reference the tests hold the
+compiled loop to, bit for bit.
 
 Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
 the previous velocities first and then solves. Both detect contacts at the same positions, so
@@ -32,23 +35,35 @@ behind what Box2D would report. The world therefore reads every position one upd
 (``x + vx*dt``, ``angle + w*dt``, the values the next step starts from): the objective, the
 joint angles fed to the servo and the observations are the ones the original would have seen.
 
-Solver choice (``PhysicsParams.iterations = 30``). Box2D ran 180 velocity + 60 position
-iterations; Chipmunk's cost grows linearly with iterations (a 10-module chain steps ~73k/s at
-10, ~34k/s at 30, ~19k/s at 60 on one core). What more iterations buy, measured:
+Where large creatures parted from the original, and what the world does about it (each cause
+has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbers):
 
-- joint limits: a 6-box chain driven into its limits (targets +-pi) overshoots 0.19 rad at 10
-  iterations; at 20 to 60 only the landing impact leaves 0.02-0.03 rad, and the driven joints
-  then sit on their limits (< 0.001 rad). That needs the speculative cap on motor speed
-  (``PhysicsParams.speculative_limits``): Chipmunk's limit acts only once a joint is past it,
-  so without the cap driven joints sit 0.06 rad past their limits at any iteration count.
-- trajectories: against a converged 200-iteration run (60 reference robots, 1500 frames), the
-  final x differs by 2.0 m on average at 20 iterations (big bodies diverge in the air), 0.7 at
-  30, 1.5 at 40 and 0.8 at 60: beyond 30 the differences are chaos, not convergence.
-- hard landings get 120 iterations for that one step (``impact_iterations``), which keeps a
-  dropped box at x = 5.0 to 2e-5 m, as Box2D's two-point block solver does.
+- Landings. Box2D's continuous collision stops a module that would sink more than three linear
+  slops into the ground at its time of impact and solves its contacts there; Chipmunk let it
+  sink (a dropped box 0.04 m deeper than in Box2D) and solved the contact at that pose, so
+  every creature already parted from the original in the frame it landed. The landing pass of
+  :mod:`landing` (``PhysicsParams.continuous_landing``) rebuilds Box2D's pass.
+- Joint limits. Box2D stops a joint only once it is at or past a limit and pulls it back only
+  beyond 2 deg (its angular slop), with no velocity; Chipmunk's limit pushed joints back to the
+  limit with velocity, and the speculative cap this world had instead stopped them exactly on
+  it. A creature lying on its limits then rocked on one corner and crept (robots of 30+ bodies
+  slid off the terrain backwards at up to 2 m/s where the original's rest). The servo now
+  clamps the motor the way Box2D's limit acts (``speculative_limits`` with ``limit_slop``),
+  and Chipmunk's own limit sits at the slop's edge for loads beyond the motor's torque.
+- Solver convergence. Box2D ran 180 velocity + 60 position iterations: converged. Gauss-Seidel
+  needs more sweeps the more joints it couples; at a fixed 30 the joint motors of a 30-module
+  creature miss their rates by 0.5 rad/s RMS and its state after 150 frames sits 0.35-0.8 m
+  from a converged run's (0.03 m for 5 modules). So iterations scale with the joint count
+  (``iterations_per_joint = 4``, at least 30, at most Box2D's 180: 36 for 10 modules), which
+  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. A fixed
+  count ``iterations=`` (or ``physics=``) trades differently.
+- Not causes (measured): sleeping (Box2D's motors wake their bodies every frame, so only a
+  lone box ever sleeps; it rests at x = 5.0 here too), restitution (0 in both), friction (the
+  Box2D mix 0.5: a box on a 30 deg slope slides as in Box2D, to 1%), joint error correction and
+  contact bias (changing them moved nothing at the population level).
 
-So 30 iterations: the cheapest setting that is converged in these senses, leaving a 10-module
-body at well over 20k frames/s. Pass ``iterations=`` (or ``physics=``) to trade differently.
+Hard landings still get ``impact_iterations`` (120) for that one step: Chipmunk has no two-point
+block solver, and the extra sweeps keep a dropped box from sliding sideways.
 """
 
 from __future__ import annotations
@@ -73,10 +88,12 @@ from gesp_evo.environments.modular2d.body import (
 from gesp_evo.environments.modular2d.builder import (
     BuiltBody,
     PhysicsParams,
+    StaticGround,
     add_ground,
     build_body,
     make_space,
 )
+from gesp_evo.environments.modular2d.landing import CIRCLE, RECT, Ground, land
 from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
 
 try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python properties.
@@ -174,6 +191,9 @@ class Modular2DEnv(gym.Env):
     #: built. Same arithmetic in the same order, so the curves are bit-identical to the Python
     #: loop; False forces the Python loop (tests compare the two).
     use_compiled = True
+    #: Build the ground once per env and move it into each episode's fresh space (False: build
+    #: it anew every reset; the trajectories are the same, tests compare the two).
+    reuse_ground = True
 
     def __init__(
         self,
@@ -218,12 +238,13 @@ class Modular2DEnv(gym.Env):
         if self.t_max < 1:
             raise ValueError(f"t_max must be >= 1, got {t_max}")
         params = physics or PhysicsParams()
-        if iterations is not None:
-            params = replace(params, iterations=int(iterations))
+        if iterations is not None:  # a fixed count, whatever the body's size
+            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0)
         if params.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {params.iterations}")
         self.params = params
         self.terrain = load_terrain(terrain)
+        self._static: StaticGround | None = None
         self.space = None
         self.built: BuiltBody | None = None
         self._t = 0
@@ -268,8 +289,18 @@ class Modular2DEnv(gym.Env):
             self.set_body(options["body"])
         space, boost = make_space(self.params)
         self._boost = boost
-        add_ground(space, self.terrain, self.params)
+        if self.reuse_ground:
+            if self._static is None or self._static.terrain is not self.terrain:
+                self._static = StaticGround(self.terrain, self.params)
+            self._static.move_to(space)
+        else:
+            add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
+        iters = self.params.solver_iterations(len(built.joints))
+        space.iterations = iters
+        if boost is not None:
+            boost.base = iters
+            boost.high = max(boost.high, iters)
         self.space = space
         self.built = built
         used = [j.oscillator for j in built.joints]
@@ -280,6 +311,8 @@ class Modular2DEnv(gym.Env):
         self._t = 0
         root = built.root
         self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
+        # the original's fitness: 0 until a frame's x is positive, then the last positive x
+        self._last_positive = self._x if self._x > 0.0 else 0.0
         self._first_step = True
         if _RAW:
             self._hbodies = [b._body for b in built.bodies]
@@ -296,8 +329,22 @@ class Modular2DEnv(gym.Env):
         self._dt = self.params.dt
         self._idt = 1.0 / self.params.dt
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
-        self._cap = self._lim * self._idt
+        self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
+        self._land_events = 0
+        self._land = None
+        if self.params.continuous_landing:
+            p = self.params
+            self._land = (self._ground(), p.landing_friction(self.terrain.friction),
+                          p.collision_slop, p.dt)
+            self._land_tab = []
+            for body, k in zip(built.bodies, built.node_of_body, strict=True):
+                m = self.body.nodes[k].module
+                if m.kind == "rect":
+                    row = (RECT, 0.5 * m.width, 0.5 * m.height, p.skin + p.ground_skin)
+                else:
+                    row = (CIRCLE, m.radius, m.radius, m.radius + p.ground_skin)
+                self._land_tab.append((body, *row, body.mass, body.moment))
         self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
         # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
         self._vec = (self._servo is None and _BATCH
@@ -324,7 +371,13 @@ class Modular2DEnv(gym.Env):
 
         functions = [address(_ffi.addressof(_cp, name)) for name in (
             "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
-            "cpBodyGetVelocity", "cpSimpleMotorSetRate")]
+            "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
+            "cpBodySetVelocity", "cpBodySetAngularVelocity")]
+        land: dict[str, Any] = {}
+        if self._land is not None:
+            g, mu, slop, _dt = self._land
+            land = {"ground": (g.xs, g.ys, g.k, g.nx, g.ny), "mu": mu, "linear_slop": slop,
+                    "shapes": [tuple(float(v) for v in row[1:]) for row in self._land_tab]}
         jtab = self._jtab
         if self._open:
             params = [(o.amplitude, o.phase, o.frequency, o.offset) for o in oscillators]
@@ -347,9 +400,18 @@ class Modular2DEnv(gym.Env):
             active=active,
             gain=self.params.p_gain,
             dt=self.params.dt,
-            cap=self._cap,
+            limit=self._lim,
+            slop=self.params.limit_slop,
             root=next(i for i, b in enumerate(bodies) if b is self.built.root),
+            **land,
         )
+
+    def _ground(self) -> Ground:
+        """The terrain as the landing pass reads it (built once per terrain object)."""
+        cached = getattr(self, "_ground_cache", None)
+        if cached is None or cached[0] is not self.terrain:
+            cached = self._ground_cache = (self.terrain, Ground(self.terrain.points))
+        return cached[1]
 
     def _observe(self) -> Any:
         if self.control == "open_loop":
@@ -392,21 +454,30 @@ class Modular2DEnv(gym.Env):
                 dt = self._dt
                 ang = [ga(h) + gw(h) * dt for h in self._hbodies]
                 sr = _SET_RATE
-                cap = self._cap
+                lim = self._lim
+                capw = self._capw
                 idt = self._idt
                 for pk, ck, ref, oi, m in jtab:
                     a = ang[ck] - ang[pk] - ref
                     r = gain * (a - targets[oi])
-                    # speculative limit: |a - r*dt| <= lim, i.e. r within a/dt -+ lim/dt
-                    s = a * idt
-                    if r < s - cap:
-                        r = s - cap
-                    elif r > s + cap:
-                        r = s + cap
+                    if a >= lim:  # at a limit: no further in, back to within the slop
+                        f = a * idt - capw
+                        if f < 0.0:
+                            f = 0.0
+                        if r < f:
+                            r = f
+                    elif a <= -lim:
+                        c = a * idt + capw
+                        if c > 0.0:
+                            c = 0.0
+                        if r > c:
+                            r = c
                     sr(m, r)
             _SPACE_STEP(self._hspace, self._dt)
             if boost is not None and boost.boosted:
                 boost.restore()
+            if self._land is not None:
+                self._land_pass()
             x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
             if servo is None:
@@ -418,6 +489,8 @@ class Modular2DEnv(gym.Env):
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
             if boost is not None and boost.boosted:
                 boost.restore()
+            if self._land is not None:
+                self._land_pass()
             self._first_step = False
             root = self.built.root
             x = root.position.x + root.velocity.x * self._dt
@@ -425,8 +498,37 @@ class Modular2DEnv(gym.Env):
         obs = 0 if open_loop else self._observe()
         if x - x != 0.0:  # NaN or inf: the simulation broke; rollout records it as failed
             return obs, math.nan, True, False, {"objective": math.nan, "failed": True}
-        terminated = self._kill and x < 0.0
-        return obs, x, terminated, t >= self.t_max, {"objective": x}
+        if x > 0.0:
+            self._last_positive = x
+        elif self._kill and x < 0.0:  # the kill frame keeps the last positive x (see "Modes")
+            f = self._last_positive
+            return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
+        return obs, x, False, t >= self.t_max, {"objective": x}
+
+    def _land_pass(self) -> int:
+        """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
+        loop runs the same arithmetic in C after its own steps); how many modules landed."""
+        g, mu, slop, dt = self._land
+        before = self._land_events
+        for body, kind, hx, hy, rad, mass, moment in self._land_tab:
+            p = body.position
+            v = body.velocity
+            out = land(g, kind, hx, hy, rad, mass, moment, mu, slop, dt,
+                       p.x, p.y, body.angle, v.x, v.y, body.angular_velocity)
+            if out is not None:
+                body.position = (out[0], out[1])
+                body.angle = out[2]
+                body.velocity = (out[3], out[4])
+                body.angular_velocity = out[5]
+                self._land_events += 1
+        return self._land_events - before
+
+    @property
+    def land_events(self) -> int:
+        """Modules put back to their time of impact since the last reset (landing pass)."""
+        if self._servo is not None:
+            return self._land_events + self._servo.land_events
+        return self._land_events
 
     def _drive_vectorised(self, targets: list[float], gain: float) -> None:
         buf = self._vbuf
@@ -437,18 +539,27 @@ class Modular2DEnv(gym.Env):
         a = ang[self._vc] - ang[self._vp] - self._vref
         r = gain * (a - np.array(targets)[self._vosc])
         s = a * self._idt
-        r = np.minimum(np.maximum(r, s - self._cap), s + self._cap)
+        f = s - self._capw
+        f = np.where(f < 0.0, 0.0, f)
+        c = s + self._capw
+        c = np.where(c > 0.0, 0.0, c)
+        r = np.where(a >= self._lim, np.where(r < f, f, r),
+                     np.where(a <= -self._lim, np.where(r > c, c, r), r))
         sr = _SET_RATE
         for m, v in zip(self._vmotors, r.tolist(), strict=True):
             sr(m, v)
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
-        idt, cap = self._idt, self._cap
+        idt, lim, capw = self._idt, self._lim, self._capw
         for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
             a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
-            s = a * idt
-            j.motor.rate = min(max(gain * (a - targets[oi]), s - cap), s + cap)
+            r = gain * (a - targets[oi])
+            if a >= lim:
+                r = max(r, max(a * idt - capw, 0.0))
+            elif a <= -lim:
+                r = min(r, min(a * idt + capw, 0.0))
+            j.motor.rate = r
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
@@ -460,6 +571,8 @@ class Modular2DEnv(gym.Env):
         return draw_frame(self.built, self.terrain, size=self.render_size)
 
     def close(self) -> None:
+        if self._static is not None:
+            self._static.release()
         self.space = None
         self.built = None
 
