@@ -333,3 +333,40 @@ def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
     conn.close()
     with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
         Store.open(db)
+
+
+def test_a_halt_on_the_last_candidate_of_a_batch_still_ends_the_loop():
+    from gesp_evo.evaluation import Evaluation
+    from gesp_evo.experiment.loop import drive
+    from gesp_evo.stopping import NeverStop
+
+    class Counter:  # a minimal learner: batches of three numbers
+        done = False
+        best = None
+
+        def __init__(self) -> None:
+            self.told = 0
+            self.pending: list[float] | None = None
+
+        def ask(self) -> list[float]:
+            if self.pending is None:
+                self.pending = [float(self.told * 3 + i) for i in range(3)]
+            return list(self.pending)
+
+        def tell(self, candidates, evaluations) -> None:
+            self.told += 1
+            self.pending = None
+
+        def state_dict(self) -> dict:
+            return {}
+
+        def load_state_dict(self, state) -> None:
+            pass
+
+    learner = Counter()
+    seen: list[int] = []
+    gens = drive(learner, NeverStop(), lambda c, s, g, i: c,
+                 lambda tasks: (Evaluation(float(c), 1, "completed") for c in tasks),
+                 exhausted=lambda: False, on_generation=lambda gen: seen.append(gen.index),
+                 watch=lambda g, i, c, ev: c == 2.0)  # halt on the batch's last candidate
+    assert gens == 1 and seen == [0] and learner.told == 1

@@ -168,6 +168,6 @@ def drive(
                              speculator=speculator)
         generation += 1
         on_generation(gen)
-        if not gen.complete:
+        if gen.halted or not gen.complete:  # a halt on a batch's last candidate still halts
             break
     return generation
