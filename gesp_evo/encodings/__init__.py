@@ -1,4 +1,5 @@
-"""Body encodings for the 2D modular creatures: L-System (the paper's), direct and CPPN.
+"""Body encodings: for the 2D modular creatures L-System (the paper's), direct and CPPN; for
+the exploration arenas the wheeled robot (``wheeled``).
 
 Every genome follows the contract in ``gesp_evo.encodings.base.Genome``. ``genome_from_dict``
 rebuilds any stored genome from its ``kind``, which is how learners restore checkpoints without
@@ -14,6 +15,7 @@ from gesp_evo.encodings.direct import DirectGenome
 from gesp_evo.encodings.lsystem import LSystemGenome
 from gesp_evo.encodings.reference import reference_initial_population
 from gesp_evo.encodings.vector import VectorGenome
+from gesp_evo.encodings.wheeled import WheeledGenome
 
 #: Genome classes by their ``kind``: the one registry. ``genome_from_dict`` rebuilds any of them,
 #: and a config's ``task.genome.type`` accepts every entry that can ``decode`` a body, so
@@ -23,6 +25,7 @@ GENOMES: dict[str, type] = {
     DirectGenome.kind: DirectGenome,
     CPPNGenome.kind: CPPNGenome,
     VectorGenome.kind: VectorGenome,
+    WheeledGenome.kind: WheeledGenome,
 }
 
 
@@ -49,6 +52,7 @@ __all__ = [
     "Genome",
     "LSystemGenome",
     "VectorGenome",
+    "WheeledGenome",
     "body_encodings",
     "genome_from_dict",
     "reference_initial_population",

@@ -14,10 +14,14 @@ distance sensors (arena_nipes.md sections 1-2).
   ``position`` ((x, y) of the root), ``yaw``, ``time`` (simulated s).
 
 Each env owns one ``BulletClient`` in DIRECT mode, so several envs coexist in one process. The
-static world is built once; ``reset`` removes the robot and spawns a fresh one (no contact
-caches, same broadphase order), so every episode of a given controller is bit-identical to the
-first one in a fresh process. (Bullet's ``restoreState`` was not enough: after other steps it
-left solver-order differences.)
+static world is built once per robot; ``reset`` removes the robot and spawns a fresh one (no
+contact caches, same broadphase order), so every episode of a given controller is bit-identical
+to the first one in a fresh process. (Bullet's ``restoreState`` was not enough: after other
+steps it left solver-order differences.) ``set_robot`` (or ``reset(options={"robot": spec})``)
+swaps in another body by resetting the physics server and rebuilding the world around it:
+PyBullet cannot free a collision shape that a removed body used, so removing bodies alone would
+grow the server with every body, while a reset keeps a run of thousands of bodies flat in
+memory and makes a body's episodes equal to those of a fresh env built with it.
 """
 
 from __future__ import annotations
@@ -76,6 +80,8 @@ class ExploreArenaEnv(gym.Env):
         render_mode: None or ``"rgb_array"`` (TinyRenderer, CPU).
         t_max: episode length in simulated seconds, overriding the arena's.
         physics_dt: Bullet step in seconds, overriding the arena's.
+        solver_iterations: Bullet solver iterations, overriding the arena's (more iterations
+            hold velocity-controlled wheels still more exactly; evolved bodies need about 30).
         move_threshold: displacement per control step (m) above which ``info["moved"]`` is True.
         render_size: (width, height) of ``render()`` frames.
 
@@ -94,6 +100,7 @@ class ExploreArenaEnv(gym.Env):
         *,
         t_max: float | None = None,
         physics_dt: float | None = None,
+        solver_iterations: int | None = None,
         move_threshold: float = 0.001,
         render_size: tuple[int, int] = (320, 240),
     ) -> None:
@@ -102,11 +109,13 @@ class ExploreArenaEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         spec = load_arena(arena)
-        overrides: dict[str, float] = {}
+        overrides: dict[str, Any] = {}
         if t_max is not None:
             overrides["t_max"] = t_max
         if physics_dt is not None:
             overrides["physics_dt"] = physics_dt
+        if solver_iterations is not None:
+            overrides["solver_iterations"] = solver_iterations
         if overrides:
             data = spec.model_dump(by_alias=True)
             data.update(overrides)
@@ -122,14 +131,8 @@ class ExploreArenaEnv(gym.Env):
         self.max_steps = spec.max_steps
         self.dt = spec.control_dt
         self._substeps = spec.substeps
-        n_s = self.robot_spec.n_sensors
-        max_range = max((s.range for s in self.robot_spec.sensors), default=1.0)
-        self.observation_space = gym.spaces.Box(0.0, max_range, shape=(n_s,), dtype=np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.robot_spec.n_wheels,),
-                                           dtype=np.float32)
         self._coverage = CoverageGrid(spec.size, spec.grid)
-        self._max_speed = np.array([w.max_speed for w in self.robot_spec.wheels])
-        self._forces = [w.max_torque for w in self.robot_spec.wheels]
+        self._robot_sizes()
         self._connect_and_build()
         self._t = 0
         self._xy = (spec.start.x, spec.start.y)
@@ -141,13 +144,7 @@ class ExploreArenaEnv(gym.Env):
 
         p = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         try:
-            visual = self.render_mode is not None
-            self.world_ids = build_world(p, self.arena, visual=visual)
-            s = self.arena.start
-            self._builder = RobotBuilder(p, self.robot_spec, visual=visual)
-            self._wheels = self._builder.wheels
-            self._body = self._builder.spawn((s.x, s.y, s.yaw))
-            self._sensors = RaySensors(p, self._body, self.robot_spec.sensors)
+            self._build(p)
         except BaseException:
             p.disconnect()
             raise
@@ -158,16 +155,61 @@ class ExploreArenaEnv(gym.Env):
         self._base_pose = p.getBasePositionAndOrientation
         self._velocity_control = pybullet.VELOCITY_CONTROL
 
+    def _build(self, p: Any) -> None:
+        """The static world, then the robot (spawned last, after every static body)."""
+        visual = self.render_mode is not None
+        self.world_ids = build_world(p, self.arena, visual=visual)
+        s = self.arena.start
+        self._builder = RobotBuilder(p, self.robot_spec, visual=visual)
+        self._wheels = self._builder.wheels
+        self._body = self._builder.spawn((s.x, s.y, s.yaw))
+        self._sensors = RaySensors(p, self._body, self.robot_spec.sensors)
+
+    def _robot_sizes(self) -> None:
+        """Spaces and motor limits of the current ``robot_spec``."""
+        n_s = self.robot_spec.n_sensors
+        max_range = max((s.range for s in self.robot_spec.sensors), default=1.0)
+        self.observation_space = gym.spaces.Box(0.0, max_range, shape=(n_s,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(self.robot_spec.n_wheels,),
+                                           dtype=np.float32)
+        self._max_speed = np.array([w.max_speed for w in self.robot_spec.wheels])
+        self._forces = [w.max_torque for w in self.robot_spec.wheels]
+
+    def set_robot(self, robot: RobotSpec | dict[str, Any]) -> None:
+        """Swap in another body (a nested run's next one); ``reset`` then starts its episode.
+
+        The physics server is reset and the world rebuilt with the new body, exactly as a fresh
+        env would build it: nothing of the old body stays in the server, and an episode of the
+        new body is bit-identical to one in a fresh env. The same spec again is a no-op.
+
+        Raises:
+            ArenaSpecError: the body does not fit at the start pose (nothing is changed).
+        """
+        if self._p is None:
+            raise RuntimeError("the environment is closed")
+        if isinstance(robot, dict):
+            robot = RobotSpec.from_dict(robot)
+        if robot == self.robot_spec:
+            return
+        check_start(self.arena, robot)
+        self.robot_spec = robot
+        self._robot_sizes()
+        self._p.resetSimulation()
+        self._build(self._p)
+
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Put the robot back at the start (or at ``options["start"] = (x, y, yaw)``).
+        """Put the robot back at the start (or at ``options["start"] = (x, y, yaw)``), after
+        swapping in ``options["robot"]`` (a ``RobotSpec`` or its dict) when given.
 
         The task has no randomness; ``seed`` only seeds ``self.np_random`` as gymnasium asks.
         """
         super().reset(seed=seed)
         if self._p is None:
             raise RuntimeError("the environment is closed")
+        if options and options.get("robot") is not None:
+            self.set_robot(options["robot"])
         s = self.arena.start
         pose = (s.x, s.y, s.yaw)
         if options and options.get("start") is not None:
