@@ -190,6 +190,13 @@ class WheeledGenome:
 
     # -- the genome contract -------------------------------------------------------------------
     @classmethod
+    def check_params(cls, *, wheels: Sequence[int] = WHEELS, sensors: Sequence[int] = SENSORS
+                     ) -> None:
+        """Validate ``random``'s keyword arguments (a config's ``task.genome.params``) before a
+        run starts. Raises ``EncodingError`` naming the field, ``TypeError`` for unknown ones."""
+        check_limits(wheels, sensors)
+
+    @classmethod
     def random(cls, rng: np.random.Generator, *, wheels: Sequence[int] = WHEELS,
                sensors: Sequence[int] = SENSORS) -> WheeledGenome:
         """Uniform draws inside the limits; the first two wheels go left and right so a fresh

@@ -137,15 +137,51 @@ class Modular2DTask(Strict):
     genome: GenomeConfig = Field(default_factory=GenomeConfig)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
 
+    @model_validator(mode="after")
+    def _a_2d_encoding(self) -> Modular2DTask:
+        if _encoding_task(self.genome.type) != "modular2d":
+            raise ValueError(f"genome.type: {self.genome.type!r} encodes "
+                             f"{_encoding_task(self.genome.type)} bodies, not 2D creatures")
+        return self
+
+
+def _encoding_task(kind: str) -> str:
+    """The task family a registered body encoding decodes for (2D creatures unless it says)."""
+    from gesp_evo.encodings import GENOMES
+
+    return str(getattr(GENOMES.get(kind), "task", "modular2d"))
+
 
 class ArenaTask(Strict):
-    """Learn an Elman controller for the wheeled robot in an exploration arena."""
+    """Learn an Elman controller for the wheeled robot in an exploration arena; with ``genome``
+    (a wheeled body encoding) the body can be evolved too, in a nested run."""
 
     type: Literal["arena"]
     arena: str = "obstacles"
     t_max: int = Field(default=300, gt=0)
     controller: Literal["elman", "feedforward"] = "elman"
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    genome: GenomeConfig | None = None
+
+    @model_validator(mode="after")
+    def _an_arena_encoding(self) -> ArenaTask:
+        if self.genome is None:
+            return self
+        if _encoding_task(self.genome.type) != "arena":
+            raise ValueError(f"genome.type: {self.genome.type!r} does not encode arena bodies "
+                             f"(use wheeled)")
+        from gesp_evo.encodings import GENOMES
+        from gesp_evo.encodings.base import EncodingError
+
+        check = getattr(GENOMES[self.genome.type], "check_params", None)
+        try:
+            if check is not None:
+                check(**self.genome.params)
+        except TypeError as exc:
+            raise ValueError(f"genome.params: {exc}") from None
+        except EncodingError as exc:
+            raise ValueError(f"genome.params.{exc}") from None
+        return self
 
 
 TaskConfig = Annotated[GymTask | Modular2DTask | ArenaTask, Field(discriminator="type")]
@@ -276,7 +312,10 @@ class NestedConfig(Strict):
     body_stopper: StopperConfig | None = None
     #: bodies between outer-stopper updates (None = a whole outer generation)
     body_stopper_sync: int | None = Field(default=None, gt=0)
-    init: Literal["random", "inherit"] = "random"
+    #: a body's first controller: random; ``inherit`` its parent's best (mapped onto its own
+    #: controller space); ``archive`` the best controller learned so far for a body of its type
+    #: (same controller shape, e.g. wheels and sensors), frozen per outer generation
+    init: Literal["random", "inherit", "archive"] = "random"
     body_fitness: Literal["best", "reevaluated"] = "best"
     #: mutation step of vector genomes (inner ``mu_lambda`` / ``generational``), normalised units
     vector_sigma: float = Field(default=0.1, gt=0)
@@ -303,7 +342,7 @@ def _leaves(stopper: Any) -> list[Any]:
 
 
 #: task types whose bodies can be evolved with a learned controller
-NESTED_TASKS: tuple[str, ...] = ("modular2d",)
+NESTED_TASKS: tuple[str, ...] = ("modular2d", "arena")
 
 
 class ExperimentConfig(Strict):
@@ -331,6 +370,12 @@ class ExperimentConfig(Strict):
         if self.task.type not in NESTED_TASKS:
             raise ValueError(f"nested: task.type={self.task.type!r} has no body to evolve "
                              f"(nested runs: {', '.join(NESTED_TASKS)})")
+        if self.task.type == "arena" and self.task.genome is None:
+            raise ValueError("nested: task.genome: evolving arena bodies needs a body encoding "
+                             "(task.genome: {type: wheeled})")
+        if self.nested.init == "archive" and self.task.type != "arena":
+            raise ValueError("nested.init: archive keys controllers by body type, which only "
+                             "arena bodies have (use inherit)")
         if self.learner.type not in ("mu_lambda", "generational"):
             raise ValueError(f"learner: a nested run evolves body genomes with mu_lambda or "
                              f"generational, not {self.learner.type}")

@@ -1,24 +1,38 @@
 """The exploration-arena problem: a candidate is the flat weight vector of an Elman controller
 (or its feed-forward variant) for the default wheeled robot; f[t] is the share of grid cells
-visited. The PyBullet world is built once per process."""
+visited. The PyBullet world is built once per process.
+
+With ``task.genome`` (a wheeled body encoding, ``gesp_evo.encodings.wheeled``) the problem also
+serves nested runs: ``decode_body`` gives a genome's ``RobotSpec``, ``controller_space`` the
+Elman network sized by it (``gesp_evo.encodings.controller_arena``), ``evaluate_controller`` one
+inner evaluation of that body driven by a controller vector. The env swaps bodies in place
+(``ExploreArenaEnv.set_robot``), so a worker keeps one PyBullet server whatever it evaluates, and
+the same body evaluated in any worker gives the same result.
+"""
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
+import numpy as np
+
 from gesp_evo.evaluation import Evaluation, rollout
+from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.problems import Problem
 from gesp_evo.stopping import Stopper
 
 
 class ArenaProblem(Problem):
-    """Learn a controller for one arena (a shipped name or any arena YAML path)."""
+    """Learn a controller for one arena (a shipped name or any arena YAML path), or, with a
+    body encoding, bodies and their controllers (nested runs)."""
 
     def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
         super().__init__(task, direction)
         from gesp_evo.controllers.elman import Elman, elman_n_params
         from gesp_evo.environments.arena.env import ExploreArenaEnv
 
+        self.genome_factory = _genome_factory(task.get("genome"))
         kwargs = dict(task.get("env_kwargs") or {})
         env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
         steps = int(task["t_max"])
@@ -26,6 +40,7 @@ class ArenaProblem(Problem):
             env.close()
             env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt, **kwargs)
         self.env = env
+        self.robot = env.robot_spec
         self.t_max = steps
         self.reeval_t_max = steps
         self.recurrent = task.get("controller", "elman") == "elman"
@@ -39,6 +54,105 @@ class ArenaProblem(Problem):
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
         keep_curve: bool = True,
     ) -> Evaluation:
+        from gesp_evo.experiment.problems_modular2d import ControlledBody
+
+        if isinstance(candidate, ControlledBody):  # a nested run's stored body + controller
+            body = self.decode_body(candidate.genome)
+            space = self.controller_space(body)
+            return self.evaluate_controller(body, space, np.asarray(candidate.controller),
+                                            stopper, seed, keep_curve=keep_curve, t_max=t_max)
+        self.env.set_robot(self.robot)  # no-op unless a nested evaluation swapped the body
         policy = self._elman(candidate, **self._shape)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
                        keep_curve=keep_curve)
+
+    # -- nested runs: a body and its controller apart --------------------------------------
+    def decode_body(self, genome: Any) -> Any:
+        """The ``RobotSpec`` a body genome encodes, checked against the arena's start pose.
+
+        Raises:
+            ArenaSpecError: the body does not fit at the start (the nested loop records the
+                body as failed).
+        """
+        from gesp_evo.environments.arena.env import check_start
+
+        body = genome.decode()
+        check_start(self.env.arena, body)
+        return body
+
+    def controller_space(self, body: Any) -> Any:
+        from gesp_evo.encodings.controller_arena import controller_space
+
+        return controller_space(body, self.recurrent)
+
+    def body_type(self, body: Any) -> tuple[int, int]:
+        """``(wheels, sensors)``: the controller archive's key (bodies of one type share a
+        controller shape)."""
+        return int(body.n_wheels), int(body.n_sensors)
+
+    def inherit_controller(self, parent_space: Any, parent_x: Any, child_space: Any) -> np.ndarray:
+        from gesp_evo.encodings.controller_arena import inherit_controller
+
+        return inherit_controller(parent_space, np.asarray(parent_x, dtype=float), child_space)
+
+    def evaluate_controller(
+        self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
+        keep_curve: bool = True, t_max: int | None = None,
+    ) -> Evaluation:
+        """One inner evaluation: ``body`` driven by the controller vector ``x`` (used as the
+        network's weights, see ``gesp_evo.encodings.controller_arena``)."""
+        self.env.set_robot(body)
+        policy = self._elman(space.weights(x), n_in=space.n_in, n_out=space.n_out,
+                             recurrent=space.recurrent)
+        return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
+                       keep_curve=keep_curve)
+
+    def to_json(self, candidate: Any) -> Any:
+        from gesp_evo.experiment.problems_modular2d import ControlledBody
+
+        if isinstance(candidate, ControlledBody):
+            return {"genome": candidate.genome.to_dict(), "controller": list(candidate.controller)}
+        return super().to_json(candidate)
+
+    def from_json(self, data: Any) -> Any:
+        if "genome" in data and data.get("controller") is not None:
+            from gesp_evo.encodings import genome_from_dict
+            from gesp_evo.experiment.problems_modular2d import ControlledBody
+
+            return ControlledBody(genome_from_dict(data["genome"]),
+                                  tuple(float(v) for v in data["controller"]))
+        return super().from_json(data)
+
+
+def _genome_factory(genome: dict[str, Any] | None) -> Any:
+    """``rng -> body genome`` for ``task.genome`` (None without one: a flat controller run).
+
+    Raises:
+        UserError: an encoding that does not make arena bodies, or bad ``params``.
+    """
+    if not genome:
+        return None
+    from gesp_evo.encodings import GENOMES
+    from gesp_evo.encodings.base import EncodingError
+
+    cls = GENOMES.get(genome.get("type", ""))
+    if cls is None or getattr(cls, "task", None) != "arena":
+        raise UserError(f"task.genome.type: {genome.get('type')!r} does not encode arena bodies "
+                        f"(arena encodings: {', '.join(arena_encodings())})")
+    params = dict(genome.get("params") or {})
+    check = getattr(cls, "check_params", None)
+    try:
+        if check is not None:
+            check(**params)
+    except TypeError as exc:
+        raise UserError(f"task.genome.params: {exc}") from None
+    except EncodingError as exc:
+        raise UserError(f"task.genome.params.{exc}") from None
+    return functools.partial(cls.random, **params)
+
+
+def arena_encodings() -> list[str]:
+    """Registered body encodings whose bodies are arena robots."""
+    from gesp_evo.encodings import GENOMES
+
+    return sorted(k for k, c in GENOMES.items() if getattr(c, "task", None) == "arena")

@@ -231,7 +231,32 @@ def run_experiment(
                     g = problem.from_json({"genome": row["genome"]})
                     controllers[_body_key(g)] = (row["genome"], row["controller"])
 
+        #: body type -> (fitness, controller): the best learned controller per body type
+        #: (``init: archive``), updated after each outer generation in submission order
+        archive: dict[Any, tuple[float, list[float]]] = {}
+
+        def to_archive(cand: Any, fitness: float, eligible: bool, outcome: str,
+                       controller: list[float] | None) -> None:
+            if (nested.init != "archive" or controller is None or not eligible
+                    or outcome == "failed" or not math.isfinite(fitness)):
+                return
+            key = problem.body_type(problem.decode_body(cand))
+            held = archive.get(key)
+            if held is None or sign * fitness > sign * held[0]:
+                archive[key] = (float(fitness), list(controller))
+
+        if nested.init == "archive":
+            for row in store.bodies():
+                to_archive(problem.from_json({"genome": row["genome"]}), row["fitness"],
+                           row["eligible"], row["outcome"], row["controller"])
+
         def inherited(cand: Any, i: int) -> list[float] | None:
+            if nested.init == "archive":
+                try:
+                    held = archive.get(problem.body_type(problem.decode_body(cand)))
+                except Exception:  # a body that cannot be built fails in its own task
+                    return None
+                return None if held is None else list(held[1])
             if nested.init != "inherit":
                 return None
             parent = learner.parent_of(i)
@@ -240,7 +265,9 @@ def run_experiment(
             found = controllers.get(_body_key(parent))
             if found is None:
                 return None
-            from gesp_evo.encodings.controller2d import inherit_controller
+            inherit_controller = getattr(problem, "inherit_controller", None)
+            if inherit_controller is None:
+                from gesp_evo.encodings.controller2d import inherit_controller
 
             parent_space = problem.controller_space(problem.decode_body(parent))
             child_space = problem.controller_space(problem.decode_body(cand))
@@ -290,6 +317,7 @@ def run_experiment(
                 row["body"] = {"genome": cand.to_dict()}
                 if ev.extra.get("controller") is not None:
                     controllers[_body_key(cand)] = (cand.to_dict(), ev.extra["controller"])
+                to_archive(cand, ev.fitness, ev.eligible, ev.outcome, ev.extra.get("controller"))
             ok = ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness)
             if ok and (gen_best is None or sign * ev.fitness > sign * gen_best[1]):
                 gen_best = (i, ev.fitness)
