@@ -80,8 +80,11 @@ def cmd_replay(args: argparse.Namespace) -> None:
 
 
 def cmd_arena_show(args: argparse.Namespace) -> None:
-    from gesp_evo.experiment.replay import show_arena
+    from gesp_evo.experiment.replay import show_arena, show_body
 
+    if args.body is not None:
+        print(f"wrote {show_body(args.file, args.body, args.out)}")
+        return
     print(f"wrote {show_arena(args.file, args.out)}")
 
 
@@ -132,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
     show = asub.add_parser("show", help="render an arena YAML file top-down to PNG")
     show.add_argument("file")
     show.add_argument("--out", default=None)
+    show.add_argument("--body", default=None,
+                      help="also draw a wheeled body: a genome JSON, a stored body (genome + "
+                           "controller) or a nested arena run directory (its best body)")
     show.set_defaults(func=cmd_arena_show)
     return p
 

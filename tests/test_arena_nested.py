@@ -411,3 +411,53 @@ def test_genome_objects_validate_like_dicts():
         for _ in range(30):
             g = g.mutate(rng)
             assert g.body_type == (4, 2)
+
+
+# -- pictures ------------------------------------------------------------------------------------
+def test_arena_show_draws_a_body_and_a_run_s_best_body_with_its_coverage(tmp_path, monkeypatch):
+    import matplotlib.image
+
+    from gesp_evo.cli import main
+    from gesp_evo.environments.arena import body_render
+    from gesp_evo.experiment.replay import show_body
+
+    genome = tmp_path / "body.json"
+    genome.write_text(json.dumps(BODIES[2].to_dict()))
+    assert main(["arena", "show", "obstacles", "--body", str(genome), "--out",
+                 str(tmp_path / "g.png")]) == 0
+    assert (tmp_path / "g.png").stat().st_size > 10_000
+    db = _run(tmp_path, TWO_LEVEL, "run", **{"budget.generations": 1})
+    s = Store.open(db)
+    try:
+        best = s.best_genome()
+    finally:
+        s.close()
+    seen: dict = {}
+    real = body_render.render_body_png
+
+    def spy(robot, out_path, **kw):
+        seen.update(kw, robot=robot)
+        return real(robot, out_path, **kw)
+
+    monkeypatch.setattr(body_render, "render_body_png", spy)
+    out = show_body("obstacles", db.parent, tmp_path / "best.png")
+    assert matplotlib.image.imread(out).shape[1] > 800  # body and arena side by side
+    # the drawn episode is the run's best body with its controller: same coverage
+    assert seen["robot"] == genome_from_dict(best[1]["genome"]).decode()
+    assert int(np.count_nonzero(seen["visited"])) == round(best[0] * 64)
+    assert len(seen["trajectory"]) == TINY["task.t_max"] + 1
+
+
+def test_a_bad_body_file_is_one_line_exit_2_and_writes_nothing(tmp_path):
+    d = BODIES[0].to_dict()
+    d["wheels"] = d["wheels"] + [d["wheels"][0]] * 6
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(d))
+    out = tmp_path / "x.png"
+    r = subprocess.run([sys.executable, "-m", "gesp_evo.cli", "arena", "show", "obstacles",
+                        "--body", str(bad), "--out", str(out)], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "wheels: a wheeled body needs 2-6 wheels, got" in lines[0]
+    assert not out.exists()

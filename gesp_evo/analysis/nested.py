@@ -104,8 +104,19 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
     plt.close(fig)
 
 
+def _task_of(path: Path) -> dict:
+    from gesp_evo.experiment.store import Store
+
+    store = Store.open(path)
+    try:
+        return dict(store.meta().get("config", {}).get("task", {}))
+    finally:
+        store.close()
+
+
 def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | None:
-    """A GIF of the best body (with its learned controller) of the arm's best run."""
+    """A GIF of the best body (with its learned controller) of the arm's best run; for arena
+    bodies a PNG of the body beside the arena with its visited cells instead."""
     from gesp_evo.experiment.replay import replay
 
     def best(r: RunData) -> float:
@@ -117,6 +128,11 @@ def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | 
         return None
     top = max(candidates, key=best)
     try:
+        task = _task_of(top.path)
+        if task.get("type") == "arena":  # a wheeled body: a picture with its coverage grid
+            from gesp_evo.experiment.replay import show_body
+
+            return show_body(task.get("arena", "obstacles"), top.path, path.with_suffix(".png"))
         return replay(top.path, path, frames=frames)[0]
     except Exception as exc:  # a report without a GIF beats no report
         log.warning("no GIF for %s: %s", top.path, exc)

@@ -71,6 +71,78 @@ def show_arena(file: str | Path, out: str | Path | None = None) -> Path:
     return Path(render_arena_png(file, target))
 
 
+def show_body(arena: str | Path, source: str | Path, out: str | Path | None = None) -> Path:
+    """Draw a wheeled body beside ``arena`` (``gesp-evo arena show ARENA --body SOURCE``).
+
+    ``source`` is a wheeled genome JSON, a stored body (``{"genome": ..., "controller": ...}``)
+    or an arena nested run (its best body). With a learned controller the body's no-stopping
+    episode in ``arena`` is run too, and its visited cells and path are drawn. Everything is
+    read and checked before anything is written.
+    """
+    import numpy as np
+
+    from gesp_evo.controllers.elman import Elman
+    from gesp_evo.encodings import genome_from_dict
+    from gesp_evo.environments.arena.body_render import render_body_png
+    from gesp_evo.environments.arena.env import ExploreArenaEnv
+    from gesp_evo.environments.arena.spec import load_arena
+
+    p = Path(source)
+    task: dict[str, Any] = {}
+    if p.is_dir() or p.name == DB_NAME or p.suffix == ".db":
+        store = Store.open(p)
+        try:
+            task = store.meta().get("config", {}).get("task", {})
+            best = store.best_genome()
+        finally:
+            store.close()
+        if task.get("type") != "arena" or not task.get("genome"):
+            raise UserError(f"{p}: not a nested arena run (task {task.get('type')!r})")
+        if best is None:
+            raise UserError(f"{p}: the run has no eligible best body yet")
+        data: Any = best[1]
+    else:
+        if not p.is_file():
+            raise UserError(f"body file not found: {p}")
+        try:
+            data = json.loads(p.read_text())
+        except json.JSONDecodeError as exc:
+            raise UserError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+        except UnicodeDecodeError:
+            raise UserError(f"{p}: not UTF-8 text (a genome JSON or a run directory)") from None
+        if not isinstance(data, dict):
+            raise UserError(f"{p}: expected a JSON object (a wheeled genome or a stored body)")
+        if "kind" in data:
+            data = {"genome": data}
+    genome = genome_from_dict(data.get("genome") or {})
+    if getattr(genome, "task", None) != "arena":
+        raise UserError(f"{p}: a {genome.kind!r} genome is not an arena body (use wheeled)")
+    robot = genome.decode()
+    spec = load_arena(arena)
+    visited = trajectory = None
+    controller = data.get("controller")
+    if controller is not None:
+        kwargs = dict(task.get("env_kwargs") or {})
+        env = ExploreArenaEnv(spec, robot=robot, **kwargs)
+        try:
+            policy = Elman(np.asarray(controller, dtype=float), n_in=robot.n_sensors,
+                           n_out=robot.n_wheels, recurrent=task.get("controller", "elman") == "elman")
+            obs, info = env.reset()
+            policy.reset()
+            path = [info["position"]]
+            for _ in range(int(task.get("t_max") or env.max_steps)):
+                obs, _r, term, trunc, info = env.step(policy(obs))
+                path.append(info["position"])
+                if term or trunc:
+                    break
+            visited, trajectory = info["descriptor"], np.asarray(path)
+        finally:
+            env.close()
+    target = Path(out) if out else Path(f"{spec.name}_body.png")
+    return Path(render_body_png(robot, target, arena=spec, visited=visited,
+                                trajectory=trajectory))
+
+
 def _decoded(data: dict) -> object:
     """The body a stored candidate drives: a genome, or a nested run's body with its learned
     controller."""
