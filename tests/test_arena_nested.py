@@ -461,3 +461,23 @@ def test_a_bad_body_file_is_one_line_exit_2_and_writes_nothing(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "wheels: a wheeled body needs 2-6 wheels, got" in lines[0]
     assert not out.exists()
+
+
+def test_the_narrow_gap_arena_rewards_a_narrow_body():
+    """Driven straight at the gap, a narrow evolved body gets through; the default robot
+    does not."""
+    narrow = WheeledGenome(0.12, 0.08, tuple(WheelGene(s, u, 0.03) for u in (0.5, -0.5)
+                                             for s in ("left", "right")),
+                           (SensorGene(0.0, 0.0, 1.0),)).decode()
+    reached = {}
+    for name, robot in (("narrow", narrow), ("default", None)):
+        env = ExploreArenaEnv("narrow_gap", robot=robot, t_max=6.0)
+        try:
+            env.reset(options={"start": (-0.3, 0.4, 0.0)})
+            for _ in range(40):
+                *_, info = env.step(np.ones(env.robot_spec.n_wheels, dtype=np.float32))
+            reached[name] = info["position"][0]
+        finally:
+            env.close()
+    assert reached["narrow"] > 0.3  # through the gap, into the east room
+    assert reached["default"] < 0.0  # held at the dividing wall
