@@ -481,3 +481,26 @@ def test_the_narrow_gap_arena_rewards_a_narrow_body():
             env.close()
     assert reached["narrow"] > 0.3  # through the gap, into the east room
     assert reached["default"] < 0.0  # held at the dividing wall
+
+
+def test_an_interrupted_archive_run_resumes_to_the_uninterrupted_store(tmp_path, monkeypatch):
+    """The archive is rebuilt from the stored bodies on resume, so the resumed run starts its
+    bodies from the same controllers as the run that was never interrupted."""
+    from gesp_evo.experiment import nested
+
+    over = {**TINY, "budget.generations": 3}
+    cfg, raw = load_experiment(ARCHIVE, over)
+    run_experiment(cfg, raw, tmp_path / "full", progress=False)
+    real = nested.learn_body
+
+    def dies_in_generation_2(t):
+        if t.key[1] == 2 and t.key[2] == 1:
+            raise KeyboardInterrupt
+        return real(t)
+
+    monkeypatch.setattr(nested, "learn_body", dies_in_generation_2)
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(cfg, raw, tmp_path / "cut", progress=False)
+    monkeypatch.setattr(nested, "learn_body", real)
+    run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
+    assert _dump(tmp_path / "cut" / "run.db") == _dump(tmp_path / "full" / "run.db")

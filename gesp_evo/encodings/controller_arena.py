@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gesp_evo.controllers.elman import elman_n_params
+from gesp_evo.environments.arena.robot import RobotSpec
 
 #: hidden (and context) units of every body's network
 HIDDEN = 8
@@ -82,9 +83,9 @@ class ArenaControllerSpace:
         return np.concatenate([np.asarray(blocks[n], dtype=float).ravel() for n in names])
 
 
-def controller_space(robot: object, recurrent: bool = True) -> ArenaControllerSpace:
+def controller_space(robot: RobotSpec, recurrent: bool = True) -> ArenaControllerSpace:
     """The controller space of a ``RobotSpec``: inputs follow its sensors, outputs its wheels."""
-    return ArenaControllerSpace(int(robot.n_sensors), int(robot.n_wheels), recurrent)  # type: ignore[attr-defined]
+    return ArenaControllerSpace(robot.n_sensors, robot.n_wheels, recurrent)
 
 
 def inherit_controller(parent_space: ArenaControllerSpace, parent_x: np.ndarray,
