@@ -504,3 +504,57 @@ def test_an_interrupted_archive_run_resumes_to_the_uninterrupted_store(tmp_path,
     monkeypatch.setattr(nested, "learn_body", real)
     run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
     assert _dump(tmp_path / "cut" / "run.db") == _dump(tmp_path / "full" / "run.db")
+
+
+def test_mu_plus_lambda_learns_the_controllers_instead_of_nipes(tmp_path):
+    db = _run(tmp_path, TWO_LEVEL, "ml", **{
+        "nested.learner": {"type": "mu_lambda", "mu": 2, "lambda": 2},
+        "nested.body_stopper": None, "budget.generations": 1})
+    s = Store.open(db)
+    try:
+        bodies = s.bodies()
+    finally:
+        s.close()
+    assert len(bodies) == 2 and all(b["inner_evaluations"] == 6 for b in bodies)
+    for b in bodies:
+        g = genome_from_dict(b["genome"])
+        assert len(b["controller"]) == elman_n_params(len(g.sensors), 8, len(g.wheels))
+        assert max(abs(v) for v in b["controller"]) <= 1.0  # the (mu + lambda) box
+
+
+def test_inherit_maps_the_parent_s_controller_onto_the_child(tmp_path, monkeypatch):
+    from gesp_evo.experiment import runner
+
+    made: list = []
+    real = runner.BodyTask
+
+    def spy(*args, **kwargs):
+        t = real(*args, **kwargs)
+        made.append(t)
+        return t
+
+    monkeypatch.setattr(runner, "BodyTask", spy)
+    db = _run(tmp_path, TWO_LEVEL, "inherit", **{"nested.init": "inherit",
+                                                  "nested.body_stopper": None})
+    s = Store.open(db)
+    try:
+        bodies = s.bodies()
+    finally:
+        s.close()
+    by_genome = {json.dumps(b["genome"], sort_keys=True): b for b in bodies}
+    inherited = [t for t in made if t.key[1] == 1 and t.init is not None]
+    assert inherited, "no child body inherited a controller"
+    parents = [b for b in bodies if b["generation"] == 0 and b["controller"] is not None]
+
+    def space(genome):
+        r = genome_from_dict(genome.to_dict() if hasattr(genome, "to_dict") else genome).decode()
+        return ArenaControllerSpace(r.n_sensors, r.n_wheels)
+
+    for t in inherited:
+        g = t.genome
+        assert len(t.init) == elman_n_params(len(g.sensors), 8, len(g.wheels))
+        assert json.dumps(g.to_dict(), sort_keys=True) in by_genome
+        # the start is one gen-0 parent's best controller, mapped onto the child's network
+        assert any(np.array_equal(t.init, inherit_controller(space(p["genome"]), p["controller"],
+                                                             space(g))) for p in parents)
+    assert all(t.init is None for t in made if t.key[1] == 0)
