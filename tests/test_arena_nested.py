@@ -448,9 +448,18 @@ def test_arena_show_draws_a_body_and_a_run_s_best_body_with_its_coverage(tmp_pat
     assert len(seen["trajectory"]) == TINY["task.t_max"] + 1
 
 
-def test_a_bad_body_file_is_one_line_exit_2_and_writes_nothing(tmp_path):
-    d = BODIES[0].to_dict()
-    d["wheels"] = d["wheels"] + [d["wheels"][0]] * 6
+@pytest.mark.parametrize(
+    "edit, needle",
+    [
+        (lambda d: d.update(wheels=d["wheels"] + [d["wheels"][0]] * 6),
+         "wheels: a wheeled body needs 2-6 wheels, got"),
+        (lambda d: d["wheels"][0].update(radius=-0.03), "wheels[0].radius: must be within"),
+        (lambda d: d.update(sensors=[]), "sensors: a wheeled body needs 1-4 sensors, got 0"),
+    ],
+)
+def test_a_bad_body_file_is_one_line_exit_2_and_writes_nothing(tmp_path, edit, needle):
+    d = json.loads(json.dumps(BODIES[0].to_dict()))
+    edit(d)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(d))
     out = tmp_path / "x.png"
@@ -459,7 +468,7 @@ def test_a_bad_body_file_is_one_line_exit_2_and_writes_nothing(tmp_path):
                        timeout=60)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "wheels: a wheeled body needs 2-6 wheels, got" in lines[0]
+    assert len(lines) == 1 and needle in lines[0], r.stderr
     assert not out.exists()
 
 
