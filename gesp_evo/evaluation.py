@@ -30,7 +30,7 @@ Policy = Callable[[Any], Any]
 
 @dataclass
 class Evaluation:
-    """The record of one evaluation (DESIGN section 3).
+    """The record of one evaluation (see docs/stopping.md, "Evaluation records").
 
     Attributes:
         fitness: the objective at the last simulated step (``f[steps]``); ``-inf`` (``+inf`` when
@@ -60,7 +60,7 @@ class Evaluation:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def null_action(space: gym.Space) -> Any:
+def null_action(space: gym.Space[Any]) -> Any:
     """A fixed, valid action for environments whose control is built into the body (open loop)."""
     if isinstance(space, gym.spaces.Box):
         return np.clip(np.zeros(space.shape, dtype=space.dtype), space.low, space.high)
@@ -88,6 +88,7 @@ def rollout(
     seed: int | None = None,
     keep_curve: bool = True,
     check_obs: bool = True,
+    trace: bool = False,
 ) -> Evaluation:
     """Run one evaluation of at most ``t_max`` control steps.
 
@@ -103,6 +104,11 @@ def rollout(
     ``policy`` maps an observation to an action and may have a ``reset()`` method (called once
     before the first step); ``None`` sends a fixed null action (open-loop bodies).
     ``stopper.end`` is *not* called here: the caller does it, in submission order.
+
+    ``trace`` keeps what a record needs to be cut at an earlier step (speculative parallel
+    GESP, ``gesp_evo.experiment.speculative``): ``extra["asked"]``, the steps at which the
+    stopper was asked, and ``extra["descriptors"]``, the behaviour descriptor after every step
+    when the environment reports one.
     """
     if t_max < 1:
         raise ValueError(f"t_max must be >= 1, got {t_max}")
@@ -112,15 +118,18 @@ def rollout(
     values: list[float] = []  # f[1..t]; a list append is the cheapest per-step record
     keep = values.append
     t = 0
+    asked = 0
     f = math.nan
 
     def failed(error: str) -> Evaluation:
         return Evaluation(worst, t, FAILED, eligible=False,
                           curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
-                          wall_seconds=time.perf_counter() - start, error=error)
+                          wall_seconds=time.perf_counter() - start, error=error,
+                          extra={"asked": len(values)} if trace else {})
 
     try:
         obs, info = env.reset(seed=seed)
+        act: Policy
         if policy is None:
             const = null_action(env.action_space)
 
@@ -134,6 +143,8 @@ def rollout(
         # only floating-point observations can be NaN: decide once, not every step
         check = check_obs and (isinstance(obs, float) or (
             isinstance(obs, np.ndarray) and obs.dtype.kind == "f"))
+        descriptors: list[np.ndarray] | None = (
+            [] if trace and "descriptor" in (info if isinstance(info, dict) else {}) else None)
         stopper.begin()
         report = stopper.report
         step = env.step
@@ -146,9 +157,13 @@ def rollout(
             if f != f or (check and not _finite_obs(obs)):
                 return failed(f"non-finite {'objective' if f != f else 'observation'} at step {t}")
             keep(f)
+            if descriptors is not None:
+                descriptors.append(np.asarray(info.get("descriptor"), dtype=np.float32))
             if terminated or truncated:
                 outcome = TERMINATED if t < t_max or terminated else COMPLETED
+                asked = t - 1
                 break
+            asked = t
             if report(t, f, info):
                 outcome = STOPPED
                 break
@@ -172,4 +187,5 @@ def rollout(
         curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
         descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
         wall_seconds=time.perf_counter() - start,
+        extra={"asked": asked, "descriptors": descriptors} if trace else {},
     )

@@ -52,7 +52,7 @@ class ArenaProblem(Problem):
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
-        keep_curve: bool = True,
+        keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         from gesp_evo.experiment.problems_modular2d import ControlledBody
 
@@ -64,7 +64,7 @@ class ArenaProblem(Problem):
         self.env.set_robot(self.robot)  # no-op unless a nested evaluation swapped the body
         policy = self._elman(candidate, **self._shape)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
-                       keep_curve=keep_curve)
+                       keep_curve=keep_curve, trace=trace)
 
     # -- nested runs: a body and its controller apart --------------------------------------
     def decode_body(self, genome: Any) -> Any:
