@@ -367,6 +367,7 @@ def test_archive_runs_are_identical_for_serial_and_two_processes(tmp_path):
         ({"task.genome.params": {"legs": 4}}, "unexpected keyword argument 'legs'"),
         ({"task.genome.type": "lsystem"}, "task: genome.type: 'lsystem' does not encode arena"),
         ({"task.genome": None}, "nested: task.genome: evolving arena bodies needs a body"),
+        ({"nested": None}, "learner: a flat arena run learns controller vectors"),
     ],
 )
 def test_bad_nested_arena_config_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):

@@ -381,6 +381,10 @@ class ExperimentConfig(Strict):
     @model_validator(mode="after")
     def _nested_fits(self) -> ExperimentConfig:
         if self.nested is None:
+            if (self.task.type == "arena" and self.task.genome is not None
+                    and self.learner.type in ("mu_lambda", "generational")):
+                raise ValueError("learner: a flat arena run learns controller vectors (cmaes, "
+                                 "nipes); evolving its bodies needs a nested: section")
             return self
         if self.task.type not in NESTED_TASKS:
             raise ValueError(f"nested: task.type={self.task.type!r} has no body to evolve "
