@@ -31,11 +31,13 @@ stored (``to_dict``/``from_dict`` round-trip bit for bit; the repair is a pure f
    chassis is always at least 1 cm clear of the floor and every wheel carries load.
 4. Standing: the centre of mass (chassis, wheels, caster) must lie at least 1 cm inside the
    convex hull of the floor contacts. If the wheels alone do not achieve that, a passive
-   caster (a frictionless ball) goes under the chassis at the candidate spot (rear, front, the
-   four corners, the two sides) that maximises that margin; if no spot is enough (all wheels
-   on one line through the centre of mass), the whole wheel set slides along x by the smallest
-   multiple of 2.5 mm that is; failing that too (two wheels on a diagonal near the chassis
-   ends), each side's wheels move together towards the mean of all wheels until a spot works.
+   caster (a frictionless ball) goes under the chassis at the first candidate spot that does
+   (rear centre, front centre, the four corners, the two side centres); if no spot is enough
+   (all wheels on one line through the centre of mass), the whole wheel set slides along x by
+   the smallest multiple of 2.5 mm that makes one work; failing that too (two wheels on a
+   diagonal near the chassis ends), each side's wheels move together half-way, then all the
+   way, towards the mean of all wheels, which turns the diagonal into a line across the
+   chassis that a caster at one end completes.
 5. Sensors sit 1 mm outside the outline point their gene names (a ray starting inside the own
    body would hit it first and read nothing). A point within 1 cm of a wheel's top view is
    moved along the outline to the nearest free one (the front and back faces always have
@@ -214,8 +216,7 @@ class WheeledGenome:
         """Gaussian steps on the continuous genes (each with probability ``MUTATION_RATE``,
         step ``SIGMA`` times the gene's range, clipped; ``outline`` wraps around), a rare side
         flip per wheel, then at most one added and one removed wheel and sensor (each with
-        probability ``STRUCTURE_RATE``, within the genome's limits). The draws made do not
-        depend on the values, only on the part counts."""
+        probability ``STRUCTURE_RATE``, within the genome's limits)."""
 
         def step(v: float, bounds: tuple[float, float]) -> float:
             if rng.random() < MUTATION_RATE:
