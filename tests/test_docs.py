@@ -28,13 +28,7 @@ OUTSIDE = re.compile(
 )
 #: Files still citing outside notes, to be reworded with the experiment/learner refactor; remove
 #: an entry once its file is clean (the test below insists).
-PENDING = {
-    "gesp_evo/experiment/config.py",
-    "gesp_evo/evolvers/base.py",
-    "gesp_evo/evolvers/generational.py",
-    "gesp_evo/evolvers/nipes.py",
-    "gesp_evo/evolvers/novelty.py",
-}
+PENDING: set[str] = set()
 
 
 def test_no_file_cites_a_document_outside_the_repository():

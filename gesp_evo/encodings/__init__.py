@@ -13,6 +13,7 @@ from gesp_evo.encodings.base import EncodingError, Genome
 from gesp_evo.encodings.cppn import CPPNGenome
 from gesp_evo.encodings.direct import DirectGenome
 from gesp_evo.encodings.lsystem import LSystemGenome
+from gesp_evo.encodings.neat import NEATGenome
 from gesp_evo.encodings.reference import reference_initial_population
 from gesp_evo.encodings.vector import VectorGenome
 from gesp_evo.encodings.wheeled import WheeledGenome
@@ -26,12 +27,15 @@ GENOMES: dict[str, type] = {
     CPPNGenome.kind: CPPNGenome,
     VectorGenome.kind: VectorGenome,
     WheeledGenome.kind: WheeledGenome,
+    NEATGenome.kind: NEATGenome,
 }
 
 
 def body_encodings() -> list[str]:
-    """The registered kinds that decode a body (every genome but plain vectors)."""
-    return sorted(k for k, cls in GENOMES.items() if callable(getattr(cls, "decode", None)))
+    """The registered kinds that decode a body: every genome with ``decode`` that does not say
+    ``decodes_body = False`` (controller genomes: plain vectors, NEAT networks)."""
+    return sorted(k for k, cls in GENOMES.items()
+                  if callable(getattr(cls, "decode", None)) and getattr(cls, "decodes_body", True))
 
 
 def genome_from_dict(d: Mapping[str, Any]) -> Any:
@@ -54,6 +58,7 @@ __all__ = [
     "VectorGenome",
     "WheeledGenome",
     "body_encodings",
+    "NEATGenome",
     "genome_from_dict",
     "reference_initial_population",
 ]

@@ -23,6 +23,7 @@ class VectorGenome:
     """An immutable vector in ``[-1, 1]^n`` with its mutation step."""
 
     kind: ClassVar[str] = "vector"
+    decodes_body: ClassVar[bool] = False
     values: tuple[float, ...]
     sigma: float = 0.1
 

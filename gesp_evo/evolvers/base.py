@@ -1,4 +1,4 @@
-"""The ask/tell learner contract and what every learner shares (DESIGN section 3).
+"""The ask/tell learner contract and what every learner shares (docs/learners.md).
 
 A learner proposes candidates (``ask``), is told how each one scored (``tell``) and keeps the
 best *eligible* one seen (``best``). Candidates are genomes: immutable values with ``mutate``,

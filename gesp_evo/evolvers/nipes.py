@@ -2,15 +2,15 @@
 
 NIPES (Le Goff et al. 2020) is CMA-ES whose candidates are ranked by a mix of their fitness and
 their novelty, restarted with a doubled population whenever the search stagnates. This module
-follows what the GESP experiment ran (``/work/shared/specs/arena_nipes.md`` section 4), on pycma
+follows what the GESP experiment ran (docs/nipes.md), on pycma
 (CMA-ES itself is not re-implemented here). One generation:
 
 1. ``ask``: lambda samples ``m + sigma N(0, C)``, used unclipped as controller weights.
 2. The platform evaluates them (under GESP, some are cut short; their partial fitness and
-   partial behaviour descriptor are used, spec section 6).
+   partial behaviour descriptor are used, as the original did).
 3. Novelty of each candidate against the archive and the generation (``evolvers.novelty``), with
    ``k_eff = k``, or ``lambda // 2`` when ``k >= lambda``; then the archive insertion rule.
-4. Ranking value, spec section 4.2 step 4. The original minimises
+4. Ranking value (docs/nipes.md, step 5). The original minimises
    ``v = (1 - r) (1 - f) + r (1 - novelty)``; here the score
    ``s = (1 - r) * sign * f + r * novelty`` is maximised and pycma (a minimiser) is told
    ``v = 1 - s``, which for the arena (maximised f) is exactly the original's value. ``r`` is the
@@ -39,7 +39,7 @@ follows what the GESP experiment ran (``/work/shared/specs/arena_nipes.md`` sect
    A restart multiplies lambda by ``incr_pop``, builds a fresh pycma instance (C = I,
    sigma = sigma0, paths 0), empties the history and resets ``r``. The new mean: with
    ``elitist_restart`` the best eligible candidate so far; otherwise the first restart reuses the
-   original ``x0`` and later ones draw ``U[-1, 1]^n`` (what the original code does, spec 8.5).
+   original ``x0`` and later ones draw ``U[-1, 1]^n`` (what the original code does).
    The novelty archive and the best-so-far survive restarts.
 
 pycma settings: ``popsize`` lambda, ``CMA_active`` off (libcmaes ran rank-1 + rank-mu only),
@@ -54,7 +54,7 @@ Deviations from the original (each deliberate):
   binary grids the test fires exactly when every candidate visited the same cells (the original
   fired when nothing moved), so it fires somewhat more often than the original's.
 - ``k`` is decided per generation from lambda. The original keeps it in a static variable that
-  the rule overwrites, so with lambda = 10 it alternates 5, 15, 5, ... (spec 8.4; with 15 and
+  the rule overwrites, so with lambda = 10 it alternates 5, 15, 5, ... (with 15 and
   lambda = 10 early generations get novelty 0 for everyone). Here lambda = 10 always uses 5.
 - Later non-elitist restarts draw their mean from the learner's Generator, not from an unseeded
   ``std::rand``, so runs are reproducible.
@@ -69,17 +69,15 @@ Deviations from the original (each deliberate):
   and are ignored by (a); a generation in which every evaluation failed adds nothing to the
   history of (b).
 - Termination: never by itself (``done`` is False); the run's budget of simulated steps ends it
-  (the original stopped on 10 000 + lambda evaluations or 12 h wall clock, spec 4.3).
+  (the original stopped on 10 000 + lambda evaluations or 12 h wall clock).
 - pycma is told the values ``v`` themselves, not their ranks as in ``evolvers.cmaes``; its
   update only uses their order either way, and ``es.fit`` then records the original's quantity.
 """
 
 from __future__ import annotations
 
-import base64
 import logging
 import math
-import pickle
 from collections.abc import Sequence
 from typing import Any
 
@@ -87,13 +85,14 @@ import cma
 import numpy as np
 
 from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, rank_key, record_of
+from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
 
 log = logging.getLogger(__name__)
 
 #: Fitness-stagnation threshold on the standard deviation of the last ``stagnation_length``
-#: generation bests (hard-coded in the original's IPOP stop test, spec 4.2 step 6b).
+#: generation bests (hard-coded in the original's IPOP stop test; docs/nipes.md, step 7).
 FITNESS_STAGNATION_STD = 0.05
 
 
@@ -345,10 +344,11 @@ class NIPES:
 
     # -- checkpoints -------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
-        """Everything needed to continue identically, JSON-safe (pycma pickled, base64)."""
+        """Everything needed to continue identically, JSON-safe (pycma pickled, base64,
+        loaded back through an allow-list: ``gesp_evo.evolvers.checkpoint``)."""
         return {
             "learner": self.name,
-            "es": base64.b64encode(pickle.dumps(self._es)).decode("ascii"),
+            "es": dump_es(self._es),
             "rng": self.rng.bit_generator.state,
             "x0": self.x0.tolist(),
             "popsize": self.popsize,
@@ -367,7 +367,7 @@ class NIPES:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if state.get("learner", self.name) != self.name:
             raise LearnerError(f"state is for {state.get('learner')!r}, not {self.name!r}")
-        self._es = pickle.loads(base64.b64decode(state["es"]))
+        self._es = load_es(state["es"])
         randn = self._es.opts["randn"]
         if isinstance(randn, GeneratorRandn):  # one Generator for pycma, archive and restarts
             self.rng = randn.rng

@@ -1,6 +1,6 @@
 """Novelty search's archive: k-nearest-neighbour sparseness over behaviour descriptors.
 
-This is the novelty NIPES uses (arena spec section 4.2, step 3), written to reproduce what the
+This is the novelty NIPES uses (docs/nipes.md, steps 3 and 4), written to reproduce what the
 original ARE code computes rather than the textbook definition, because the insertion threshold
 (0.9) and the novelty/fitness mix only make sense on that scale:
 

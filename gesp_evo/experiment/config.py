@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from gesp_evo.evolvers.neat import NEATConfig
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import StopperError, resolve_grace
 
@@ -94,7 +95,7 @@ AnyOfConfig.model_rebuild()
 
 # -- tasks -----------------------------------------------------------------------------------
 class PolicyConfig(Strict):
-    type: Literal["linear", "mlp"] = "linear"
+    type: Literal["linear", "mlp", "neat"] = "linear"
     hidden: list[Annotated[int, Field(gt=0)]] = Field(default_factory=lambda: [16])
 
 
@@ -106,6 +107,8 @@ class GymTask(Strict):
     t_max: int = Field(gt=0)
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
+    #: True: each evaluation starts from the state its own seed gives; False: every evaluation
+    #: (and re-evaluation) from one fixed state
     random_starts: bool = True
 
 
@@ -222,7 +225,8 @@ class MuLambdaConfig(Strict):
 
 
 class NIPESConfig(Strict):
-    """NIPES (``gesp_evo.evolvers.nipes``); defaults are the arena experiment's (spec 4.1)."""
+    """NIPES (``gesp_evo.evolvers.nipes``); defaults are the arena experiment's
+    (docs/nipes.md, "Parameters")."""
 
     type: Literal["nipes"]
     sigma0: float = Field(default=1.0, gt=0)
@@ -241,7 +245,8 @@ class NIPESConfig(Strict):
 
 
 LearnerConfig = Annotated[
-    CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig, Field(discriminator="type")
+    CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig | NEATConfig,
+    Field(discriminator="type"),
 ]
 
 

@@ -19,7 +19,8 @@ import numpy as np
 
 from gesp_evo.evaluation import Evaluation, rollout
 from gesp_evo.experiment.errors import UserError
-from gesp_evo.experiment.problems import Problem
+from gesp_evo.experiment.faults import inject
+from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
 
 
@@ -34,18 +35,24 @@ class ArenaProblem(Problem):
 
         self.genome_factory = _genome_factory(task.get("genome"))
         kwargs = dict(task.get("env_kwargs") or {})
-        env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
         steps = int(task["t_max"])
-        if env.max_steps != steps:  # the task's step count wins over the arena file's seconds
-            env.close()
-            env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt, **kwargs)
+        try:
+            env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
+            if env.max_steps != steps:  # the task's step count wins over the file's seconds
+                env.close()
+                env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt,
+                                      **kwargs)
+        except (TypeError, ValueError) as exc:
+            raise env_kwargs_error(kwargs, exc) from None
         self.env = env
         self.robot = env.robot_spec
         self.t_max = steps
         self.reeval_t_max = steps
         self.recurrent = task.get("controller", "elman") == "elman"
-        n_in = int(env.observation_space.shape[0])
-        n_out = int(env.action_space.shape[0])
+        obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
+        assert obs_shape is not None and act_shape is not None  # Box spaces
+        n_in = int(obs_shape[0])
+        n_out = int(act_shape[0])
         self._shape = {"n_in": n_in, "n_out": n_out, "recurrent": self.recurrent}
         self._elman = Elman
         self.n_params = elman_n_params(n_in, 8, n_out, self.recurrent)
@@ -60,7 +67,9 @@ class ArenaProblem(Problem):
             body = self.decode_body(candidate.genome)
             space = self.controller_space(body)
             return self.evaluate_controller(body, space, np.asarray(candidate.controller),
-                                            stopper, seed, keep_curve=keep_curve, t_max=t_max)
+                                            stopper, seed, keep_curve=keep_curve, trace=trace,
+                                            t_max=t_max)
+        inject(seed)
         self.env.set_robot(self.robot)  # no-op unless a nested evaluation swapped the body
         policy = self._elman(candidate, **self._shape)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
@@ -97,15 +106,16 @@ class ArenaProblem(Problem):
 
     def evaluate_controller(
         self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
-        keep_curve: bool = True, t_max: int | None = None,
+        keep_curve: bool = True, trace: bool = False, t_max: int | None = None,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the controller vector ``x`` (used as the
         network's weights, see ``gesp_evo.encodings.controller_arena``)."""
+        inject(seed)
         self.env.set_robot(body)
         policy = self._elman(space.weights(x), n_in=space.n_in, n_out=space.n_out,
                              recurrent=space.recurrent)
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
-                       keep_curve=keep_curve)
+                       keep_curve=keep_curve, trace=trace)
 
     def to_json(self, candidate: Any) -> Any:
         from gesp_evo.experiment.problems_modular2d import ControlledBody
@@ -135,7 +145,7 @@ def _genome_factory(genome: dict[str, Any] | None) -> Any:
     from gesp_evo.encodings import GENOMES
     from gesp_evo.encodings.base import EncodingError
 
-    cls = GENOMES.get(genome.get("type", ""))
+    cls: Any = GENOMES.get(genome.get("type", ""))
     if cls is None or getattr(cls, "task", None) != "arena":
         raise UserError(f"task.genome.type: {genome.get('type')!r} does not encode arena bodies "
                         f"(arena encodings: {', '.join(arena_encodings())})")

@@ -47,6 +47,11 @@ log = logging.getLogger(__name__)
 #: seeds of the fixed start states used for the final no-stopping re-evaluation
 REEVAL_SEED_BASE = 1_000_003
 
+#: a run ends (cleanly, status ``done``) after this many generations in a row in which every
+#: evaluation failed: nothing is being learned, and failures that simulate no step would never
+#: spend a step budget
+FAILED_GENERATIONS_LIMIT = 3
+
 
 def eval_seed(seed: int, generation: int, index: int) -> int:
     """The environment seed of one evaluation (independent of workers and order)."""
@@ -66,6 +71,8 @@ class RunSummary:
     steps: int
     best_fitness: float | None
     wall_seconds: float
+    #: why the run ended before its budget, if it did (e.g. every evaluation failing)
+    stop_reason: str | None = None
 
 
 class _Progress:
@@ -106,6 +113,37 @@ def run_label(cfg: C.ExperimentConfig) -> str:
     return label
 
 
+def _reevaluate(problem: Any, cand: Any, seed: int, direction: str) -> Any:
+    """A no-stopping re-evaluation that raised is a failed re-evaluation, not a crashed run."""
+    from gesp_evo.experiment.problems import failed_evaluation
+    from gesp_evo.stopping import StopperError
+
+    try:
+        return problem.reevaluate(cand, seed)
+    except StopperError:
+        raise
+    except Exception as exc:
+        return failed_evaluation(EvalTask({}, direction, cand, None, seed, keep_curve=False),
+                                 f"{type(exc).__name__}: {exc}")
+
+
+def resume_hint(out: str | Path) -> str:
+    """What ``gesp-evo resume`` would do with the run in ``out``, in words (for the messages
+    printed when a run is interrupted)."""
+    try:
+        store = Store.open(out)
+    except Exception:
+        return f"'gesp-evo resume {out}' restarts it from the start"
+    try:
+        ck = store.last_checkpoint()
+    finally:
+        store.close()
+    if ck is None:
+        return (f"it had no checkpoint yet: 'gesp-evo resume {out}' restarts it from the start "
+                "in the same directory")
+    return f"'gesp-evo resume {out}' continues it after generation {ck[0]} (its last checkpoint)"
+
+
 def _body_key(genome: Any) -> str:
     import json
 
@@ -137,7 +175,6 @@ def run_experiment(
     sign = 1.0 if direction == "maximize" else -1.0
     rng = learner_rng(cfg.seed)
     nested = cfg.nested
-    stopper: Stopper
     if nested is None:
         learner = build_learner(cfg.learner, problem.n_params, rng, direction,
                                 problem.genome_factory)
@@ -158,6 +195,7 @@ def run_experiment(
     wall_before = 0.0
     best_fitness: float | None = None
     spec_before: dict[str, Any] = {}
+    failed_streak = 0
     try:
         if resume:
             store = Store.open(out)
@@ -173,6 +211,7 @@ def run_experiment(
                 generation, n_evals, used_steps = last_gen + 1, state["evaluations"], state["steps"]
                 wall_before, best_fitness = state["wall_seconds"], state["best_fitness"]
                 spec_before = state.get("speculation") or {}
+                failed_streak = int(state.get("failed_streak", 0))
                 log.info("resuming %s at generation %d", out, generation)
             store.set_meta(status="running")
         else:
@@ -188,14 +227,15 @@ def run_experiment(
         raise
 
     b = cfg.budget
+    total: float
     if b.steps is not None:
         total, unit = b.steps, "steps"
     elif b.evaluations is not None:
         total, unit = b.evaluations, "evals"
     elif b.generations is not None:
         total, unit = b.generations, "gens"
-    else:
-        total, unit = b.wall_seconds, "s"
+    else:  # the config guarantees one limit is set
+        total, unit = float(b.wall_seconds or 0.0), "s"
     bar = _Progress(progress, total, unit, cfg.name)
     t0 = time.perf_counter()
 
@@ -208,6 +248,7 @@ def run_experiment(
             or (b.evaluations is not None and n_evals >= b.evaluations)
             or (b.generations is not None and generation >= b.generations)
             or (b.wall_seconds is not None and wall() >= b.wall_seconds)
+            or failed_streak >= FAILED_GENERATIONS_LIMIT
         )
 
     keep_curves = cfg.output.keep_curves
@@ -279,13 +320,11 @@ def run_experiment(
             found = controllers.get(_body_key(parent))
             if found is None:
                 return None
-            inherit_controller = getattr(problem, "inherit_controller", None)
-            if inherit_controller is None:
-                from gesp_evo.encodings.controller2d import inherit_controller
-
             parent_space = problem.controller_space(problem.decode_body(parent))
             child_space = problem.controller_space(problem.decode_body(cand))
-            return [float(v) for v in inherit_controller(parent_space, found[1], child_space)]
+            start = problem.inherit_controller(parent_space, np.asarray(found[1], dtype=float),
+                                               child_space)
+            return [float(v) for v in start]
 
         def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
             return BodyTask(task, direction, cand, nested_data, stopper_data,
@@ -320,7 +359,7 @@ def run_experiment(
         return problem.to_json(cand)
 
     def on_generation(gen: Generation) -> None:
-        nonlocal used_steps, n_evals, best_fitness, generation
+        nonlocal used_steps, n_evals, best_fitness, generation, failed_streak
         rows, bests, refs = [], [], []
         gen_best: tuple[int, float] | None = None
         for i, (cand, ev) in enumerate(zip(gen.candidates, gen.evaluations, strict=True)):
@@ -349,15 +388,23 @@ def run_experiment(
         if cfg.reevaluate.each_generation and gen_best is not None:
             i = gen_best[0]
             cand = problem.from_json(rows[i]["genome"])
-            ev = problem.reevaluate(cand, REEVAL_SEED_BASE)
+            ev = _reevaluate(problem, cand, REEVAL_SEED_BASE, direction)
             reevals.append({"idx": i, "kind": "generation_best", "episode": 0,
                             "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
+        if gen.evaluations and all(ev.outcome == "failed" for ev in gen.evaluations):
+            failed_streak += 1
+            if failed_streak == FAILED_GENERATIONS_LIMIT:
+                errors = {ev.error for ev in gen.evaluations if ev.error}
+                log.warning("every evaluation failed in %d generations in a row; ending the run "
+                            "(first error: %s)", failed_streak, next(iter(sorted(errors)), None))
+        else:
+            failed_streak = 0
         checkpoint = None
         if (gen.index + 1) % cfg.output.checkpoint_every == 0:
             checkpoint = {
                 "learner": learner.state_dict(), "stopper": stopper.state_dict(),
                 "evaluations": n_evals, "steps": used_steps, "wall_seconds": wall(),
-                "best_fitness": best_fitness,
+                "best_fitness": best_fitness, "failed_streak": failed_streak,
             }
             if speculator is not None:
                 checkpoint["speculation"] = vars(speculator.stats).copy()
@@ -385,12 +432,15 @@ def run_experiment(
         if cfg.reevaluate.final_episodes and (bg := store.best_genome()) is not None:
             cand = problem.from_json(bg[1])
             for e in range(cfg.reevaluate.final_episodes):
-                ev = problem.reevaluate(cand, REEVAL_SEED_BASE + e)
+                ev = _reevaluate(problem, cand, REEVAL_SEED_BASE + e, direction)
                 final_rows.append({"kind": "final", "episode": e, "fitness": ev.fitness,
                                    "steps": ev.steps, "outcome": ev.outcome, "genome": bg[1]})
             store.write_generation(generation - 1, [], reevaluations=final_rows)
+        stop_reason = (f"every evaluation failed in {failed_streak} generations in a row"
+                       if failed_streak >= FAILED_GENERATIONS_LIMIT else None)
         store.set_meta(status="done", finished=time.time(), wall_seconds=wall(),
-                       generations=generation, evaluations=n_evals, steps=used_steps)
+                       generations=generation, evaluations=n_evals, steps=used_steps,
+                       stop_reason=stop_reason)
     except BaseException:
         store.set_meta(status="interrupted")
         raise
@@ -398,7 +448,7 @@ def run_experiment(
         bar.close()
         executor.close()
         store.close()
-    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall())
+    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall(), stop_reason)
 
 
 def _retrain(cfg: C.ExperimentConfig, task: dict[str, Any], store: Store, executor: Any,
