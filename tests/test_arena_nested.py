@@ -155,10 +155,10 @@ def test_every_decoded_body_builds_and_stands_still_at_rest_in_pybullet():
     env = ExploreArenaEnv(arena)
     worst = 0.0
     try:
-        p = env.bullet_client
         for g, r in zip(BODIES, DECODED, strict=True):
             env.set_robot(r)
             env.reset()
+            p = env.bullet_client  # the env may rebuild its server on a reset
             pos0, _ = p.getBasePositionAndOrientation(env._body)
             zero = np.zeros(r.n_wheels, dtype=np.float32)
             for _ in range(20):
