@@ -52,6 +52,10 @@ SMALL: dict[str, list[str]] = {
         "--set", "budget.generations=2", "--set", "learner.mu=2", "--set", "learner.lambda=2",
         "--set", "nested.budget.evaluations=4", "--set", "task.t_max=600",
         "--set", "reevaluate.final_episodes=0"],
+    "configs/nested/arena_obstacles_gesp_two_level.yaml": [
+        "--set", "budget.generations=1", "--set", "learner.mu=2", "--set", "learner.lambda=2",
+        "--set", "nested.budget.evaluations=4", "--set", "nested.learner.popsize=3",
+        "--set", "task.t_max=30", "--set", "reevaluate.final_episodes=0"],
     "configs/suites/nested_stoppers.yaml": [
         "--set", "budget.generations=1", "--set", "learner.mu=2", "--set", "learner.lambda=2",
         "--set", "nested.budget.evaluations=3", "--set", "task.t_max=300",

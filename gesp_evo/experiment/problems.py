@@ -62,6 +62,20 @@ class Problem:
         """One inner evaluation: ``body`` driven by the (normalised) controller ``x``."""
         raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
 
+    def inherit_controller(self, parent_space: Any, parent_x: np.ndarray, child_space: Any
+                           ) -> np.ndarray:
+        """A child body's first controller from its parent's best (``nested.init: inherit``):
+        by default the 2D bodies' rule, joints matched by their path from the root."""
+        from gesp_evo.encodings.controller2d import inherit_controller
+
+        return inherit_controller(parent_space, parent_x, child_space)
+
+    def body_type(self, body: Any) -> Any:
+        """The key of the controller archive (``nested.init: archive``): bodies of one type
+        have controllers of one shape."""
+        raise UserError(f"task.type={self.task.get('type')!r} has no body types for a "
+                        f"controller archive")
+
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
         """The no-stopping re-evaluation (``reeval_t_max`` steps, fixed start)."""
         return self.evaluate(candidate, None, seed, t_max=self.reeval_t_max, keep_curve=False)
