@@ -1,4 +1,4 @@
-"""The ``gesp-evo`` command line: run, compare, report, resume, replay, arena.
+"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena.
 
 User mistakes (bad config, missing file, bad override) print one line and exit with status 2.
 """
@@ -53,6 +53,39 @@ def cmd_report(args: argparse.Namespace) -> None:
     md = write_report(args.dirs, out, compare=args.compare)
     print(md.read_text())
     print(f"report: {md}")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UserError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
+
+
+def cmd_shadow(args: argparse.Namespace) -> None:
+    import yaml
+
+    from gesp_evo.analysis.shadow import analyse, markdown, plot
+
+    rules = [r.strip() for r in args.rule.split(",") if r.strip()]
+    if not rules or any(r not in ("paper", "simple") for r in rules):
+        raise UserError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
+    stoppers = []
+    for text in args.stopper or []:
+        cfg = yaml.safe_load(text)
+        if not isinstance(cfg, dict):
+            raise UserError(f"--stopper expects a mapping such as '{{type: progress_rate, "
+                            f"rate: 0.04}}', got {text!r}")
+        stoppers.append(cfg)
+    rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
+    out = Path(args.out) if args.out else Path(args.dirs[0]) / "shadow"
+    out.mkdir(parents=True, exist_ok=True)
+    text = markdown(rows)
+    (out / "shadow.md").write_text("# Shadow replay\n\n" + text)
+    plot(rows, out / "shadow.png")
+    print(text)
+    print(f"table: {out / 'shadow.md'}")
+    print(f"plot:  {out / 'shadow.png'}")
 
 
 def cmd_resume(args: argparse.Namespace) -> None:
@@ -112,6 +145,16 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out")
     rep.add_argument("--compare", default="stopper")
     rep.set_defaults(func=cmd_report)
+
+    sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves")
+    sh.add_argument("dirs", nargs="+", help="shadow run directories (output.shadow: true)")
+    sh.add_argument("--tgrace", default="0,0.05,0.2,0.5,1.0",
+                    help="GESP t_grace values as fractions of t_max (1.0 = Standard)")
+    sh.add_argument("--rule", default="paper,simple", help="GESP rules to replay")
+    sh.add_argument("--stopper", action="append", metavar="YAML",
+                    help="also replay this stopper config, e.g. '{type: progress_rate, rate: 0.04}'")
+    sh.add_argument("--out", help="output directory (default FIRST_DIR/shadow)")
+    sh.set_defaults(func=cmd_shadow)
 
     res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint")
     res.add_argument("dir")

@@ -234,6 +234,9 @@ class ExecutorConfig(Strict):
 class OutputConfig(Strict):
     keep_curves: bool = False
     checkpoint_every: int = Field(default=1, gt=0)
+    #: a shadow run never stops (whatever ``stopper`` says) and keeps every evaluation's whole
+    #: curve losslessly, so ``gesp-evo shadow`` can replay any stopper on it offline
+    shadow: bool = False
 
 
 class ReevaluationConfig(Strict):
@@ -328,6 +331,9 @@ class ExperimentConfig(Strict):
     def _nested_fits(self) -> ExperimentConfig:
         if self.nested is None:
             return self
+        if self.output.shadow:
+            raise ValueError("output.shadow: shadow runs replay flat evaluations; a nested run's "
+                             "inner curves are not kept whole")
         if self.task.type not in NESTED_TASKS:
             raise ValueError(f"nested: task.type={self.task.type!r} has no body to evolve "
                              f"(nested runs: {', '.join(NESTED_TASKS)})")

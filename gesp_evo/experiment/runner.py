@@ -142,12 +142,16 @@ def run_experiment(
                                 problem.genome_factory)
         stopper = custom if custom is not None else build_stopper(cfg.stopper, problem.t_max,
                                                                   direction)
+        if cfg.output.shadow:  # never stop; the configured stopper is replayed offline
+            stopper = NeverStop(direction)
     else:
         learner = build_learner(cfg.learner, None, rng, direction, problem.genome_factory)
         stopper = (NeverStop(direction) if nested.body_stopper is None else
                    build_stopper(nested.body_stopper, int(nested.budget.evaluations or 0),
                                  direction))
     label = run_label(cfg) if custom is None else custom.name
+    if cfg.output.shadow:
+        label = "standard"  # what it ran: every evaluation to the end
 
     # the executor first: a missing extra or a bad address must fail before anything is written
     executor = make_executor(cfg.executor.type, cfg.executor.workers, cfg.executor.address)
@@ -178,7 +182,7 @@ def run_experiment(
                 "labels": labels or {"stopper": label}, "stopper_label": label,
                 "name": cfg.name, "seed": cfg.seed, "t_max": problem.t_max,
                 "budget_steps": cfg.budget.steps, "direction": direction,
-                "nested": nested is not None,
+                "nested": nested is not None, "shadow": cfg.output.shadow,
             })
     except BaseException:
         executor.close()
@@ -210,7 +214,7 @@ def run_experiment(
     keep_curves = cfg.output.keep_curves
     sync: int | None
     if nested is None:
-        need_curves = bool(gesps(stopper)) or keep_curves
+        need_curves = bool(gesps(stopper)) or keep_curves or cfg.output.shadow
 
         def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> Any:
             return EvalTask(task, direction, cand, frozen, eval_seed(cfg.seed, g, i),
@@ -318,7 +322,8 @@ def run_experiment(
                 "best_fitness": best_fitness,
             }
         store.write_generation(gen.index, rows, bests, refs, reevals, checkpoint,
-                               keep_curves=keep_curves or nested is not None)
+                               keep_curves=keep_curves or nested is not None,
+                               full_curves=cfg.output.shadow)
         stopped = sum(ev.outcome == "stopped" for ev in gen.evaluations)
         generation = gen.index + 1
         done_amount = {"steps": used_steps, "evals": n_evals, "gens": generation}.get(unit, wall())

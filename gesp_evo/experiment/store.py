@@ -14,6 +14,8 @@ Tables:
     inner_evaluations  nested runs: every inner evaluation, linked to its body
     staged_bodies   nested runs: bodies finished in a generation not yet written (resume input)
     retrain         nested runs: the two-phase retraining of the best bodies
+    full_curves     shadow runs: every evaluation's whole curve, float64, zlib-compressed (the
+                    exact values a stopper would have seen, for ``gesp-evo shadow``)
 
 Each generation is written in one transaction, so a crash leaves the file at a generation
 boundary, which is where ``resume`` continues from.
@@ -24,6 +26,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import time
+import zlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -77,6 +80,9 @@ CREATE TABLE IF NOT EXISTS staged_bodies (
     generation INTEGER NOT NULL, idx INTEGER NOT NULL, data TEXT NOT NULL,
     PRIMARY KEY (generation, idx)
 );
+CREATE TABLE IF NOT EXISTS full_curves (
+    evaluation_id INTEGER PRIMARY KEY, curve BLOB NOT NULL
+);
 CREATE TABLE IF NOT EXISTS retrain (
     rank INTEGER PRIMARY KEY, evaluation_id INTEGER NOT NULL, first_fitness REAL NOT NULL,
     fitness REAL NOT NULL, steps INTEGER NOT NULL, inner_evaluations INTEGER NOT NULL,
@@ -99,6 +105,10 @@ def _blob(curve: Any) -> bytes | None:
 def unblob(blob: bytes | None) -> np.ndarray | None:
     """Decode a curve blob (float32)."""
     return None if blob is None else np.frombuffer(blob, dtype=np.float32)
+
+
+def _zblob(curve: Any) -> bytes:
+    return zlib.compress(np.asarray(curve, dtype=np.float64).tobytes(), 6)
 
 
 class Store:
@@ -176,10 +186,11 @@ class Store:
         reevaluations: Iterable[dict[str, Any]] = (),
         checkpoint: dict[str, Any] | None = None,
         keep_curves: bool = False,
+        full_curves: bool = False,
     ) -> None:
         """Write a generation atomically. ``rows`` carry an ``evaluation`` record, ``cum_steps``,
         ``idx`` and an optional ``genome`` (JSON-safe) to keep; ``best``/``references`` refer to
-        rows by ``idx``."""
+        rows by ``idx``. ``full_curves`` (shadow runs) also keeps each curve losslessly."""
         with self.conn:
             ids: dict[int, int] = {}
             gids: dict[int, int] = {}
@@ -197,6 +208,9 @@ class Store:
                     ),
                 )
                 ids[row["idx"]] = int(cur.lastrowid)
+                if full_curves and ev.curve is not None:
+                    self.conn.execute("INSERT INTO full_curves (evaluation_id, curve) VALUES (?, ?)",
+                                      (ids[row["idx"]], _zblob(ev.curve)))
                 if gid is not None:
                     gids[row["idx"]] = gid
             for row in rows:
@@ -267,6 +281,15 @@ class Store:
     def curves(self) -> list[np.ndarray | None]:
         return [unblob(b) for (b,) in self.conn.execute("SELECT curve FROM evaluations ORDER BY id")]
 
+    def full_curves(self) -> list[np.ndarray | None]:
+        """A shadow run's lossless curves, one per evaluation in order (None where none was
+        kept)."""
+        rows = self.conn.execute(
+            "SELECT c.curve FROM evaluations e LEFT JOIN full_curves c ON c.evaluation_id = e.id"
+            " ORDER BY e.id").fetchall()
+        return [None if b is None else np.frombuffer(zlib.decompress(b), dtype=np.float64)
+                for (b,) in rows]
+
     def best_genome(self) -> tuple[float, Any] | None:
         row = self.conn.execute(
             "SELECT b.fitness, g.data FROM best b JOIN genomes g ON g.id = b.genome_id"
@@ -309,6 +332,8 @@ class Store:
             self.conn.execute("DELETE FROM retrain")
             self.conn.execute("DELETE FROM staged_bodies WHERE generation > ?", (generation + 1,))
             self.conn.execute("DELETE FROM inner_evaluations WHERE body_id NOT IN"
+                              " (SELECT id FROM evaluations)")
+            self.conn.execute("DELETE FROM full_curves WHERE evaluation_id NOT IN"
                               " (SELECT id FROM evaluations)")
             self.conn.execute(
                 "DELETE FROM genomes WHERE id NOT IN (SELECT genome_id FROM evaluations WHERE"
