@@ -41,8 +41,9 @@ def cmd_compare(args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
               progress=not args.quiet)
-    md = write_report([out], out / "report", compare=args.compare)
+    md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
     print(f"report: {md}")
+    print(f"page:   {md.with_suffix('.html')}")
     print(f"plot:   {md.parent / 'attainment.png'}")
 
 
@@ -50,9 +51,10 @@ def cmd_report(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
 
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "report"
-    md = write_report(args.dirs, out, compare=args.compare)
+    md = write_report(args.dirs, out, compare=args.compare, gif_frames=args.gif_frames)
     print(md.read_text())
     print(f"report: {md}")
+    print(f"page:   {md.with_suffix('.html')}")
 
 
 def _floats(text: str) -> list[float]:
@@ -138,12 +140,16 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")
+    c.add_argument("--gif-frames", type=int, default=600,
+                   help="simulated frames in each best creature's GIF")
     c.set_defaults(func=cmd_compare)
 
-    rep = sub.add_parser("report", help="plots and tables from finished runs")
+    rep = sub.add_parser("report", help="HTML page, Markdown, plots and tables from finished runs")
     rep.add_argument("dirs", nargs="+")
     rep.add_argument("--out")
     rep.add_argument("--compare", default="stopper")
+    rep.add_argument("--gif-frames", type=int, default=600,
+                     help="simulated frames in each best creature's GIF")
     rep.set_defaults(func=cmd_report)
 
     sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves")

@@ -5,6 +5,11 @@ and *variants* (the compared label, ``stopper`` by default: one line each). Comp
 simulated steps; every panel is cut at the smallest budget its runs all reached, so no variant is
 credited with steps another did not get. Statistics: two-sided Mann-Whitney U (scipy), pointwise
 along the curve as in the paper (alpha 0.01, no family-wise correction), and on the final values.
+
+``write_report`` writes ``report.md`` and, from it, ``report.html``: one page with every image
+embedded (attainment against simulated steps and against evaluation wall seconds with a
+significance strip, box plots of the final values, each arm's best solution, nested panels) and
+each arm's config. Everything is rebuilt from the run stores alone.
 """
 
 from __future__ import annotations
@@ -36,6 +41,11 @@ class VariantSummary:
     ratio_per_seed: float
     p_train: float
     p_reeval: float
+    #: simulated steps per evaluation over the baseline's
+    steps_ratio: float = math.nan
+    #: share of the budget after which this variant's median best reached the baseline's final
+    #: median best (NaN: never); 1 - reach is the compute saved for the baseline's result
+    reach: float = math.nan
 
 
 def mann_whitney(a: list[float], b: list[float]) -> float:
@@ -56,6 +66,13 @@ def median_iqr(values: list[float], fmt: str = ".4g") -> str:
         return "n/a"
     q1, med, q3 = np.percentile(v, [25, 50, 75])
     return f"{med:{fmt}} [{q1:{fmt}}, {q3:{fmt}}]"
+
+
+def pointwise_pvalues(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Two-sided Mann-Whitney p-value at every column of two (runs x points) matrices."""
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"different grids: {a.shape[1]} and {b.shape[1]} points")
+    return np.array([mann_whitney(list(a[:, j]), list(b[:, j])) for j in range(a.shape[1])])
 
 
 def _p(p: float) -> str:
@@ -114,6 +131,12 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
     base_evals = {r.seed: r.evaluations_within(budget) for r in base_runs}
     base_train = [r.final_best(budget) for r in base_runs]
     base_re = [_reeval_score(r, budget) for r in base_runs]
+    grid = np.linspace(0, budget, GRID_POINTS)
+    sign = base_runs[0].sign
+    target = float(np.nanmedian(base_train)) if np.isfinite(base_train).any() else math.nan
+    base_spe = sum(int(r.steps[:max(e, 1)].sum()) for r, e in
+                   zip(base_runs, base_evals.values(), strict=True)) / max(sum(
+                       max(e, 1) for e in base_evals.values()), 1)
     out = []
     for name, rs in variants.items():
         evals = [r.evaluations_within(budget) for r in rs]
@@ -126,6 +149,10 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
         total_base = sum(base_evals.values())
         train = [r.final_best(budget) for r in rs]
         re = [_reeval_score(r, budget) for r in rs]
+        med = _median_curve([r.best_at(grid) for r in rs])
+        hit = np.nonzero(np.isfinite(med) & (sign * med >= sign * target))[0]
+        reach = float(grid[hit[0]] / budget) if len(hit) and budget > 0 else math.nan
+        spe = steps / max(sum(n_used), 1)
         out.append(VariantSummary(
             variant=name, runs=len(rs), evaluations=evals,
             stopped_share=stopped / max(sum(n_used), 1), steps_per_eval=steps / max(sum(n_used), 1),
@@ -134,8 +161,19 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
             ratio_per_seed=float(np.median(per_seed)) if per_seed else math.nan,
             p_train=mann_whitney(train, base_train) if name != base else math.nan,
             p_reeval=mann_whitney(re, base_re) if name != base else math.nan,
+            steps_ratio=spe / base_spe if base_spe else math.nan, reach=reach,
         ))
     return float(budget), out
+
+
+def _median_curve(curves: list[np.ndarray]) -> np.ndarray:
+    """Median over runs, defined where every run has a value (NaN elsewhere)."""
+    m = np.array(curves, dtype=float)
+    out = np.full(m.shape[1], np.nan)
+    ok = np.isfinite(m).all(axis=0)
+    if ok.any():
+        out[ok] = np.median(m[:, ok], axis=0)
+    return out
 
 
 def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: str) -> str:
@@ -146,15 +184,19 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
         f"`*` marks p < {ALPHA} (two-sided Mann-Whitney vs the baseline).",
         "",
         "| variant | runs | evaluations (median) | ratio vs baseline (total / per-seed median) "
-        "| steps per evaluation | stopped | best eligible f (median [IQR]) | p | "
+        "| steps per evaluation (vs baseline) | stopped | budget share to reach the baseline's "
+        "final median (compute saved) | best eligible f (median [IQR]) | p | "
         "re-evaluated f (median [IQR]) | p |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        reach = ("never" if not math.isfinite(r.reach)
+                 else f"{r.reach:.2f} ({100 * (1 - r.reach):.0f} % saved)")
         lines.append(
             f"| {r.variant} | {r.runs} | {np.median(r.evaluations):.0f} | "
-            f"{r.ratio_total:.2f} / {r.ratio_per_seed:.2f} | {r.steps_per_eval:.0f} | "
-            f"{100 * r.stopped_share:.0f} % | {median_iqr(r.final_train)} | {_p(r.p_train)} | "
+            f"{r.ratio_total:.2f} / {r.ratio_per_seed:.2f} | {r.steps_per_eval:.0f} "
+            f"({r.steps_ratio:.2f}) | {100 * r.stopped_share:.0f} % | {reach} | "
+            f"{median_iqr(r.final_train)} | {_p(r.p_train)} | "
             f"{median_iqr(r.reeval)} | {_p(r.p_reeval)} |"
         )
     return "\n".join(lines) + "\n"
@@ -166,89 +208,211 @@ def _steps_label(x: float, _pos: int) -> str:
     return f"{x / 1e3:g}k" if abs(x) >= 1e3 else f"{x:g}"
 
 
-def _attainment(ax, variants: dict[str, list[RunData]], budget: float, curve: str,
-                ylabel: str) -> None:
-    """Median and IQR band of ``curve`` ("best_at" or "reeval_best_at") against steps, with
-    ticks where a variant differs from the baseline (pointwise p < alpha)."""
+def _curve_matrix(rs: list[RunData], grid: np.ndarray, kind: str) -> np.ndarray:
+    fn = {"steps": RunData.best_at, "wall": RunData.best_at_wall,
+          "reeval": RunData.reeval_best_at}[kind]
+    return np.array([fn(r, grid) for r in rs], dtype=float)
+
+
+def _attainment(ax, strip, variants: dict[str, list[RunData]], grid: np.ndarray, kind: str,
+                xlabel: str, ylabel: str) -> None:
+    """Median and IQR band of each variant's attainment on ``grid`` (a point is drawn once
+    every run of the variant has a value there: a median over the runs that happen to have
+    started would jump down as the others arrive), and below it a strip with one row per
+    variant, filled where it differs from the baseline (pointwise p < alpha)."""
     from matplotlib.ticker import FuncFormatter
 
-    grid = np.linspace(0, budget, GRID_POINTS)
     base = _baseline(variants)
-    base_m = np.array([getattr(r, curve)(grid) for r in variants[base]])
+    base_m = _curve_matrix(variants[base], grid, kind)
+    others = [n for n in variants if n != base]
     for k, (name, rs) in enumerate(variants.items()):
-        m = np.array([getattr(r, curve)(grid) for r in rs])
-        # a point is drawn once every run of the variant has a value there: a median over the
-        # runs that happen to have started would jump down as the others arrive
-        med = np.median(m, axis=0)
-        q1, q3 = np.percentile(m, [25, 75], axis=0)
+        m = _curve_matrix(rs, grid, kind)
+        ok = np.isfinite(m).all(axis=0)
+        med = np.full(len(grid), np.nan)
+        q1, q3 = med.copy(), med.copy()
+        if ok.any():
+            med[ok] = np.median(m[:, ok], axis=0)
+            q1[ok], q3[ok] = np.percentile(m[:, ok], [25, 75], axis=0)
         color = f"C{k}"
         ax.plot(grid, med, color=color, label=f"{name} (n={len(rs)})")
         ax.fill_between(grid, q1, q3, color=color, alpha=0.2, linewidth=0)
         if name != base:
-            sig = np.array([mann_whitney(list(m[:, j]), list(base_m[:, j])) < ALPHA
-                            for j in range(len(grid))])
-            if sig.any():
-                ax.scatter(grid[sig], np.zeros(sig.sum()), marker="|", color=color,
-                           transform=ax.get_xaxis_transform(), s=30, clip_on=False)
-    ax.xaxis.set_major_formatter(FuncFormatter(_steps_label))
-    ax.set_xlabel("simulated steps")
+            row = others.index(name)
+            sig = pointwise_pvalues(m, base_m) < ALPHA
+            strip.fill_between(grid, row + 0.1, row + 0.9, where=sig, color=color, step="mid",
+                               linewidth=0)
+    fmt = FuncFormatter(_steps_label) if kind != "wall" else FuncFormatter(lambda x, _p: f"{x:g}")
+    for a in (ax, strip):
+        a.xaxis.set_major_formatter(fmt)
+        a.set_xlim(grid[0], grid[-1])
+    ax.tick_params(labelbottom=False)
     ax.set_ylabel(ylabel)
     ax.legend(loc="lower right", fontsize="small")
     ax.grid(alpha=0.3)
+    strip.set_ylim(0, max(len(others), 1))
+    strip.set_yticks([i + 0.5 for i in range(len(others))])
+    strip.set_yticklabels(others, fontsize="x-small")
+    strip.invert_yaxis()
+    strip.set_xlabel(xlabel)
+    strip.grid(axis="x", alpha=0.3)
 
 
 def plot_panels(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
                 path: Path) -> None:
-    """One column per panel. Top row: best eligible training objective against simulated
-    steps. Bottom row (when the runs re-evaluated each generation's best without stopping):
-    the best re-evaluated objective, the fair comparison when a stopper changes what the
-    training objective means (the wall of death caps it)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """One column per panel. Rows: best eligible training objective against simulated steps;
+    the same against evaluation wall seconds (what the compute cost in time on this machine);
+    and, when the runs re-evaluated each generation's best without stopping, the best
+    re-evaluated objective against steps (the fair comparison when a stopper changes what the
+    training objective means: the wall of death caps it). Under each plot a significance strip:
+    where a variant differs from the baseline, pointwise two-sided Mann-Whitney p < 0.01."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     n = len(panels)
     with_reeval = any(r.reeval_generation for v in panels.values() for rs in v.values() for r in rs)
-    rows = 2 if with_reeval else 1
-    fig, axes = plt.subplots(rows, n, figsize=(5.5 * n, 4.0 * rows), squeeze=False)
+    kinds = [("steps", "simulated steps", "best eligible objective", "training"),
+             ("wall", "evaluation wall seconds (summed)", "best eligible objective",
+              "training, against time")]
+    if with_reeval:
+        kinds.append(("reeval", "simulated steps", "best re-evaluated objective",
+                      "re-evaluated without stopping"))
+    strip_h = 0.3 + 0.22 * max(max(len(v) for v in panels.values()) - 1, 1)
+    block_h = 3.6 + strip_h
+    height = block_h * len(kinds) + 0.9 * len(kinds) + 0.6
+    fig = Figure(figsize=(5.8 * n, height))
+    FigureCanvasAgg(fig)
+    outer = fig.add_gridspec(len(kinds), n, hspace=0.9 / block_h * 1.6, wspace=0.28,
+                             top=1 - 0.75 / height, bottom=0.55 / height, left=0.07, right=0.98)
     for col, (panel, variants) in enumerate(panels.items()):
-        _attainment(axes[0, col], variants, budgets[panel], "best_at", "best eligible objective")
-        axes[0, col].set_title(f"{panel}: training")
-        if with_reeval:
-            _attainment(axes[1, col], variants, budgets[panel], "reeval_best_at",
-                        "best re-evaluated objective")
-            axes[1, col].set_title(f"{panel}: re-evaluated without stopping")
-    fig.suptitle("Attainment: median and IQR over seeds; ticks on the x axis: p < 0.01 vs baseline")
+        budget = budgets[panel]
+        wall_end = min(float(r.cum_wall[-1]) if len(r.cum_wall) else 0.0
+                       for rs in variants.values() for r in rs)
+        for k, (kind, xlabel, ylabel, what) in enumerate(kinds):
+            inner = outer[k, col].subgridspec(2, 1, height_ratios=[3.6, strip_h], hspace=0.06)
+            ax = fig.add_subplot(inner[0])
+            strip = fig.add_subplot(inner[1], sharex=ax)
+            end = wall_end if kind == "wall" else budget
+            grid = np.linspace(0, max(end, 1e-9), GRID_POINTS)
+            _attainment(ax, strip, variants, grid, kind, xlabel, ylabel)
+            ax.set_title(f"{panel}: {what}", fontsize=10)
+    fig.suptitle("Attainment: median and IQR over seeds; strips: p < 0.01 vs the baseline "
+                 "(two-sided Mann-Whitney, pointwise)", fontsize=10)
+    fig.savefig(path, dpi=100)
+
+
+def plot_boxes(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
+               path: Path) -> None:
+    """Box plots of the final best eligible value per variant, one axis per panel (the
+    paper's t_grace figure when the compared label is t_grace): every seed shown as a dot, the
+    mean as a red dashed line."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(panels)
+    fig = Figure(figsize=(max(4.2, 0.9 * max(len(v) for v in panels.values()) + 1.5) * n, 3.8))
+    FigureCanvasAgg(fig)
+    for col, (panel, variants) in enumerate(panels.items()):
+        ax = fig.add_subplot(1, n, col + 1)
+        names = list(variants)
+        data = [[v for v in (r.final_best(budgets[panel]) for r in variants[k]) if np.isfinite(v)]
+                for k in names]
+        ax.boxplot([d if d else [np.nan] for d in data], showmeans=True, meanline=True,
+                   meanprops={"color": "red", "linestyle": "--"},
+                   medianprops={"color": "black"})
+        rng = np.random.Generator(np.random.PCG64(0))  # jitter only; fixed for identical files
+        for k, d in enumerate(data):
+            ax.scatter(k + 1 + rng.uniform(-0.12, 0.12, len(d)), d, s=10, color=f"C{k}",
+                       zorder=3)
+        ax.set_xticks(range(1, len(names) + 1))
+        ax.set_xticklabels(names, rotation=20, fontsize="small")
+        ax.set_title(f"{panel}\nat {budgets[panel]:,.0f} steps", fontsize=9)
+        ax.set_ylabel("final best eligible objective")
+        ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    fig.savefig(path, dpi=100)
 
 
-def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "stopper") -> Path:
-    """Read every run under ``paths`` and write ``report.md`` and ``attainment.png`` to
-    ``out_dir``; returns the Markdown file's path."""
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in text).strip("_") or "all"
+
+
+def _config_parts(panels: dict[str, dict[str, list[RunData]]]) -> list[str]:
+    """Each arm's config (its first seed's, as written; seed and name are per run)."""
+    import yaml
+
+    parts = ["## Configs", ""]
+    for panel, variants in panels.items():
+        for name, rs in variants.items():
+            r = min(rs, key=lambda x: x.seed)
+            cfg = {k: v for k, v in r.config.items() if k not in ("seed", "name")}
+            seeds = ", ".join(str(x.seed) for x in sorted(rs, key=lambda x: x.seed))
+            parts += [f"``` {panel} / {name} (seeds {seeds})",
+                      yaml.safe_dump(cfg, sort_keys=False).rstrip(), "```", ""]
+    return parts
+
+
+def _arm_parts(panels: dict[str, dict[str, list[RunData]]], out: Path,
+               gif_frames: int) -> list[str]:
+    """The best solution of each arm of the flat panels (nested panels draw theirs)."""
+    from gesp_evo.analysis.arms import best_picture
+    from gesp_evo.analysis.nested import is_nested
+
+    parts: list[str] = []
+    for panel, variants in panels.items():
+        if all(is_nested(r) for rs in variants.values() for r in rs):
+            continue
+        cells = []
+        for name, rs in variants.items():
+            pic = best_picture(rs, out / f"best_{_slug(panel)}__{_slug(name)}", frames=gif_frames)
+            if pic is not None:
+                cells.append(f"{name}: ![best of {name}]({pic.name})")
+        if cells:
+            parts += [f"### {panel}: the best solution of each arm (no stopping)", ""]
+            for c in cells:
+                parts += [c, ""]
+    if parts:
+        parts = ["## Best solutions", ""] + parts
+    return parts
+
+
+def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "stopper", *,
+                 gif_frames: int = 600, html: bool = True) -> Path:
+    """Read every run under ``paths`` and write ``report.md`` (and ``report.html`` with every
+    image embedded), ``attainment.png``, ``final_boxplots.png`` and the arms' pictures to
+    ``out_dir``; returns the Markdown file's path. ``gif_frames``: simulated frames of each
+    2D creature's GIF."""
     runs = load_runs(paths)
     panels = group_runs(runs, compare)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     budgets: dict[str, float] = {}
-    parts = ["# gesp-evo report", "",
-             f"{len(runs)} runs from {', '.join(map(str, paths))}.", "",
-             "![attainment](attainment.png)", ""]
+    tables = []
     for panel, variants in panels.items():
         budget, rows = summarize_panel(variants)
         budgets[panel] = budget
-        parts.append(markdown_table(panel, budget, rows, _baseline(variants)))
+        tables.append(markdown_table(panel, budget, rows, _baseline(variants)))
     plot_panels(panels, budgets, out / "attainment.png")
-    parts += _nested_parts(panels, budgets, out)
+    plot_boxes(panels, budgets, out / "final_boxplots.png")
+    parts = ["# gesp-evo report", "",
+             f"{len(runs)} runs from {', '.join(map(str, paths))}, compared by `{compare}`.", "",
+             "## Attainment", "",
+             "![attainment](attainment.png)", "",
+             "## Results at equal compute", "", *tables,
+             "## Final best per variant", "", "![final best](final_boxplots.png)", ""]
+    parts += _arm_parts(panels, out, gif_frames)
+    parts += _nested_parts(panels, budgets, out, gif_frames)
+    parts += _config_parts(panels)
     md = out / "report.md"
     md.write_text("\n".join(parts))
+    if html:
+        from gesp_evo.analysis.html import write_html
+
+        write_html(md)
     return md
 
 
 def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
-                  out: Path) -> list[str]:
+                  out: Path, gif_frames: int = 600) -> list[str]:
     """For panels of nested runs: compute per body, a fan of learning curves per variant and
     a GIF of each variant's best body."""
     from gesp_evo.analysis.nested import best_body_gif, is_nested, nested_table, plot_learning_fans
@@ -263,7 +427,7 @@ def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str
         plot_learning_fans(variants, fan)
         parts += [f"![learning curves]({fan.name})", ""]
         for label, runs in variants.items():
-            gif = best_body_gif(runs, out / f"best_{slug}_{label}.gif")
+            gif = best_body_gif(runs, out / f"best_{slug}_{label}.gif", frames=gif_frames)
             if gif is not None:
                 parts += [f"Best body, {label}: ![best body]({gif.name})", ""]
     return parts

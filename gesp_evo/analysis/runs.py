@@ -36,6 +36,11 @@ class RunData:
     reeval_final: list[float] = field(default_factory=list)
     reeval_generation: list[tuple[int, float]] = field(default_factory=list)
     generation: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    #: wall seconds of the evaluations so far, after each evaluation (rollout time summed: the
+    #: compute, not the elapsed time of a parallel run)
+    cum_wall: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: the run's config as written (before validation), for the report
+    config: dict[str, Any] = field(default_factory=dict)
 
     @property
     def sign(self) -> float:
@@ -57,6 +62,19 @@ class RunData:
         ok = idx >= 0
         out[ok] = best[idx[ok]]
         return out
+
+    def best_at_wall(self, seconds_grid: np.ndarray) -> np.ndarray:
+        """Best eligible fitness once ``seconds_grid[k]`` evaluation wall seconds were spent."""
+        best = self.best_so_far()
+        idx = np.searchsorted(self.cum_wall, seconds_grid, side="right") - 1
+        out = np.full(len(seconds_grid), np.nan)
+        ok = idx >= 0
+        out[ok] = best[idx[ok]]
+        return out
+
+    @property
+    def task_type(self) -> str:
+        return str((self.config.get("task") or {}).get("type", "?"))
 
     def reeval_best_at(self, steps_grid: np.ndarray) -> np.ndarray:
         """Best no-stopping re-evaluation of a generation's best, once ``steps_grid[k]`` training
@@ -118,7 +136,8 @@ def load_run(path: Path) -> RunData:
         status=meta.get("status", "?"), cum_steps=cols["cum_steps"], fitness=cols["fitness"],
         steps=cols["steps"], eligible=cols["eligible"].astype(bool), outcome=cols["outcome"],
         reeval_final=[f for f in finals if math.isfinite(f)], reeval_generation=gens,
-        generation=cols["generation"],
+        generation=cols["generation"], cum_wall=np.cumsum(cols["wall_seconds"]),
+        config=dict(meta.get("raw_config") or {}),
     )
 
 

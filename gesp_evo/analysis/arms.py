@@ -1,0 +1,84 @@
+"""Pictures of each arm's best solution for the report, rebuilt from the stores alone.
+
+A reader trusts a number more after seeing what it measures: the best creature of an arm moving
+(2D worlds, flat or nested: an animated GIF of its no-stopping rollout), or the path the best
+arena controller drives over the arena with the cells it visits. Each picture comes from the
+best genome the store kept, re-simulated without any stopper.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gesp_evo.analysis.runs import RunData
+from gesp_evo.experiment.store import Store
+
+log = logging.getLogger(__name__)
+
+
+def best_run(runs: list[RunData]) -> RunData | None:
+    """The run whose best eligible fitness is the best of the arm (None if none has one)."""
+    def best(r: RunData) -> float:
+        ok = r.eligible & np.isfinite(r.fitness)
+        return float(r.sign * r.fitness[ok].max()) if ok.any() else -np.inf
+
+    candidates = [r for r in runs if np.isfinite(best(r))]
+    return max(candidates, key=best) if candidates else None
+
+
+def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
+    """The best controller of an arena run driven for the task's ``t_max`` steps without
+    stopping; its path and visited cells drawn over the arena."""
+    from gesp_evo.environments.arena.render import render_arena_png
+    from gesp_evo.experiment.problems import get_problem
+    from gesp_evo.experiment.runner import REEVAL_SEED_BASE
+
+    store = Store.open(run.path)
+    try:
+        meta = store.meta()
+        best = store.best_genome()
+    finally:
+        store.close()
+    if best is None:
+        return None
+    task: dict[str, Any] = meta["config"]["task"]
+    problem: Any = get_problem(task, meta.get("direction", "maximize"))
+    candidate = problem.from_json(best[1])
+    policy = problem._elman(candidate, **problem._shape)
+    env = problem.env
+    obs, info = env.reset(seed=REEVAL_SEED_BASE)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    points = [info["position"]]
+    for _ in range(problem.t_max):
+        obs, _r, terminated, truncated, info = env.step(policy(obs))
+        points.append(info["position"])
+        if terminated or truncated:
+            break
+    title = (f"{run.name}: best controller, f = {info['objective']:.3f} "
+             f"({len(points) - 1} steps, no stopping)")
+    return render_arena_png(task.get("arena", "obstacles"), path, np.asarray(points),
+                            visited=np.asarray(info["descriptor"]), title=title, dpi=90)
+
+
+def best_picture(runs: list[RunData], path_stem: Path, frames: int = 600) -> Path | None:
+    """The arm's picture: a GIF for a 2D world, a PNG for an arena, None for other tasks (or
+    when the runs hold no eligible best). A failure to draw is logged, never fatal: a report
+    without one picture beats no report."""
+    top = best_run(runs)
+    if top is None:
+        return None
+    try:
+        if top.task_type == "modular2d":
+            from gesp_evo.experiment.replay import replay
+
+            return replay(top.path, path_stem.with_suffix(".gif"), frames=frames)[0]
+        if top.task_type == "arena":
+            return arena_trajectory_png(top, path_stem.with_suffix(".png"))
+    except Exception as exc:  # noqa: BLE001 - see the docstring
+        log.warning("no picture of the best of %s: %s", top.path, exc)
+    return None
