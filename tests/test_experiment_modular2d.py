@@ -63,7 +63,7 @@ def test_quickstart_suite_reports_every_encoding(tmp_path):
     out = tmp_path / "qs"
     args = ["compare", str(ROOT / "configs" / "suites" / "quickstart.yaml"), "--out", str(out),
             "--jobs", "2", "--quiet", "--set", "budget.steps=2500", "--set",
-            "task.reeval_t_max=200", "--set", "learner.population=4"]
+            "task.reeval_t_max=200", "--set", "learner.population=4", "--gif-frames", "40"]
     assert main(args) == 0
     md = (out / "report" / "report.md").read_text()
     for enc in ("lsystem", "direct", "cppn"):
