@@ -208,3 +208,18 @@ def test_a_shadow_run_stores_lossless_compressed_curves(tmp_path):
     assert set(cols["outcome"]) <= {"completed", "terminated"}  # it never stopped
     assert raw_bytes < 8 * int(cols["steps"].sum())  # compressed
     assert not math.isnan(float(cols["fitness"].max()))
+
+
+def test_resume_drops_the_whole_curves_of_the_generations_it_reruns(tmp_path):
+    cfg, raw = load_experiment(WORLDS["gym"][0], {**WORLDS["gym"][1], "budget.steps": 3000,
+                                                  "output.shadow": True})
+    run_experiment(cfg, raw, tmp_path / "sh", progress=False)
+    store = Store.open(tmp_path / "sh")
+    try:
+        before = len(store.full_curves())
+        store.truncate_after(0)
+        n = len(store.evaluations()["fitness"])
+        (kept,) = store.conn.execute("SELECT COUNT(*) FROM full_curves").fetchone()
+    finally:
+        store.close()
+    assert 0 < n < before and kept == n

@@ -23,6 +23,7 @@ reads the step ``info`` (``no_movement``) cannot be replayed: the store keeps on
 from __future__ import annotations
 
 import json
+import logging
 import math
 from collections import defaultdict
 from collections.abc import Sequence
@@ -35,6 +36,8 @@ import numpy as np
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import FAILED, STOPPED, Stopper
+
+log = logging.getLogger(__name__)
 
 #: the t_grace fractions of the paper's t_grace experiments (of t_max; 1.0 = never stops)
 PAPER_TGRACE = (0.0, 0.05, 0.2, 0.5, 1.0)
@@ -262,7 +265,11 @@ def analyse(paths: Sequence[str | Path], fractions: Sequence[float] = PAPER_TGRA
         extra = list(stoppers)
         own = rs[0].stopper
         if own.get("type") not in ("never", "gesp") and own not in extra:
-            extra.append(own)
+            try:  # the run's own stopper when it can be replayed (not one that reads info)
+                build(own, rs[0].t_max, rs[0].direction)
+                extra.append(own)
+            except UserError as exc:
+                log.warning("%s: the run's own stopper is not replayed: %s", panel, exc)
         for cfg in extra:
             settings.append((json.dumps(cfg, sort_keys=True), None, None, cfg))
         for label, fr, rule, cfg in settings:
