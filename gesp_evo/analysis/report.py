@@ -134,9 +134,9 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
     grid = np.linspace(0, budget, GRID_POINTS)
     sign = base_runs[0].sign
     target = float(np.nanmedian(base_train)) if np.isfinite(base_train).any() else math.nan
-    base_spe = sum(int(r.steps[:max(e, 1)].sum()) for r, e in
-                   zip(base_runs, base_evals.values(), strict=True)) / max(sum(
-                       max(e, 1) for e in base_evals.values()), 1)
+    base_used = [max(r.evaluations_within(budget), 1) for r in base_runs]
+    base_spe = (sum(int(r.steps[:n].sum()) for r, n in zip(base_runs, base_used, strict=True))
+                / max(sum(base_used), 1))
     out = []
     for name, rs in variants.items():
         evals = [r.evaluations_within(budget) for r in rs]
