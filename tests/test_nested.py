@@ -260,6 +260,9 @@ def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
     assert "bodies / M frames" in md and "learning curves" in md and "phase 1 -> phase 2" in md
     assert list((tmp_path / "rep").glob("learning_curves_*.png"))
     assert list((tmp_path / "rep").glob("best_*.gif"))
+    page = (tmp_path / "rep" / "report.html").read_text()  # the nested panels are on the page
+    assert '<img alt="learning curves" src="data:image/png;base64,' in page
+    assert '<img alt="best body" src="data:image/gif;base64,' in page
 
 
 def test_inheritance_maps_joints_by_their_path_from_the_root():
