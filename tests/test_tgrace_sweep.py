@@ -43,7 +43,8 @@ def test_the_sweep_report_has_a_box_plot_per_task_and_gesp_never_stops_cartpole(
     assert "### pendulum" in md and "### cartpole" in md
     cart = md[md.index("### cartpole"):md.index("### pendulum")]
     rows = [x for x in cart.splitlines() if x.startswith("| t0") or x.startswith("| standard")]
-    assert len(rows) == 5
+    # the baseline first, then t_grace in increasing order (the box plots follow this order)
+    assert [r.split("|")[1].strip() for r in rows] == ["standard", "t0", "t0.05", "t0.2", "t0.5"]
     # CartPole's reward is +1 per step alive: a live pole is never behind the reference
     assert all("| 0 % |" in r for r in rows), rows
     pend = md[md.index("### pendulum"):]

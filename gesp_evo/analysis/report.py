@@ -15,6 +15,7 @@ each arm's config. Everything is rebuilt from the run stores alone.
 from __future__ import annotations
 
 import math
+import re
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -92,8 +93,15 @@ def group_runs(runs: list[RunData], compare: str = "stopper") -> dict[str, dict[
     ordered = {}
     for p, v in panels.items():
         base = _baseline(v)
-        ordered[p] = {base: v[base], **{k: rs for k, rs in v.items() if k != base}}
+        rest = sorted((k for k in v if k != base), key=_natural)
+        ordered[p] = {base: v[base], **{k: v[k] for k in rest}}
     return ordered
+
+
+def _natural(label: str) -> list[tuple[int, float | str]]:
+    """Sort key that orders ``t0 < t0.05 < t0.2 < t0.5`` (numbers by value, not as text)."""
+    parts = re.split(r"(\d+(?:\.\d+)?)", label)
+    return [(0, float(x)) if i % 2 else (1, x) for i, x in enumerate(parts) if x]
 
 
 def _baseline(variants: dict[str, list[RunData]]) -> str:
