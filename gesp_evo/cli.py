@@ -1,4 +1,4 @@
-"""The ``gesp-evo`` command line: run, compare, report, resume, replay, arena.
+"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena.
 
 User mistakes (bad config, missing file, bad override) print one line and exit with status 2.
 """
@@ -60,8 +60,9 @@ def cmd_compare(args: argparse.Namespace) -> None:
     out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
               progress=not args.quiet)
-    md = write_report([out], out / "report", compare=args.compare)
+    md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
     print(f"report: {md}")
+    print(f"page:   {md.with_suffix('.html')}")
     print(f"plot:   {md.parent / 'attainment.png'}")
 
 
@@ -69,9 +70,43 @@ def cmd_report(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
 
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "report"
-    md = write_report(args.dirs, out, compare=args.compare)
+    md = write_report(args.dirs, out, compare=args.compare, gif_frames=args.gif_frames)
     print(md.read_text())
     print(f"report: {md}")
+    print(f"page:   {md.with_suffix('.html')}")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise UserError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
+
+
+def cmd_shadow(args: argparse.Namespace) -> None:
+    import yaml
+
+    from gesp_evo.analysis.shadow import analyse, markdown, plot
+
+    rules = [r.strip() for r in args.rule.split(",") if r.strip()]
+    if not rules or any(r not in ("paper", "simple") for r in rules):
+        raise UserError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
+    stoppers = []
+    for text in args.stopper or []:
+        cfg = yaml.safe_load(text)
+        if not isinstance(cfg, dict):
+            raise UserError(f"--stopper expects a mapping such as '{{type: progress_rate, "
+                            f"rate: 0.04}}', got {text!r}")
+        stoppers.append(cfg)
+    rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
+    out = Path(args.out) if args.out else Path(args.dirs[0]) / "shadow"
+    out.mkdir(parents=True, exist_ok=True)
+    text = markdown(rows)
+    (out / "shadow.md").write_text("# Shadow replay\n\n" + text)
+    plot(rows, out / "shadow.png")
+    print(text)
+    print(f"table: {out / 'shadow.md'}")
+    print(f"plot:  {out / 'shadow.png'}")
 
 
 def cmd_resume(args: argparse.Namespace) -> None:
@@ -131,13 +166,27 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")
+    c.add_argument("--gif-frames", type=int, default=600,
+                   help="simulated frames in each best creature's GIF")
     c.set_defaults(func=cmd_compare)
 
-    rep = sub.add_parser("report", help="plots and tables from finished runs")
+    rep = sub.add_parser("report", help="HTML page, Markdown, plots and tables from finished runs")
     rep.add_argument("dirs", nargs="+")
     rep.add_argument("--out")
     rep.add_argument("--compare", default="stopper")
+    rep.add_argument("--gif-frames", type=int, default=600,
+                     help="simulated frames in each best creature's GIF")
     rep.set_defaults(func=cmd_report)
+
+    sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves")
+    sh.add_argument("dirs", nargs="+", help="shadow run directories (output.shadow: true)")
+    sh.add_argument("--tgrace", default="0,0.05,0.2,0.5,1.0",
+                    help="GESP t_grace values as fractions of t_max (1.0 = Standard)")
+    sh.add_argument("--rule", default="paper,simple", help="GESP rules to replay")
+    sh.add_argument("--stopper", action="append", metavar="YAML",
+                    help="also replay this stopper config, e.g. '{type: progress_rate, rate: 0.04}'")
+    sh.add_argument("--out", help="output directory (default FIRST_DIR/shadow)")
+    sh.set_defaults(func=cmd_shadow)
 
     res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint "
                          "(from the start, in the same directory, when it had none)")
