@@ -17,7 +17,7 @@ Standard (alpha 0.01), and the wall seconds. The full-size default (5 seeds per 
 arenas) needs hours; ``--seeds 2 --steps 50000 --inner 30`` is a ~20-minute single-core run,
 too few seeds for any test to reach significance (say so when quoting it).
 
-    python benchmarks/arena_nested.py [--seeds 5] [--steps 150000] [--inner 40] [--jobs 1]
+    python benchmarks/nested_arena.py [--seeds 5] [--steps 150000] [--inner 40] [--jobs 1]
                                       [--arenas obstacles hard_race] [--out DIR]
 
 Finished runs are kept in --out, so an interrupted benchmark continues where it stopped.
