@@ -48,6 +48,8 @@ SMALL: dict[str, list[str]] = {
         "--set", "budget.steps=300", "--set", "learner.popsize=3"],
     "configs/suites/quickstart.yaml": _SUITE_SMALL,
     "configs/suites/lsystem_stoppers.yaml": _SUITE_SMALL,
+    # every task of the sweep: one generation of short episodes
+    "configs/suites/tgrace_sweep.yaml": ["--set", "budget.steps=600", "--set", "task.t_max=300"],
     "configs/nested/lsystem_gesp_two_level.yaml": [
         "--set", "budget.generations=2", "--set", "learner.mu=2", "--set", "learner.lambda=2",
         "--set", "nested.budget.evaluations=4", "--set", "task.t_max=600",
@@ -196,7 +198,7 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
                 _first_seed_only(tmp_path / target)
         elif sub == "replay":
             args += ["--frames", "40"]
-        elif sub not in ("report", "resume", "arena"):
+        elif sub not in ("report", "resume", "arena", "shadow"):
             pytest.fail(f"README command not covered by this test: {command}")
         out = args[args.index("--out") + 1] if "--out" in args else None
         if sub == "run" and out in resumed:
@@ -234,6 +236,9 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
                 assert store.last_checkpoint()[0] == 1  # the resumed second generation
             finally:
                 store.close()
+        if sub == "shadow":  # the replay wrote its table and plot beside the run
+            written = list((tmp_path / args[1] / "shadow").iterdir())
+            assert any(p.suffix == ".png" for p in written), written
         if sub in ("replay", "arena"):
             for flag in ("--out", "--snapshot"):
                 if flag in args:
