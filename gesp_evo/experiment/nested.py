@@ -80,7 +80,6 @@ class BodyTask:
 
     def run(self) -> Evaluation:
         from gesp_evo.experiment.problems import failed_evaluation
-        from gesp_evo.stopping import StopperError
 
         try:
             return learn_body(self)
