@@ -9,6 +9,7 @@ import sys
 
 import gymnasium as gym
 import numpy as np
+from pymunk._chipmunk_cffi import lib as _cp
 import pytest
 from gymnasium.utils.env_checker import check_env
 
@@ -240,5 +241,9 @@ def test_reusing_the_ground_across_resets_changes_no_trajectory():
     env.reset()
     static = env._static
     env.reset()
-    assert env._static is static and static.body.space is env.space  # built once, moved
-    assert len(env.space.shapes) == len(static.shapes) + len(env.built.shapes)
+    assert env._static is static and static.space is env.space  # built once, moved
+    # in Chipmunk's space (the moves bypass pymunk's registry): every ground and body shape
+    held = env.space._space
+    shapes = [*static.shapes, *env.built.shapes]
+    assert all(_cp.cpShapeGetSpace(s._shape) == held for s in shapes)
+    assert _cp.cpBodyGetSpace(static.body._body) == held

@@ -322,27 +322,72 @@ class StaticGround:
     Each episode still gets a fresh space (see the module docstring): the shapes are removed
     from the previous space and added to the new one in the same order, so they get the same
     shape ids and the same broad-phase order as freshly built ones, and the trajectories are
-    bit-identical. A space that is freed while it holds them would detach them from their
-    body, so :meth:`release` takes them out first.
+    bit-identical. The moves go straight to Chipmunk (:func:`add_raw`): pymunk's Python
+    bookkeeping for ~100 shapes in and out cost more than the rest of a reset. A space that is
+    freed while it holds them would detach them from their body, so :meth:`release` takes them
+    out first.
     """
 
-    __slots__ = ("terrain", "body", "shapes")
+    __slots__ = ("terrain", "body", "shapes", "_space")
 
     def __init__(self, terrain: Terrain, params: PhysicsParams) -> None:
         self.terrain = terrain
         self.body = pymunk.Body(body_type=pymunk.Body.STATIC)
         self.shapes = ground_shapes(self.body, terrain, params)
+        self._space: pymunk.Space | None = None
 
     def move_to(self, space: pymunk.Space) -> None:
         """Take the ground out of the space holding it (if any) and put it into ``space``."""
         self.release()
-        space.add(self.body, *self.shapes)
+        add_raw(space, [self.body], self.shapes, [])
+        self._space = space
+
+    @property
+    def space(self) -> pymunk.Space | None:
+        """The space holding the ground now (pymunk's own ``body.space`` does not know: the
+        moves bypass its registry)."""
+        return self._space
 
     def release(self) -> None:
         """Take the ground out of the space holding it (call before dropping that space)."""
-        old = self.body.space
-        if old is not None:
+        old, self._space = self._space, None
+        if old is None:
+            return
+        if _cp is None:  # pragma: no cover
             old.remove(self.body, *self.shapes)
+            return
+        h = old._space
+        for shape in self.shapes:
+            _cp.cpSpaceRemoveShape(h, shape._shape)
+        _cp.cpSpaceRemoveBody(h, self.body._body)
+
+
+def add_raw(
+    space: pymunk.Space,
+    bodies: list[pymunk.Body],
+    shapes: list[pymunk.Shape],
+    constraints: list[pymunk.Constraint],
+) -> None:
+    """Add objects to the Chipmunk space directly, in the order ``space.add`` would (bodies,
+    then shapes, then constraints), skipping pymunk's Python registry of them.
+
+    Why: pymunk's ``add`` costs ~5 us per object in Python bookkeeping, more than a short
+    evaluation's physics per module. The Chipmunk state is the same as after ``space.add``, so
+    trajectories are bit-identical. The caller keeps the Python objects alive (pymunk's space no
+    longer does) and must not use ``space.remove`` on them; pymunk's space finaliser still
+    takes every object out of the Chipmunk space before freeing it, so dropping the space is
+    safe.
+    """
+    if _cp is None:  # pragma: no cover
+        space.add(*bodies, *shapes, *constraints)
+        return
+    h = space._space
+    for body in bodies:
+        _cp.cpSpaceAddBody(h, body._body)
+    for shape in shapes:
+        _cp.cpSpaceAddShape(h, shape._shape)
+    for constraint in constraints:
+        _cp.cpSpaceAddConstraint(h, constraint._constraint)
 
 
 def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: float):
@@ -380,7 +425,6 @@ def build_body(
     outer = params.joint_limit + (params.limit_slop if params.speculative_limits else 0.0)
     poses: dict[int, Pose] = {}
     body_of_node: dict[int, int] = {}
-    items: list[object] = []
     motors: list[object] = []
     limits: list[object] = []
     pivots: list[object] = []
@@ -402,7 +446,6 @@ def build_body(
         built.node_of_body.append(i)
         poses[i] = pose
         body_of_node[i] = k
-        items += [body, shape]
         if i == 0:
             continue
         pk = body_of_node[node.parent]
@@ -426,5 +469,5 @@ def build_body(
     # first, then all limits, then all pivots, so the hard constraints have the last word in
     # every iteration (this halved pivot drift at 30 iterations in a probe against per-joint
     # motor/limit/pivot order, at equal cost).
-    space.add(*items, *motors, *limits, *pivots)
+    add_raw(space, built.bodies, built.shapes, [*motors, *limits, *pivots])
     return built

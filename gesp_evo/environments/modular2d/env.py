@@ -124,6 +124,24 @@ try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
 except (ImportError, AttributeError):  # pragma: no cover
     _BATCH = False
 
+def _address(x: Any) -> int:
+    """A cffi pointer as the integer the compiled loop takes."""
+    return int(_ffi.cast("uintptr_t", x))
+
+
+_SERVO_FUNCTIONS: list[int] = []
+
+
+def _servo_functions() -> list[int]:
+    """The Chipmunk entry points the compiled loop calls, looked up once per process."""
+    if not _SERVO_FUNCTIONS:
+        _SERVO_FUNCTIONS.extend(_address(_ffi.addressof(_cp, name)) for name in (
+            "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
+            "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
+            "cpBodySetVelocity", "cpBodySetAngularVelocity"))
+    return _SERVO_FUNCTIONS
+
+
 #: Look-ahead of one step (see the module docstring, "Step order").
 _DT = 1.0 / 50.0
 
@@ -366,13 +384,8 @@ class Modular2DEnv(gym.Env):
 
     def _compiled_loop(self, oscillators: tuple[Oscillator, ...]) -> Any:
         """The C loop over this world's Chipmunk objects (it keeps the space and body alive)."""
-        def address(x: Any) -> int:
-            return int(_ffi.cast("uintptr_t", x))
-
-        functions = [address(_ffi.addressof(_cp, name)) for name in (
-            "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
-            "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
-            "cpBodySetVelocity", "cpBodySetAngularVelocity")]
+        address = _address
+        functions = _servo_functions()
         land: dict[str, Any] = {}
         if self._land is not None:
             g, mu, slop, _dt = self._land
