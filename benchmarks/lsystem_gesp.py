@@ -11,7 +11,8 @@ Mann-Whitney p-values.
 ``--paper`` runs the comparison at the budget of the paper's Standard runs (4 M frames each:
 850 evaluations of 4 686 frames, the paper's Table 1) for Standard, GESP as the paper states it
 (``configs/modular2d/lsystem_gesp.yaml``) and GESP as the original code ran it
-(``lsystem_gesp_as_run.yaml``; ``--with-ps`` adds the wall-of-death stopper), seed after seed,
+(``lsystem_gesp_as_run.yaml``; ``--with-ps`` adds the wall-of-death stopper and then also prints
+the default table for the first 2 M frames of the same runs), seed after seed,
 and prints Table 1 and the frame-budget table (best-so-far at 0.5 / 1 / 2 / 4 M frames) beside
 the paper's values:
 
@@ -52,6 +53,8 @@ PAPER = {  # the paper's Table 1 (30 seeds, 15000 s wall-clock budget): median [
     "best test f": ("24.72 [23.99, 26.87]", "24.12 [22.94, 24.89]", "24.61 [23.87, 26.63]"),
 }
 
+#: the default budget per run in simulated frames
+DEFAULT_FRAMES = 2_000_000
 #: --paper: the budget of the paper's Standard runs in simulated frames (Table 1: 850
 #: evaluations of 4 686 frames each, about 4 M)
 PAPER_FRAMES = 4_000_000
@@ -133,13 +136,16 @@ def main() -> None:
     ap.add_argument("--paper", action="store_true",
                     help="the paper's budget and both GESP rules; Table 1 and the frame table")
     ap.add_argument("--with-ps", action="store_true", help="--paper: add the wall of death")
+    ap.add_argument("--default-table-at", type=int, default=DEFAULT_FRAMES,
+                    help="--paper --with-ps: also print the default table for the runs' first "
+                         "this many frames (default 2 M)")
     ap.add_argument("--table-only", action="store_true",
                     help="--paper: print the tables of the finished seeds, run nothing")
     args = ap.parse_args()
     if args.paper:
         paper(args)
         return
-    frames = args.frames or 2_000_000
+    frames = args.frames or DEFAULT_FRAMES
     out = Path(args.out or ROOT / "runs" / "bench_lsystem")
     out.mkdir(parents=True, exist_ok=True)
     suite = {
@@ -161,6 +167,19 @@ def main() -> None:
         by[r.labels["stopper"]].append(r)
     budget = float(min(r.cum_steps[-1] for r in runs))
     budget = min(budget, float(frames))
+    print_equal_compute_table(by, budget, args.seeds, args.population)
+    print(f"\nsimulated frames (training): {sum(int(r.cum_steps[-1]) for r in runs):,}; "
+          f"wall time {wall:.0f} s with {args.jobs} jobs")
+
+
+def print_equal_compute_table(by: dict[str, list[RunData]], budget: float, n_seeds: int,
+                              population: int) -> None:
+    """The results table of the original experiment for the runs' first ``budget`` frames
+    (Standard, problem-specific, GESP), next to the paper's values, with Mann-Whitney p.
+
+    Reading a longer run's first ``budget`` frames gives exactly the run at that budget: the
+    budget is checked only between generations and nothing else depends on it (tested in
+    ``tests/test_experiment_modular2d.py``)."""
     evals = {k: [r.evaluations_within(budget) for r in rs] for k, rs in by.items()}
     std_by_seed = {r.seed: r.evaluations_within(budget) for r in by["standard"]}
     train = {k: [r.final_best(budget) for r in rs] for k, rs in by.items()}
@@ -173,8 +192,8 @@ def main() -> None:
                if std_by_seed.get(r.seed)]
         return f"{total:.1f}x / {np.median(per):.1f}x"
 
-    print(f"\n## L-System, {args.seeds} seeds, {budget:,.0f} simulated frames per run "
-          f"(population {args.population}); this run next to the paper's (30 seeds, 15000 s)\n")
+    print(f"\n## L-System, {n_seeds} seeds, {budget:,.0f} simulated frames per run "
+          f"(population {population}); this run next to the paper's (30 seeds, 15000 s)\n")
     print("| | Standard | Problem-specific | GESP | paper: Standard | PS | GESP |")
     print("|---|---|---|---|---|---|---|")
     keys = list(VARIANTS)
@@ -194,8 +213,6 @@ def main() -> None:
         print(f"  {a} vs {b}: p = {mann_whitney(test[a], test[b]):.3g}")
     print(f"  on best training f, gesp vs standard: p = "
           f"{mann_whitney(train['gesp'], train['standard']):.3g}")
-    print(f"\nsimulated frames (training): {sum(int(r.cum_steps[-1]) for r in runs):,}; "
-          f"wall time {wall:.0f} s with {args.jobs} jobs")
 
 
 # -- --paper ---------------------------------------------------------------------------------
@@ -320,6 +337,12 @@ def print_paper_tables(runs_dir: Path, arms: list[str], frames: int, args: argpa
         tr = mann_whitney([r.final_best(budget) for r in by[a]],
                           [r.final_best(budget) for r in by["standard"]])
         print(f"  {a} vs standard: final test f p = {lt:.3g}; best training f p = {tr:.3g}")
+    at = args.default_table_at
+    if "problem_specific" in by and at < budget:
+        print(f"\nThe default table, read off these runs' first {at:,} frames "
+              "(the same as runs at that budget):")
+        print_equal_compute_table({k: by[k] for k in VARIANTS}, float(at), len(seeds),
+                                  args.population)
     print(f"\nwall time of this invocation: {wall:.0f} s; simulated training frames in the "
           f"table: {sum(int(min(r.cum_steps[-1], budget)) for rs in by.values() for r in rs):,}")
 

@@ -88,3 +88,21 @@ def test_replay_errors_are_one_line(tmp_path, capsys):
     bad.write_text('{"nodes": [{"module": {"kind": "hexagon"}}]}')
     assert main(["replay", str(bad)]) == 2
     assert "kind" in capsys.readouterr().err
+
+
+def test_a_run_at_a_budget_is_the_first_part_of_a_run_at_a_larger_one(tmp_path):
+    """The step budget is checked only between generations and nothing else reads it, so a run
+    at budget B is exactly the prefix of the same run at 2B (``benchmarks/lsystem_gesp.py``
+    reads its 2 M-frame table off the 4 M-frame runs of ``--paper`` on this ground)."""
+    gesp = {"type": "gesp", "t_grace": 130}
+    short = small_run(tmp_path, "short", gesp, **{"budget.steps": 8000})
+    long = small_run(tmp_path, "long", gesp, **{"budget.steps": 16000})
+    es, el = short.evaluations(), long.evaluations()
+    n = len(es["fitness"])
+    assert len(el["fitness"]) > n and es["cum_steps"][-1] >= 8000
+    for col in ("fitness", "steps", "outcome", "generation", "cum_steps"):
+        assert np.array_equal(es[col], el[col][:n]), col
+    gens = set(es["generation"].tolist())
+    keep = [r for r in long.reevaluations("generation_best") if r["generation"] in gens]
+    assert [r["fitness"] for r in short.reevaluations("generation_best")] == [
+        r["fitness"] for r in keep]
