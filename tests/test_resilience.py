@@ -223,8 +223,12 @@ def test_a_run_where_every_evaluation_fails_ends_cleanly(tmp_path, monkeypatch, 
     assert len(ev["idx"]) == 18 and set(ev["outcome"]) == {"failed"}
 
 
-def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(tmp_path,
+@pytest.mark.parametrize("executor", ["process", "ray"])
+def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(executor, tmp_path,
                                                                                monkeypatch):
+    if executor == "ray":
+        ray = pytest.importorskip("ray")
+        ray.shutdown()  # Ray's workers take the environment of the ray.init that starts them
     data = copy.deepcopy(GYM)
     data["budget"] = {"generations": 3}
     data["reevaluate"] = {}
@@ -238,12 +242,16 @@ def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(t
         "kill_seeds": [eval_seed(seed, 1, 2)], "once_dir": str(once),  # dies once: retried
         "kill_always_seeds": [eval_seed(seed, 2, 3)],  # dies on its retry too: failed
     }))
-    data["executor"] = {"type": "process", "workers": 2}
+    data["executor"] = {"type": executor, "workers": 2}
     cfg = validate_experiment(data, "test")
-    run_experiment(cfg, data, tmp_path / "process", progress=False)
+    try:
+        run_experiment(cfg, data, tmp_path / executor, progress=False)
+    finally:
+        if executor == "ray":
+            ray.shutdown()  # no later test inherits these workers and their fault spec
     assert (once / f"killed-{eval_seed(seed, 1, 2)}").exists()  # the worker did die
 
-    a, b = dump(tmp_path / "serial" / "run.db"), dump(tmp_path / "process" / "run.db")
+    a, b = dump(tmp_path / "serial" / "run.db"), dump(tmp_path / executor / "run.db")
     k = 2 * 6 + 3  # generation 2, index 3: the only difference
     assert b["evaluations"][k][5:9] == ("failed", None, 0, WORKER_DIED)
     assert b["evaluations"][:k] == a["evaluations"][:k]
