@@ -274,7 +274,8 @@ class ExecutorConfig(Strict):
     #: sequential (``stopper_sync: 1``) GESP on parallel workers: evaluate speculatively,
     #: replay in order (``gesp_evo.experiment.speculative``); the store equals a serial run's
     speculative: bool = False
-    #: evaluations in flight when speculative (None: twice the workers)
+    #: speculative: evaluations dispatched and not yet replayed, at most (None: 8 per worker;
+    #: a free worker always gets the next one, this bounds how stale its stopper may be)
     window: int | None = Field(default=None, gt=0)
 
 

@@ -49,6 +49,8 @@ REEVAL_SEED_BASE = 1_000_003
 
 #: a run ends (cleanly, status ``done``) after this many generations in a row in which every
 #: evaluation failed: nothing is being learned, and failures that simulate no step would never
+#: evaluations dispatched and not yet replayed per worker, by default (executor.window)
+SPECULATION_WINDOW = 8
 #: spend a step budget
 FAILED_GENERATIONS_LIMIT = 3
 
@@ -266,7 +268,8 @@ def run_experiment(
             check_replayable(stopper)
             need_curves = True
             speculator = Speculator(executor.submit,
-                                    cfg.executor.window or 2 * cfg.executor.workers)
+                                    cfg.executor.window or SPECULATION_WINDOW * cfg.executor.workers,
+                                    cfg.executor.workers)
             speculator.stats.simulated_steps = int(spec_before.get("simulated_steps", 0))
             speculator.stats.cuts = int(spec_before.get("cuts", 0))
             speculator.stats.reruns = int(spec_before.get("reruns", 0))

@@ -101,14 +101,21 @@ class SpeculationStats:
 
 
 class Speculator:
-    """Runs one generation's evaluations speculatively on ``submit`` (an executor's) with at
-    most ``window`` in flight, and hands them back in order as the sequential run has them."""
+    """Runs one generation's evaluations speculatively on ``submit`` (an executor's) and hands
+    them back in order as the sequential run has them.
 
-    def __init__(self, submit: Callable[[Any], Future], window: int) -> None:
+    A task is dispatched whenever fewer than ``workers`` are running, so no worker waits for
+    an earlier, longer evaluation to be replayed; ``window`` caps the tasks dispatched and not
+    yet replayed (running or finished), which bounds how stale a dispatched stopper can be.
+    """
+
+    def __init__(self, submit: Callable[[Any], Future], window: int,
+                 workers: int | None = None) -> None:
         if window < 1:
             raise UserError(f"executor.speculative window must be >= 1, got {window}")
         self.submit = submit
         self.window = window
+        self.workers = window if workers is None else max(1, min(workers, window))
         self.stats = SpeculationStats()
 
     def run(self, n: int, make: Callable[[int, Stopper], Any], stopper: Stopper,
@@ -121,12 +128,14 @@ class Speculator:
         nxt = 0
         done = 0
         while done < n:
-            while nxt < n and len(futures) < self.window:
+            running = sum(1 for f in futures.values() if not f.done())
+            while nxt < n and len(futures) < self.window and running < self.workers:
                 futures[nxt] = self.submit(make(nxt, stopper.frozen()))
                 nxt += 1
+                running += 1
             head = futures[done]
             if not head.done():
-                wait(list(futures.values()), return_when=FIRST_COMPLETED)
+                wait([f for f in futures.values() if not f.done()], return_when=FIRST_COMPLETED)
                 continue
             ev = head.result()
             del futures[done]
