@@ -145,7 +145,9 @@ def main() -> None:
     args = ap.parse_args()
     Modular2DEnv.use_compiled = not args.python_servo
     rng = np.random.default_rng(args.seed)
-    iters = args.iterations or env_mod.PhysicsParams().iterations
+    phys = env_mod.PhysicsParams()
+    iters = (f"{args.iterations} (fixed)" if args.iterations else
+             f"{phys.iterations}-{phys.max_iterations}, {phys.iterations_per_joint:g} per joint")
     print(f"solver iterations {iters}, {args.frames} frames x {args.bodies} bodies per size, "
           f"terrain {args.terrain}, empty stopper, test mode, "
           f"{'direct env' if args.direct else 'gym.make'}, "
