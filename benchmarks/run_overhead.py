@@ -10,7 +10,8 @@ evaluation ratio Standard / GESP (1.0 means the frame savings show up in seconds
 measures one GESP run on 1 worker against 2 process and 2 Ray workers with the speculative
 sequential mode (same store), with the speculative share of simulated steps.
 
-    python benchmarks/run_overhead.py [--frames 300000] [--arena-steps 15000] [--no-parallel]
+    python benchmarks/run_overhead.py [--frames 300000] [--arena-steps 15000] [--repeats 2]
+                                      [--no-parallel]
 
 The wrappers add about half a microsecond per call, charged to the wrapped part.
 """
@@ -206,6 +207,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300_000, help="2D budget per run")
     ap.add_argument("--arena-steps", type=int, default=15_000, help="arena budget per run")
     ap.add_argument("--no-parallel", action="store_true")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="runs of each arm, interleaved; the fastest of each is reported (the "
+                         "runs are identical, so this only filters out machine noise)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="run_overhead_"))
     try:
@@ -214,10 +218,13 @@ def main() -> None:
             over = {"budget.steps": budget}
             if kind == "frames":
                 over["reevaluate.each_generation"] = False
-            runs = {
-                "Standard": timed_run(std, {**over, "stopper_sync": 1}, tmp / f"{kind}_std"),
-                "GESP": timed_run(gesp, over, tmp / f"{kind}_gesp"),
-            }
+            arms = {"Standard": (std, {**over, "stopper_sync": 1}), "GESP": (gesp, over)}
+            runs: dict[str, dict[str, Any]] = {}
+            for rep in range(args.repeats):  # interleaved; keep each arm's least disturbed run
+                for arm, (config, arm_over) in arms.items():
+                    r = timed_run(config, arm_over, tmp / f"{kind}_{arm}_{rep}")
+                    if arm not in runs or r["wall"] < runs[arm]["wall"]:
+                        runs[arm] = r
             split_table(name, runs)
         if not args.no_parallel:
             parallel(args.frames, tmp)
