@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sqlite3
 import subprocess
 import sys
@@ -13,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from gesp_evo.controllers.elman import Elman, elman_n_params
 from gesp_evo.encodings import GENOMES, genome_from_dict
@@ -42,6 +40,7 @@ from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
+from tests.cli_checks import assert_run_refused, edited
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "arena_obstacles_gesp_two_level.yaml"
@@ -371,23 +370,7 @@ def test_archive_runs_are_identical_for_serial_and_two_processes(tmp_path):
     ],
 )
 def test_bad_nested_arena_config_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):
-    data = yaml.safe_load(TWO_LEVEL.read_text())
-    for k, v in over.items():
-        node = data
-        *head, last = k.split(".")
-        for part in head:
-            node = node.setdefault(part, {})
-        node[last] = v
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(yaml.safe_dump(data))
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "gesp_evo.cli", "run", str(bad), "--out", str(out)],
-                       capture_output=True, text=True, timeout=60, cwd=tmp_path,
-                       env={**os.environ, "COLUMNS": "200"})
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], r.stderr
-    assert not out.exists()
+    assert_run_refused(edited(TWO_LEVEL, over), tmp_path, needle)
 
 
 def test_a_2d_task_refuses_the_wheeled_encoding_and_archive_needs_arena(tmp_path):

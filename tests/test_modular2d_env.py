@@ -9,9 +9,9 @@ import sys
 
 import gymnasium as gym
 import numpy as np
-from pymunk._chipmunk_cffi import lib as _cp
 import pytest
 from gymnasium.utils.env_checker import check_env
+from pymunk._chipmunk_cffi import lib as _cp
 
 import gesp_evo  # noqa: F401  (registers the envs)
 from gesp_evo.environments.modular2d.body import (

@@ -4,7 +4,6 @@ levels. Small budgets on the 2D world (a few seconds each)."""
 from __future__ import annotations
 
 import math
-import os
 import signal
 import sqlite3
 import subprocess
@@ -14,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 
 from gesp_evo.cli import main
 from gesp_evo.experiment import loop
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
+from tests.cli_checks import assert_run_refused, edited
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"
@@ -236,23 +235,7 @@ def test_a_genome_class_registered_in_a_test_is_usable_from_a_config(tmp_path, m
     ],
 )
 def test_bad_nested_config_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):
-    data = yaml.safe_load(TWO_LEVEL.read_text())
-    for k, v in over.items():
-        node = data
-        *head, last = k.split(".")
-        for part in head:
-            node = node[part]
-        node[last] = v
-    bad = tmp_path / "bad.yaml"
-    bad.write_text(yaml.safe_dump(data))
-    out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "gesp_evo.cli", "run", str(bad), "--out", str(out)],
-                       capture_output=True, text=True, timeout=60, cwd=tmp_path,
-                       env={**os.environ, "COLUMNS": "200"})
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0], r.stderr
-    assert not out.exists()
+    assert_run_refused(edited(TWO_LEVEL, over), tmp_path, needle)
 
 
 def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
