@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.environments.arena.render import draw_floor
 from gesp_evo.environments.arena.robot import RobotSpec
 from gesp_evo.environments.arena.spec import ArenaSpec, load_arena
 
@@ -81,7 +82,7 @@ def render_body_png(
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Polygon, Rectangle
+    from matplotlib.patches import Polygon
 
     spec = load_arena(arena) if arena is not None else None
     fig = Figure(figsize=(11, 5.5) if spec is not None else (5.5, 5.5))
@@ -100,16 +101,8 @@ def render_body_png(
                  f" (rays not to scale)", fontsize=9)
     if spec is not None:
         ax2 = fig.add_subplot(1, 2, 2)
-        half, cell = spec.size / 2, spec.cell_size
-        if visited is not None:
-            v = np.asarray(visited).reshape(spec.grid, spec.grid)
-            for i, j in zip(*np.nonzero(v), strict=True):
-                ax2.add_patch(Rectangle((-half + i * cell, -half + j * cell), cell, cell,
-                                        facecolor="#b7e4c7", edgecolor="none", zorder=0))
-        for k in range(spec.grid + 1):
-            c = -half + k * cell
-            ax2.plot([c, c], [-half, half], color="#dddddd", lw=0.6, zorder=1)
-            ax2.plot([-half, half], [c, c], color="#dddddd", lw=0.6, zorder=1)
+        half = spec.size / 2
+        draw_floor(ax2, spec, visited)
         for _name, poly in spec.solid_footprints:
             ax2.add_patch(Polygon(poly, closed=True, facecolor="black", edgecolor="black",
                                   zorder=2))

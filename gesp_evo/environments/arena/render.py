@@ -10,12 +10,29 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from gesp_evo.environments.arena.robot import RobotSpec
 from gesp_evo.environments.arena.spec import ArenaSpec, load_arena
 
+
+def draw_floor(ax: Any, spec: ArenaSpec, visited: Any = None) -> None:
+    """The arena's floor on a matplotlib axis: the coverage grid, and the visited cells (a
+    flat array of grid x grid flags, x-major) shaded."""
+    from matplotlib.patches import Rectangle
+
+    half, cell = spec.size / 2, spec.cell_size
+    if visited is not None:
+        v = np.asarray(visited).reshape(spec.grid, spec.grid)
+        for i, j in zip(*np.nonzero(v), strict=True):
+            ax.add_patch(Rectangle((-half + i * cell, -half + j * cell), cell, cell,
+                                   facecolor="#b7e4c7", edgecolor="none", zorder=0))
+    for k in range(spec.grid + 1):
+        c = -half + k * cell
+        ax.plot([c, c], [-half, half], color="#dddddd", lw=0.6, zorder=1)
+        ax.plot([-half, half], [c, c], color="#dddddd", lw=0.6, zorder=1)
 
 def render_arena_png(
     arena: str | Path | ArenaSpec,
@@ -44,7 +61,7 @@ def render_arena_png(
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle, Polygon, Rectangle
+    from matplotlib.patches import Circle, Polygon
 
     spec = load_arena(arena)
     robot = robot if robot is not None else RobotSpec.default()
@@ -52,16 +69,7 @@ def render_arena_png(
     fig = Figure(figsize=(6, 6))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    cell = spec.cell_size
-    if visited is not None:
-        v = np.asarray(visited).reshape(spec.grid, spec.grid)
-        for i, j in zip(*np.nonzero(v), strict=True):
-            ax.add_patch(Rectangle((-half + i * cell, -half + j * cell), cell, cell,
-                                   facecolor="#b7e4c7", edgecolor="none", zorder=0))
-    for k in range(spec.grid + 1):
-        c = -half + k * cell
-        ax.plot([c, c], [-half, half], color="#dddddd", lw=0.6, zorder=1)
-        ax.plot([-half, half], [c, c], color="#dddddd", lw=0.6, zorder=1)
+    draw_floor(ax, spec, visited)
     for w in spec.walls:
         ax.add_patch(Polygon(w.footprint(), closed=True, facecolor="black", edgecolor="black",
                              lw=1.2, zorder=3))
