@@ -9,7 +9,9 @@ stopper and prints, per bin of built bodies (1, 2-5, 6-15, 16-30, 31+):
 - n, and whether tree-node / body / joint counts are identical for every robot;
 - median final f in both worlds, the share of robots with abs(delta f) > 1 and the 90th
   percentile of abs(delta f);
-- the share of episodes that end before 4800 frames (x < 0), original / project;
+- the share of episodes that end before 4800 frames (x < 0), original / project, and the
+  exact McNemar p on the paired outcomes (robots that end early in one world only; the
+  shares are of ~70 robots in the large bins, so one robot is 1.4 points);
 - the KS p-value on final f rounded to 1e-3 (``scipy.stats.ks_2samp``);
 - robots past f > 20 (both worlds), the smallest final f;
 - the problem-specific (wall of death, 0.04 per frame) kill frame: median abs(delta) and the
@@ -36,7 +38,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import ks_2samp
+from scipy.stats import binomtest, ks_2samp
 
 from gesp_evo.encodings import reference_initial_population
 from gesp_evo.environments.modular2d.builder import PhysicsParams
@@ -111,9 +113,10 @@ def table(results: list[dict[str, float]]) -> list[str]:
     """The per-bin comparison as markdown lines (see the module docstring)."""
     lines = [
         "| bodies | n | counts same | median f orig / ours | abs(df) > 1 | abs(df) p90 | "
-        "early end orig / ours | KS p | f > 20 orig / ours | min f orig / ours | "
+        "early end orig / ours | early end only orig / only ours (McNemar p) | KS p | "
+        "f > 20 orig / ours | min f orig / ours | "
         "kill frame abs(d) median | kill within 5 | parted at (median frame) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     groups = [(bin_label(lo, hi), [r for r in results if lo <= r["bodies"] <= hi])
               for lo, hi in BINS]
@@ -126,6 +129,10 @@ def table(results: list[dict[str, float]]) -> list[str]:
         d = np.abs(fo - fr)
         er = np.mean([r["steps_ref"] < T_MAX for r in rs])
         eo = np.mean([r["steps"] < T_MAX for r in rs])
+        only_ref = sum(1 for r in rs if r["steps_ref"] < T_MAX <= r["steps"])
+        only_ours = sum(1 for r in rs if r["steps"] < T_MAX <= r["steps_ref"])
+        discordant = only_ref + only_ours
+        mcnemar = binomtest(only_ours, discordant, 0.5).pvalue if discordant else 1.0
         p = ks_2samp(np.round(fr, 3), np.round(fo, 3)).pvalue
         dk = np.abs(np.array([r["kill"] - r["kill_ref"] for r in rs]))
         parted = np.array([r["parted"] for r in rs])
@@ -133,7 +140,8 @@ def table(results: list[dict[str, float]]) -> list[str]:
         lines.append(
             f"| {label} | {len(rs)} | {sum(r['counts_ok'] for r in rs)}/{len(rs)} | "
             f"{np.median(fr):.3f} / {np.median(fo):.3f} | {np.mean(d > 1):.1%} | "
-            f"{np.percentile(d, 90):.3f} | {er:.1%} / {eo:.1%} | {p:.3g} | "
+            f"{np.percentile(d, 90):.3f} | {er:.1%} / {eo:.1%} | "
+            f"{only_ref} / {only_ours} ({mcnemar:.2g}) | {p:.3g} | "
             f"{int(np.sum(fr > 20))} / {int(np.sum(fo > 20))} | {fr.min():.3f} / {fo.min():.3f} | "
             f"{np.median(dk):.0f} | {np.mean(dk <= 5):.0%} | {parted_s} |"
         )
