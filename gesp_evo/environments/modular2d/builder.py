@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import pymunk
 
@@ -22,6 +23,7 @@ from gesp_evo.environments.modular2d.geometry import PRUNE_HEIGHT, Pose, attach,
 from gesp_evo.environments.modular2d.terrain import Terrain
 
 try:  # Chipmunk's C setters: building ~100 shapes per reset through pymunk's properties is slow
+    from pymunk._chipmunk_cffi import ffi as _ffi
     from pymunk._chipmunk_cffi import lib as _cp
 except ImportError:  # pragma: no cover
     _cp = None
@@ -141,15 +143,38 @@ class PhysicsParams:
 
 @dataclass
 class Joint:
-    """One built joint: which bodies it links, its reference angle and its motor."""
+    """One built joint: which bodies it links, its reference angle, where its pivot sits on
+    the parent, and its three Chipmunk constraints (raw handles, see :func:`raw_constraint`;
+    pymunk objects on a pymunk without cffi access)."""
 
     parent: int  # index into BuiltBody.bodies
     child: int
     ref: float
     oscillator: int
-    motor: pymunk.SimpleMotor
-    limit: pymunk.RotaryLimitJoint
-    pivot: pymunk.PivotJoint
+    motor: Any
+    limit: Any
+    pivot: Any
+    anchor: tuple[float, float] = (0.0, 0.0)  # the pivot in the parent's frame
+
+
+def _free_constraint(handle: Any) -> None:
+    """What pymunk does when it frees a constraint: take it out of its space, then free it."""
+    space = _cp.cpConstraintGetSpace(handle)
+    if space != _ffi.NULL:
+        _cp.cpSpaceRemoveConstraint(space, handle)
+    _cp.cpConstraintFree(handle)
+
+
+def raw_constraint(handle: Any) -> Any:
+    """A new Chipmunk constraint owned by Python: freed (and taken out of its space first) when
+    the last reference goes, as pymunk's own constraints are.
+
+    Why not pymunk's classes: their Python construction (user-data handles, weak references
+    from both bodies, typed attribute hooks) cost more than everything else in a reset, three
+    constraints per joint. The Chipmunk calls are the ones pymunk makes, so the simulation is
+    bit-identical.
+    """
+    return _ffi.gc(handle, _free_constraint)
 
 
 @dataclass
@@ -366,7 +391,7 @@ def add_raw(
     space: pymunk.Space,
     bodies: list[pymunk.Body],
     shapes: list[pymunk.Shape],
-    constraints: list[pymunk.Constraint],
+    constraints: list[Any],
 ) -> None:
     """Add objects to the Chipmunk space directly, in the order ``space.add`` would (bodies,
     then shapes, then constraints), skipping pymunk's Python registry of them.
@@ -386,8 +411,8 @@ def add_raw(
         _cp.cpSpaceAddBody(h, body._body)
     for shape in shapes:
         _cp.cpSpaceAddShape(h, shape._shape)
-    for constraint in constraints:
-        _cp.cpSpaceAddConstraint(h, constraint._constraint)
+    for constraint in constraints:  # raw handles (raw_constraint)
+        _cp.cpSpaceAddConstraint(h, constraint)
 
 
 def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: float):
@@ -450,18 +475,25 @@ def build_body(
             continue
         pk = body_of_node[node.parent]
         parent = built.bodies[pk]
-        motor = pymunk.SimpleMotor(parent, body, 0.0)
-        limit = pymunk.RotaryLimitJoint(parent, body, att.ref - outer, att.ref + outer)
-        pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
+        anchor = (float(att.parent_anchor[0]), float(att.parent_anchor[1]))
         # (collide_bodies is moot: the collision filter already keeps modules apart)
         if _cp is not None:
-            _cp.cpConstraintSetMaxForce(motor._constraint, params.motor_max_torque)
-            _cp.cpConstraintSetErrorBias(limit._constraint, bias)
-            _cp.cpConstraintSetErrorBias(pivot._constraint, bias)
+            a, b = parent._body, body._body
+            motor = raw_constraint(_cp.cpSimpleMotorNew(a, b, 0.0))
+            limit = raw_constraint(
+                _cp.cpRotaryLimitJointNew(a, b, att.ref - outer, att.ref + outer))
+            pivot = raw_constraint(_cp.cpPivotJointNew2(
+                a, b, anchor, (float(att.child_anchor[0]), float(att.child_anchor[1]))))
+            _cp.cpConstraintSetMaxForce(motor, params.motor_max_torque)
+            _cp.cpConstraintSetErrorBias(limit, bias)
+            _cp.cpConstraintSetErrorBias(pivot, bias)
         else:  # pragma: no cover
+            motor = pymunk.SimpleMotor(parent, body, 0.0)
+            limit = pymunk.RotaryLimitJoint(parent, body, att.ref - outer, att.ref + outer)
+            pivot = pymunk.PivotJoint(parent, body, att.parent_anchor, att.child_anchor)
             motor.max_force = params.motor_max_torque
             limit.error_bias = pivot.error_bias = bias
-        built.joints.append(Joint(pk, k, att.ref, node.oscillator, motor, limit, pivot))
+        built.joints.append(Joint(pk, k, att.ref, node.oscillator, motor, limit, pivot, anchor))
         motors.append(motor)
         limits.append(limit)
         pivots.append(pivot)

@@ -337,7 +337,7 @@ class Modular2DEnv(gym.Env):
             self._hroot = root._body
             self._hspace = space._space
             self._jtab = [
-                (j.parent, j.child, j.ref, j.oscillator, j.motor._constraint) for j in built.joints
+                (j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints
             ]
         else:  # pragma: no cover
             self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
@@ -565,14 +565,17 @@ class Modular2DEnv(gym.Env):
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
         bodies = self.built.bodies
         idt, lim, capw = self._idt, self._lim, self._capw
-        for j, (pk, ck, ref, oi, _m) in zip(self.built.joints, jtab, strict=True):
+        for pk, ck, ref, oi, m in jtab:
             a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
             r = gain * (a - targets[oi])
             if a >= lim:
                 r = max(r, max(a * idt - capw, 0.0))
             elif a <= -lim:
                 r = min(r, min(a * idt + capw, 0.0))
-            j.motor.rate = r
+            if _RAW:
+                _SET_RATE(m, r)
+            else:  # pragma: no cover
+                m.rate = r
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

@@ -77,7 +77,7 @@ def draw_frame(
             ex, ey = px(*body.local_to_world((0.0, shape.radius)))
             d.line([(x, y), (ex, ey)], fill=OUTLINE, width=1)
     for j in built.joints:
-        x, y = px(*built.bodies[j.parent].local_to_world(j.pivot.anchor_a))
+        x, y = px(*built.bodies[j.parent].local_to_world(j.anchor))
         d.ellipse([x - 2, y - 2, x + 2, y + 2], fill=JOINT)
     if label:
         d.text((8, 6), label, fill=OUTLINE)
