@@ -277,8 +277,9 @@ class Modular2DEnv(gym.Env):
         """
         self.body = coerce_body(body)
         if self.control == "open_loop":
-            self.action_space = spaces.Discrete(1)
-            self.observation_space = spaces.Discrete(1)
+            if not isinstance(getattr(self, "action_space", None), spaces.Discrete):  # once
+                self.action_space = spaces.Discrete(1)
+                self.observation_space = spaces.Discrete(1)
         else:
             n = self._count_joints(self.body)
             self.action_space = spaces.Box(-math.pi, math.pi, (n,), dtype=np.float32)
