@@ -244,6 +244,6 @@ def test_reusing_the_ground_across_resets_changes_no_trajectory():
     assert env._static is static and static.space is env.space  # built once, moved
     # in Chipmunk's space (the moves bypass pymunk's registry): every ground and body shape
     held = env.space._space
-    shapes = [*static.shapes, *env.built.shapes]
-    assert all(_cp.cpShapeGetSpace(s._shape) == held for s in shapes)
+    shapes = [*(s._shape for s in static.shapes), *env.built.shapes]
+    assert all(_cp.cpShapeGetSpace(s) == held for s in shapes)
     assert _cp.cpBodyGetSpace(static.body._body) == held

@@ -29,10 +29,11 @@ except ImportError:  # pragma: no cover
     _cp = None
 
 
-def _shape_props(shape: pymunk.Shape, friction: float, filt: pymunk.ShapeFilter, ctype: int):
-    """Set friction, filter and collision type (elasticity stays at its default, 0)."""
+def _shape_props(shape: Any, friction: float, filt: pymunk.ShapeFilter, ctype: int):
+    """Set friction, filter and collision type (elasticity stays at its default, 0) on a
+    pymunk shape or a raw Chipmunk shape handle."""
     if _cp is not None:
-        h = shape._shape
+        h = getattr(shape, "_shape", shape)
         _cp.cpShapeSetFriction(h, friction)
         _cp.cpShapeSetFilter(h, filt)
         _cp.cpShapeSetCollisionType(h, ctype)
@@ -165,6 +166,21 @@ def _free_constraint(handle: Any) -> None:
     _cp.cpConstraintFree(handle)
 
 
+def _free_shape(handle: Any) -> None:
+    """What pymunk does when it frees a shape: take it out of its space, then free it."""
+    space = _cp.cpShapeGetSpace(handle)
+    if space != _ffi.NULL:
+        _cp.cpSpaceRemoveShape(space, handle)
+    _cp.cpShapeFree(handle)
+
+
+def raw_shape(handle: Any) -> Any:
+    """A new Chipmunk shape owned by Python, freed as pymunk frees its own (see
+    :func:`raw_constraint` for why). Nothing reads it through pymunk: the impact boost reads
+    the arbiter's bodies from Chipmunk, and drawing reads the module sizes from the spec."""
+    return _ffi.gc(handle, _free_shape)
+
+
 def raw_constraint(handle: Any) -> Any:
     """A new Chipmunk constraint owned by Python: freed (and taken out of its space first) when
     the last reference goes, as pymunk's own constraints are.
@@ -187,7 +203,8 @@ class BuiltBody:
 
     spec: BodySpec
     bodies: list[pymunk.Body] = field(default_factory=list)
-    shapes: list[pymunk.Shape] = field(default_factory=list)
+    #: Chipmunk shape handles (:func:`raw_shape`), one per body (pymunk shapes without cffi)
+    shapes: list[Any] = field(default_factory=list)
     node_of_body: list[int] = field(default_factory=list)
     joints: list[Joint] = field(default_factory=list)
 
@@ -213,7 +230,7 @@ class ImpactBoost:
     Whoever steps the space calls :meth:`restore` afterwards when :attr:`boosted` is set.
     """
 
-    __slots__ = ("space", "base", "high", "min_speed_sq", "boosted", "count")
+    __slots__ = ("space", "base", "high", "min_speed_sq", "boosted", "count", "_a", "_b")
 
     def __init__(self, space: pymunk.Space, base: int, high: int, min_speed: float = 0.0) -> None:
         self.space = space
@@ -222,12 +239,18 @@ class ImpactBoost:
         self.high = high
         self.boosted = False
         self.count = 0  # boosted steps so far (for benchmarks)
+        if _cp is not None:  # the arbiter's bodies, read straight from Chipmunk
+            self._a, self._b = _ffi.new("cpBody *[1]"), _ffi.new("cpBody *[1]")
 
     def begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         if self.boosted:
             return
         # only hard landings need it: a walking foot touching down gently converges anyway
-        v = arbiter.bodies[0].velocity
+        if _cp is not None:  # (the module's shape is a raw handle: pymunk cannot map it back)
+            _cp.cpArbiterGetBodies(arbiter._arbiter, self._a, self._b)
+            v = _cp.cpBodyGetVelocity(self._a[0])
+        else:  # pragma: no cover
+            v = arbiter.bodies[0].velocity
         if v.x * v.x + v.y * v.y >= self.min_speed_sq:
             self.boosted = True
             self.count += 1
@@ -364,7 +387,7 @@ class StaticGround:
     def move_to(self, space: pymunk.Space) -> None:
         """Take the ground out of the space holding it (if any) and put it into ``space``."""
         self.release()
-        add_raw(space, [self.body], self.shapes, [])
+        add_raw(space, [self.body], [q._shape for q in self.shapes] if _cp else self.shapes, [])
         self._space = space
 
     @property
@@ -390,7 +413,7 @@ class StaticGround:
 def add_raw(
     space: pymunk.Space,
     bodies: list[pymunk.Body],
-    shapes: list[pymunk.Shape],
+    shapes: list[Any],
     constraints: list[Any],
 ) -> None:
     """Add objects to the Chipmunk space directly, in the order ``space.add`` would (bodies,
@@ -409,8 +432,8 @@ def add_raw(
     h = space._space
     for body in bodies:
         _cp.cpSpaceAddBody(h, body._body)
-    for shape in shapes:
-        _cp.cpSpaceAddShape(h, shape._shape)
+    for shape in shapes:  # raw handles (raw_shape, or a pymunk shape's ``_shape``)
+        _cp.cpSpaceAddShape(h, shape)
     for constraint in constraints:  # raw handles (raw_constraint)
         _cp.cpSpaceAddConstraint(h, constraint)
 
@@ -424,10 +447,16 @@ def _module_body(m: ModuleParams, pose: Pose, params: PhysicsParams, friction: f
         body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0.0, m.radius))
     body.position = (pose.x, pose.y)
     body.angle = pose.theta
-    if m.kind == "rect":
-        shape: pymunk.Shape = pymunk.Poly.create_box(body, (m.width, m.height), radius=params.skin)
+    shape: Any
+    if _cp is None:  # pragma: no cover
+        if m.kind == "rect":
+            shape = pymunk.Poly.create_box(body, (m.width, m.height), radius=params.skin)
+        else:
+            shape = pymunk.Circle(body, m.radius)
+    elif m.kind == "rect":  # the calls pymunk's Poly.create_box and Circle make
+        shape = raw_shape(_cp.cpBoxShapeNew(body._body, m.width, m.height, params.skin))
     else:
-        shape = pymunk.Circle(body, m.radius)
+        shape = raw_shape(_cp.cpCircleShapeNew(body._body, m.radius, (0.0, 0.0)))
     _shape_props(shape, friction, MODULE_FILTER, MODULE_TYPE)
     return body, shape
 

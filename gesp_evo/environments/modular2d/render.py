@@ -12,7 +12,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-import pymunk
 from PIL import Image, ImageDraw
 
 from gesp_evo.environments.modular2d.body import BodySpec
@@ -64,17 +63,19 @@ def draw_frame(
         bottom = h + 10
         d.polygon([(seg[0][0], bottom), *seg, (seg[-1][0], bottom)], fill=GROUND)
         d.line(seg, fill=GROUND_EDGE, width=2)
-    pairs = list(enumerate(zip(built.bodies, built.shapes, strict=True)))
-    for k, (body, shape) in pairs[1:] + pairs[:1]:  # the root last, on top
-        fill = ROOT if k == 0 else (RECT if isinstance(shape, pymunk.Poly) else CIRCLE)
-        if isinstance(shape, pymunk.Poly):
-            verts = [px(*body.local_to_world(v)) for v in shape.get_vertices()]
-            d.polygon(verts, fill=fill, outline=OUTLINE)
+    modules = [built.spec.nodes[i].module for i in built.node_of_body]
+    pairs = list(enumerate(zip(built.bodies, modules, strict=True)))
+    for k, (body, m) in pairs[1:] + pairs[:1]:  # the root last, on top
+        fill = ROOT if k == 0 else (RECT if m.kind == "rect" else CIRCLE)
+        if m.kind == "rect":  # the corners in the order Chipmunk's box keeps them
+            hw, hh = m.width / 2, m.height / 2
+            corners = ((hw, -hh), (hw, hh), (-hw, hh), (-hw, -hh))
+            d.polygon([px(*body.local_to_world(v)) for v in corners], fill=fill, outline=OUTLINE)
         else:
-            r = shape.radius * scale
+            r = m.radius * scale
             x, y = px(body.position.x, body.position.y)
             d.ellipse([x - r, y - r, x + r, y + r], fill=fill, outline=OUTLINE)
-            ex, ey = px(*body.local_to_world((0.0, shape.radius)))
+            ex, ey = px(*body.local_to_world((0.0, m.radius)))
             d.line([(x, y), (ex, ey)], fill=OUTLINE, width=1)
     for j in built.joints:
         x, y = px(*built.bodies[j.parent].local_to_world(j.anchor))
