@@ -9,6 +9,11 @@ repeats), so machine load affects both sides of the ratio alike.
 
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
 
+``--against DIR`` compares this tree with another checkout of the project (e.g. a ``git
+worktree`` at an older commit, its extension built): both run this same measurement in
+subprocesses, interleaved for ``--rounds`` rounds on the same bodies, and it prints the median
+frames/s per size and the ratio this / other (interleaving spreads machine noise over both).
+
 ``--resets N`` adds the per-evaluation overhead of ``env.reset`` with the ground built once per
 env (the default) against rebuilt every reset.
 
@@ -25,7 +30,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -128,6 +137,40 @@ def measure(
     }
 
 
+def _rates(tree: Path, args: argparse.Namespace) -> dict[int, float]:
+    """frames/s per size from this benchmark run in ``tree`` (a subprocess on its code)."""
+    cmd = [sys.executable, str(tree / "benchmarks" / "modular2d_throughput.py"),
+           "--frames", str(args.frames), "--bodies", str(args.bodies), "--seed", str(args.seed),
+           "--terrain", args.terrain, "--repeats", str(args.repeats),
+           "--sizes", *map(str, args.sizes)]
+    if args.iterations:
+        cmd += ["--iterations", str(args.iterations)]
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True, cwd=tree,
+                         env={**os.environ, "PYTHONPATH": str(tree)}).stdout
+    rates = {}
+    for line in out.splitlines():
+        cols = line.split()
+        if len(cols) > 4 and cols[0].isdigit() and int(cols[0]) in args.sizes:
+            rates[int(cols[0])] = float(cols[3])
+    return rates
+
+
+def compare_trees(args: argparse.Namespace) -> None:
+    """This tree against ``--against``, interleaved rounds, median frames/s and the ratio."""
+    here, other = Path(__file__).resolve().parents[1], Path(args.against).resolve()
+    got: dict[str, list[dict[int, float]]] = {"this": [], "other": []}
+    for _ in range(args.rounds):
+        got["this"].append(_rates(here, args))
+        got["other"].append(_rates(other, args))
+    print(f"this tree {here} against {other}: {args.rounds} interleaved rounds, "
+          f"{args.bodies} bodies x {args.frames} frames per size, median frames/s")
+    print(f"{'modules':>7} {'this':>9} {'other':>9} {'this/other':>10}")
+    for n in args.sizes:
+        a = float(np.median([r[n] for r in got["this"]]))
+        b = float(np.median([r[n] for r in got["other"]]))
+        print(f"{n:>7} {a:>9.0f} {b:>9.0f} {a / b:>9.2f}x")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=2000, help="frames per rollout")
@@ -142,7 +185,13 @@ def main() -> None:
                     help="run the pure-Python servo loop instead of the compiled one")
     ap.add_argument("--resets", type=int, default=0,
                     help="also time N resets per body size, ground reused vs rebuilt")
+    ap.add_argument("--against", default=None,
+                    help="another checkout of the project to compare with, side by side")
+    ap.add_argument("--rounds", type=int, default=3, help="--against: interleaved rounds")
     args = ap.parse_args()
+    if args.against:
+        compare_trees(args)
+        return
     Modular2DEnv.use_compiled = not args.python_servo
     rng = np.random.default_rng(args.seed)
     phys = env_mod.PhysicsParams()
