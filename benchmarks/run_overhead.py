@@ -6,12 +6,16 @@ configs with ``stopper_sync: 1``) this times every part by wrapping the methods 
 ``Store.write_generation``, the stopper's ``frozen``/``end``; ``report`` is counted per call and
 costed by a micro-benchmark in the same run, since wrapping it would cost more than it does).
 Then it compares wall-clock evaluations per second GESP / Standard with the frames-per-
-evaluation ratio Standard / GESP (1.0 means the frame savings show up in seconds in full), and
-measures one GESP run on 1 worker against 2 process and 2 Ray workers with the speculative
-sequential mode (same store), with the speculative share of simulated steps.
+evaluation ratio Standard / GESP (1.0 means the frame savings show up in seconds in full) and
+splits that into what the simulated bodies cost per frame and what the run adds around each
+evaluation. At an equal frame budget the two 2D runs simulate different bodies (GESP's has
+evolved for more generations), so it also runs both 2D configs' first generation alone, where
+the bodies are the same (``--same-bodies``). Last, it measures one GESP run on 1 worker
+against 2 process and 2 Ray workers with the speculative sequential mode (same store), with
+the speculative share of simulated steps.
 
     python benchmarks/run_overhead.py [--frames 300000] [--arena-steps 15000] [--repeats 2]
-                                      [--no-parallel]
+                                      [--same-bodies 200] [--no-parallel]
 
 The wrappers add about half a microsecond per call, charged to the wrapped part.
 """
@@ -158,48 +162,102 @@ def split_table(name: str, runs: dict[str, dict[str, Any]]) -> None:
         fpe = (std["steps"] / std["evaluations"]) / (gesp["steps"] / gesp["evaluations"])
         print(f"\nevaluations/s GESP / Standard = {eps:.2f}; frames per evaluation Standard / GESP "
               f"= {fpe:.2f}; the seconds keep {eps / fpe:.2f} of the frame savings (target >= 0.8)")
+        # keep = (GESP frames/s) / (Standard frames/s) = (physics s per frame, Standard / GESP)
+        #        x (physics share, GESP / Standard): what the bodies cost, and what the run adds
+        phys = "physics step (env.step)"
+        if std["parts"].get(phys) and gesp["parts"].get(phys):
+            per_frame = ((std["parts"][phys] / std["steps"])
+                         / (gesp["parts"][phys] / gesp["steps"]))
+            share = ((gesp["parts"][phys] / gesp["wall"]) / (std["parts"][phys] / std["wall"]))
+            print(f"  = {per_frame:.2f} (physics per frame, Standard / GESP: the bodies each run "
+                  f"simulated) x {share:.2f} (physics share of wall time, GESP / Standard: what "
+                  f"the run adds around each evaluation)")
 
 
-def parallel(frames: int, tmp: Path) -> None:
-    print(f"\n## One GESP run (2D L-System, stopper_sync 1, {frames:,} frames): workers\n")
-    print("| executor | wall s | evaluations / s | vs 1 worker | speculative steps | cuts | re-runs "
-          "| store = serial |")
-    print("|---|---|---|---|---|---|---|---|")
+def same_bodies(population: int, repeats: int, tmp: Path) -> None:
+    """Both 2D configs for their first generation only: the same random bodies (one seed gives
+    both arms the same initial population and evaluation seeds), Standard's run to the end,
+    GESP's stopped. At an equal frame budget the GESP run has evolved for more generations and
+    simulates other, mostly larger bodies, whose frames cost more; here the bodies are equal,
+    so the ratio shows only what the run adds around each evaluation."""
+    std, gesp, _ = WORLDS["2D L-System"]
+    over = {"budget.generations": 1, "learner.population": population,
+            "reevaluate.each_generation": False, "stopper_sync": 1}
+    runs: dict[str, dict[str, Any]] = {}
+    for rep in range(repeats):
+        for arm, config in (("Standard", std), ("GESP", gesp)):
+            r = timed_run(config, over, tmp / f"same_{arm}_{rep}")
+            if arm not in runs or r["wall"] < runs[arm]["wall"]:
+                runs[arm] = r
+    split_table(f"2D L-System, same bodies (generation 0 of both configs, population "
+                f"{population})", runs)
+
+
+def parallel(frames: int, repeats: int, tmp: Path) -> None:
+    """One GESP run on 1 worker, 2 process workers and 2 Ray workers (speculative), the arms
+    interleaved ``repeats`` times; each arm's fastest run is reported. Ray's local instance is
+    started before the clock runs (``ray.init`` takes seconds, once per session, and a cluster
+    user pays it once); the process pool's start-up is inside the run, as a user sees it."""
+    print(f"\n## One GESP run (2D L-System, stopper_sync 1, {frames:,} frames): workers "
+          f"(fastest of {repeats}, interleaved)\n")
     base = {"budget.steps": frames, "reevaluate.each_generation": False}
-    variants = {
+    variants: dict[str, dict[str, Any]] = {
         "serial (1 worker)": {},
         "process, 2 workers, speculative": {"executor.type": "process", "executor.workers": 2,
                                             "executor.speculative": True},
         "ray, 2 workers, speculative": {"executor.type": "ray", "executor.workers": 2,
                                         "executor.speculative": True},
     }
-    ref_rows = None
-    ref_rate = None
-    for label, over in variants.items():
-        if "ray" in label:
-            try:
-                import ray  # noqa: F401
-            except ImportError:
-                print(f"| {label} | (ray extra not installed) | | | | | | |")
-                continue
-        out = tmp / label.split()[0]
-        cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp.yaml", {**base, **over})
+    try:
+        import ray
+    except ImportError:
+        ray = None
+        del variants["ray, 2 workers, speculative"]
+    else:
         t0 = time.perf_counter()
-        s = run_experiment(cfg, raw, out, progress=False)
-        wall = time.perf_counter() - t0
-        conn = sqlite3.connect(out / "run.db")
-        rows = conn.execute("SELECT fitness, steps, outcome, eligible FROM evaluations"
-                            " ORDER BY id").fetchall()
-        spec = conn.execute("SELECT value FROM meta WHERE key = 'speculation'").fetchone()
-        conn.close()
-        spec = json.loads(spec[0]) if spec else {"speculative_steps": 0, "cuts": 0, "reruns": 0}
+        ray.init(num_cpus=2, log_to_driver=False)
+        print(f"(ray.init of a local 2-CPU instance: {time.perf_counter() - t0:.1f} s, "
+              "outside the runs)\n")
+    best: dict[str, tuple[float, Any, dict[str, Any]]] = {}
+    rows_of: dict[str, list[Any]] = {}
+    rounds: list[dict[str, float]] = []
+    try:
+        for rep in range(repeats):
+            rates: dict[str, float] = {}
+            for label, over in variants.items():
+                out = tmp / f"{label.split()[0]}_{rep}"
+                cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp.yaml",
+                                           {**base, **over})
+                t0 = time.perf_counter()
+                s = run_experiment(cfg, raw, out, progress=False)
+                wall = time.perf_counter() - t0
+                conn = sqlite3.connect(out / "run.db")
+                rows_of[label] = conn.execute(
+                    "SELECT fitness, steps, outcome, eligible FROM evaluations ORDER BY id"
+                ).fetchall()
+                spec = conn.execute("SELECT value FROM meta WHERE key = 'speculation'").fetchone()
+                conn.close()
+                stats = (json.loads(spec[0]) if spec else
+                         {"speculative_steps": 0, "cuts": 0, "reruns": 0})
+                rates[label] = s.evaluations / wall
+                if label not in best or wall < best[label][0]:
+                    best[label] = (wall, s, stats)
+            rounds.append(rates)
+    finally:
+        if ray is not None:
+            ray.shutdown()
+    print("| executor | wall s | evaluations / s | vs 1 worker | per round | speculative steps "
+          "| cuts | re-runs | store = serial |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    ref = "serial (1 worker)"
+    ref_rate = best[ref][1].evaluations / best[ref][0]
+    for label, (wall, s, stats) in best.items():
         rate = s.evaluations / wall
-        if ref_rows is None:
-            ref_rows, ref_rate = rows, rate
-        share = spec["speculative_steps"] / max(s.steps, 1)
-        print(f"| {label} | {wall:.1f} | {rate:.1f} | {rate / ref_rate:.2f}x | "
-              f"{spec['speculative_steps']:,} ({100 * share:.1f} %) | {spec['cuts']} | "
-              f"{spec['reruns']} | {rows == ref_rows} |")
+        per_round = ", ".join(f"{r[label] / r[ref]:.2f}x" for r in rounds)
+        share = stats["speculative_steps"] / max(s.steps, 1)
+        print(f"| {label} | {wall:.1f} | {rate:.1f} | {rate / ref_rate:.2f}x | {per_round} | "
+              f"{stats['speculative_steps']:,} ({100 * share:.1f} %) | {stats['cuts']} | "
+              f"{stats['reruns']} | {rows_of[label] == rows_of[ref]} |")
 
 
 def main() -> None:
@@ -207,6 +265,9 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300_000, help="2D budget per run")
     ap.add_argument("--arena-steps", type=int, default=15_000, help="arena budget per run")
     ap.add_argument("--no-parallel", action="store_true")
+    ap.add_argument("--same-bodies", type=int, default=200, metavar="POPULATION",
+                    help="2D: also run both configs' generation 0 at this population (the same "
+                         "bodies in both arms); 0 skips it")
     ap.add_argument("--repeats", type=int, default=2,
                     help="runs of each arm, interleaved; the fastest of each is reported (the "
                          "runs are identical, so this only filters out machine noise)")
@@ -226,8 +287,10 @@ def main() -> None:
                     if arm not in runs or r["wall"] < runs[arm]["wall"]:
                         runs[arm] = r
             split_table(name, runs)
+        if args.same_bodies:
+            same_bodies(args.same_bodies, args.repeats, tmp)
         if not args.no_parallel:
-            parallel(args.frames, tmp)
+            parallel(args.frames, args.repeats, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

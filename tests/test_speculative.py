@@ -142,3 +142,59 @@ def test_every_executor_meets_the_executor_protocol():
             assert isinstance(ex, Executor), kind
         finally:
             ex.close()
+
+
+def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
+    """``workers + 1`` unfinished tasks at most (capped by ``window``): a worker that finishes
+    takes the queued task at once, and no extra stale task is dispatched."""
+    from concurrent.futures import Future
+
+    from gesp_evo.experiment.speculative import Speculator
+
+    pending: list[Future] = []
+    peak = 0
+
+    def submit(task: int) -> Future:
+        nonlocal peak
+        fut: Future = Future()
+        pending.append(fut)
+        peak = max(peak, sum(1 for f in pending if not f.done()))
+        return fut
+
+    def make(i: int, frozen: Stopper) -> int:
+        return i
+
+    import threading
+
+    def finish_in_order() -> None:  # the "workers": finish the oldest unfinished task
+        for _ in range(40):
+            while not any(not f.done() for f in pending):
+                threading.Event().wait(0.001)
+            f = next(f for f in pending if not f.done())
+            f.set_result(Evaluation(1.0, 3, "completed", curve=np.ones(3),
+                                    extra={"asked": 3, "descriptors": None}))
+
+    for workers, window, expected in ((2, 16, 3), (3, 16, 4), (4, 2, 2)):
+        pending.clear()
+        peak = 0
+        worker = threading.Thread(target=finish_in_order)
+        worker.start()
+        got: list[int] = []
+        Speculator(submit, window, workers).run(40, make, GESP(3, 1),
+                                                lambda i, ev, got=got: got.append(i))
+        worker.join()
+        assert got == list(range(40))
+        assert peak == expected, (workers, window, peak)
+
+
+def test_speculative_on_one_worker_is_the_plain_sequential_run(tmp_path):
+    path, over = CASES["modular2d"]
+    out = {}
+    for name, extra in (("serial", {}), ("one", {"executor.type": "process",
+                                                 "executor.workers": 1,
+                                                 "executor.speculative": True})):
+        cfg, raw = load_experiment(path, {**over, "budget.steps": 5000, **extra})
+        run_experiment(cfg, raw, tmp_path / name, progress=False)
+        out[name] = tables(tmp_path / name / "run.db")
+    assert out["one"] == out["serial"]
+    assert meta(tmp_path / "one" / "run.db", "speculation") is None  # nothing speculated

@@ -263,7 +263,8 @@ def run_experiment(
     if nested is None:
         need_curves = bool(gesps(stopper)) or keep_curves or cfg.output.shadow
 
-        speculative = cfg.executor.speculative
+        # one worker (a serial executor) already runs the sequential order: nothing to speculate
+        speculative = cfg.executor.speculative and executor.workers > 1
         if speculative:
             check_replayable(stopper)
             need_curves = True

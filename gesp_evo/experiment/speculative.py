@@ -104,10 +104,16 @@ class Speculator:
     """Runs one generation's evaluations speculatively on ``submit`` (an executor's) and hands
     them back in order as the sequential run has them.
 
-    A task is dispatched whenever fewer than ``workers`` are running, so no worker waits for
-    an earlier, longer evaluation to be replayed; ``window`` caps the tasks dispatched and not
-    yet replayed (running or finished), which bounds how stale a dispatched stopper can be.
+    Tasks are dispatched while fewer than ``workers + 1`` are unfinished: every worker is busy
+    and one more task waits in the executor's queue, so a worker that finishes takes its next
+    task at once instead of waiting for this process to see its result and submit another (a
+    round trip that costs a short evaluation a sizeable share of its time). No worker waits for
+    an earlier, longer evaluation to be replayed either. ``window`` caps the tasks dispatched and
+    not yet replayed (running or finished), which bounds how stale a dispatched stopper can be.
     """
+
+    #: tasks kept queued beyond the running ones, so no worker idles between two tasks
+    QUEUED = 1
 
     def __init__(self, submit: Callable[[Any], Future], window: int,
                  workers: int | None = None) -> None:
@@ -116,6 +122,8 @@ class Speculator:
         self.submit = submit
         self.window = window
         self.workers = window if workers is None else max(1, min(workers, window))
+        #: unfinished tasks at most (running plus queued)
+        self.in_flight = min(self.workers + self.QUEUED, window)
         self.stats = SpeculationStats()
 
     def run(self, n: int, make: Callable[[int, Stopper], Any], stopper: Stopper,
@@ -129,7 +137,7 @@ class Speculator:
         done = 0
         while done < n:
             running = sum(1 for f in futures.values() if not f.done())
-            while nxt < n and len(futures) < self.window and running < self.workers:
+            while nxt < n and len(futures) < self.window and running < self.in_flight:
                 futures[nxt] = self.submit(make(nxt, stopper.frozen()))
                 nxt += 1
                 running += 1
