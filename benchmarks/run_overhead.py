@@ -15,7 +15,8 @@ against 2 process and 2 Ray workers with the speculative sequential mode (same s
 the speculative share of simulated steps.
 
     python benchmarks/run_overhead.py [--frames 300000] [--arena-steps 15000] [--repeats 2]
-                                      [--same-bodies 200] [--no-parallel]
+                                      [--same-bodies 200] [--worker-rounds 3]
+                                      [--no-parallel | --only-workers]
 
 The wrappers add about half a microsecond per call, charged to the wrapped part.
 """
@@ -27,6 +28,7 @@ import functools
 import json
 import shutil
 import sqlite3
+import statistics
 import tempfile
 import time
 from collections import defaultdict
@@ -193,11 +195,32 @@ def same_bodies(population: int, repeats: int, tmp: Path) -> None:
                 f"{population})", runs)
 
 
+def _serial_run(config: str, over: dict[str, Any], out: str) -> int:
+    cfg, raw = load_experiment(ROOT / config, over)
+    return run_experiment(cfg, raw, Path(out), progress=False).evaluations
+
+
+def two_at_once(config: str, over: dict[str, Any], tmp: Path) -> float:
+    """Evaluations per second of two independent serial runs side by side (two processes): what
+    this machine's two cores give when nothing is shared, the ceiling of any executor."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2, mp_context=mp.get_context("spawn")) as pool:
+        warm = {**over, "budget.steps": 1000}  # imports and the world built before the clock
+        list(pool.map(_serial_run, [config] * 2, [warm] * 2, [str(tmp / "w0"), str(tmp / "w1")]))
+        t0 = time.perf_counter()
+        futs = [pool.submit(_serial_run, config, over, str(tmp / f"two_{k}")) for k in range(2)]
+        evals = sum(f.result() for f in futs)
+        return evals / (time.perf_counter() - t0)
+
+
 def parallel(frames: int, repeats: int, tmp: Path) -> None:
     """One GESP run on 1 worker, 2 process workers and 2 Ray workers (speculative), the arms
     interleaved ``repeats`` times; each arm's fastest run is reported. Ray's local instance is
-    started before the clock runs (``ray.init`` takes seconds, once per session, and a cluster
-    user pays it once); the process pool's start-up is inside the run, as a user sees it."""
+    started before its run's clock (``ray.init`` takes seconds, once per session, and a cluster
+    user pays it once) and shut down after it: its daemons take CPU from whatever else runs.
+    The process pool's start-up is inside the run, as a user sees it."""
     print(f"\n## One GESP run (2D L-System, stopper_sync 1, {frames:,} frames): workers "
           f"(fastest of {repeats}, interleaved)\n")
     base = {"budget.steps": frames, "reevaluate.each_generation": False}
@@ -213,11 +236,6 @@ def parallel(frames: int, repeats: int, tmp: Path) -> None:
     except ImportError:
         ray = None
         del variants["ray, 2 workers, speculative"]
-    else:
-        t0 = time.perf_counter()
-        ray.init(num_cpus=2, log_to_driver=False)
-        print(f"(ray.init of a local 2-CPU instance: {time.perf_counter() - t0:.1f} s, "
-              "outside the runs)\n")
     best: dict[str, tuple[float, Any, dict[str, Any]]] = {}
     rows_of: dict[str, list[Any]] = {}
     rounds: list[dict[str, float]] = []
@@ -228,9 +246,13 @@ def parallel(frames: int, repeats: int, tmp: Path) -> None:
                 out = tmp / f"{label.split()[0]}_{rep}"
                 cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp.yaml",
                                            {**base, **over})
+                if ray is not None and over.get("executor.type") == "ray":
+                    ray.init(num_cpus=2, log_to_driver=False)
                 t0 = time.perf_counter()
                 s = run_experiment(cfg, raw, out, progress=False)
                 wall = time.perf_counter() - t0
+                if ray is not None and ray.is_initialized():
+                    ray.shutdown()
                 conn = sqlite3.connect(out / "run.db")
                 rows_of[label] = conn.execute(
                     "SELECT fitness, steps, outcome, eligible FROM evaluations ORDER BY id"
@@ -242,22 +264,32 @@ def parallel(frames: int, repeats: int, tmp: Path) -> None:
                 rates[label] = s.evaluations / wall
                 if label not in best or wall < best[label][0]:
                     best[label] = (wall, s, stats)
+            rates["ceiling"] = two_at_once("configs/modular2d/lsystem_gesp.yaml", base,
+                                           tmp / f"two_{rep}")
             rounds.append(rates)
     finally:
         if ray is not None:
             ray.shutdown()
-    print("| executor | wall s | evaluations / s | vs 1 worker | per round | speculative steps "
-          "| cuts | re-runs | store = serial |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| executor | fastest wall s | evaluations / s | vs 1 worker, fastest | vs 1 worker, "
+          "median of rounds | per round | speculative steps | cuts | re-runs | store = serial |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     ref = "serial (1 worker)"
     ref_rate = best[ref][1].evaluations / best[ref][0]
     for label, (wall, s, stats) in best.items():
         rate = s.evaluations / wall
-        per_round = ", ".join(f"{r[label] / r[ref]:.2f}x" for r in rounds)
+        ratios = [r[label] / r[ref] for r in rounds]
+        per_round = ", ".join(f"{x:.2f}x" for x in ratios)
         share = stats["speculative_steps"] / max(s.steps, 1)
-        print(f"| {label} | {wall:.1f} | {rate:.1f} | {rate / ref_rate:.2f}x | {per_round} | "
+        print(f"| {label} | {wall:.1f} | {rate:.1f} | {rate / ref_rate:.2f}x | "
+              f"{statistics.median(ratios):.2f}x | {per_round} | "
               f"{stats['speculative_steps']:,} ({100 * share:.1f} %) | {stats['cuts']} | "
               f"{stats['reruns']} | {rows_of[label] == rows_of[ref]} |")
+    ceiling = [r["ceiling"] / r[ref] for r in rounds]
+    print(f"| two independent serial runs at once (the machine's ceiling) | | | | "
+          f"{statistics.median(ceiling):.2f}x | " + ", ".join(f"{x:.2f}x" for x in ceiling)
+          + " | | | | |")
+    print("\n(a round runs the arms back to back, so its ratios share the machine's state; runs "
+          "of one arm vary by up to a fifth from round to round on a shared 2-core VM)")
 
 
 def main() -> None:
@@ -265,6 +297,10 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=300_000, help="2D budget per run")
     ap.add_argument("--arena-steps", type=int, default=15_000, help="arena budget per run")
     ap.add_argument("--no-parallel", action="store_true")
+    ap.add_argument("--worker-rounds", type=int, default=3,
+                    help="interleaved rounds of the 1 / 2 / 2-Ray worker runs")
+    ap.add_argument("--only-workers", action="store_true",
+                    help="run only the worker comparison")
     ap.add_argument("--same-bodies", type=int, default=200, metavar="POPULATION",
                     help="2D: also run both configs' generation 0 at this population (the same "
                          "bodies in both arms); 0 skips it")
@@ -274,7 +310,7 @@ def main() -> None:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="run_overhead_"))
     try:
-        for name, (std, gesp, kind) in WORLDS.items():
+        for name, (std, gesp, kind) in ({} if args.only_workers else WORLDS).items():
             budget = args.frames if kind == "frames" else args.arena_steps
             over = {"budget.steps": budget}
             if kind == "frames":
@@ -287,10 +323,10 @@ def main() -> None:
                     if arm not in runs or r["wall"] < runs[arm]["wall"]:
                         runs[arm] = r
             split_table(name, runs)
-        if args.same_bodies:
+        if args.same_bodies and not args.only_workers:
             same_bodies(args.same_bodies, args.repeats, tmp)
         if not args.no_parallel:
-            parallel(args.frames, args.repeats, tmp)
+            parallel(args.frames, args.worker_rounds, tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
