@@ -36,6 +36,9 @@ def cmd_run(args: argparse.Namespace) -> None:
     s = _interruptible(out, lambda: run_experiment(cfg, raw, out, progress=not args.quiet))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} simulated steps, "
           f"best eligible f = {s.best_fitness}, {s.wall_seconds:.1f} s")
+    if s.speculative_steps:
+        print(f"speculative workers simulated {s.speculative_steps} steps more (cut tails and "
+              "re-runs; not counted, the store is the sequential run's)")
     if s.stop_reason:
         print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
     print(f"store: {out / 'run.db'}")

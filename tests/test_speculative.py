@@ -67,17 +67,33 @@ def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
     except ImportError:
         pytest.fail("the ray extra is part of the test setup (.ci/run installs it)")
     out = {}
+    summaries = {}
     for name, extra in runs.items():
         cfg, raw = load_experiment(path, {**over, **extra})
-        run_experiment(cfg, raw, tmp_path / name, progress=False)
+        summaries[name] = run_experiment(cfg, raw, tmp_path / name, progress=False)
         out[name] = tables(tmp_path / name / "run.db")
     assert out["serial"]["evaluations"]
     assert out["process"] == out["serial"]
     assert out["ray"] == out["serial"]
     spec = meta(tmp_path / "process" / "run.db", "speculation")
     assert spec["cuts"] >= 1 and spec["speculative_steps"] > 0
+    assert summaries["process"].speculative_steps == spec["speculative_steps"]
+    assert summaries["serial"].speculative_steps == 0
     if world == "modular2d":
         assert spec["reruns"] >= 1  # both replay cases happen
+    # the report shows the extra steps apart from the ones the budget counts
+    from gesp_evo.analysis.report import markdown_table, summarize_panel
+    from gesp_evo.analysis.runs import load_runs
+
+    (run,) = load_runs([tmp_path / "process"])
+    assert run.speculative_steps == spec["speculative_steps"]
+    budget, rows = summarize_panel({"gesp": [run]})
+    table = markdown_table("p", budget, rows, "gesp")
+    counted = int(run.cum_steps[-1])
+    assert (f"`gesp` {spec['speculative_steps']:,} steps beyond {counted:,} "
+            f"({100 * spec['speculative_steps'] / counted:.1f} %)") in table
+    (serial,) = load_runs([tmp_path / "serial"])
+    assert "Speculative" not in markdown_table("p", *summarize_panel({"gesp": [serial]}), "gesp")
 
 
 def _ev(curve: list[float], outcome: str, stopped_by: str | None = None,

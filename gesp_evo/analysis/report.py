@@ -48,6 +48,10 @@ class VariantSummary:
     #: share of the budget after which this variant's median best reached the baseline's final
     #: median best (NaN: never); 1 - reach is the compute saved for the baseline's result
     reach: float = math.nan
+    #: steps simulated beyond the budget's by speculative parallel runs, summed over runs, and
+    #: the steps the runs count (their whole length, not cut at the panel's budget)
+    speculative_steps: int = 0
+    counted_steps: int = 0
 
 
 def mann_whitney(a: list[float], b: list[float]) -> float:
@@ -171,6 +175,8 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
             p_train=mann_whitney(train, base_train) if name != base else math.nan,
             p_reeval=mann_whitney(re, base_re) if name != base else math.nan,
             steps_ratio=spe / base_spe if base_spe else math.nan, reach=reach,
+            speculative_steps=sum(r.speculative_steps for r in rs),
+            counted_steps=sum(int(r.cum_steps[-1]) if len(r.cum_steps) else 0 for r in rs),
         ))
     return float(budget), out
 
@@ -208,6 +214,13 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
             f"{median_iqr(r.final_train)} | {_p(r.p_train)} | "
             f"{median_iqr(r.reeval)} | {_p(r.p_reeval)} |"
         )
+    spec = [r for r in rows if r.speculative_steps]
+    if spec:
+        lines += ["", "Speculative parallel runs simulated more than their budget counts (cut "
+                  "tails and re-runs; the stores equal sequential runs'): " + "; ".join(
+                      f"`{r.variant}` {r.speculative_steps:,} steps beyond {r.counted_steps:,} "
+                      f"({100 * r.speculative_steps / max(r.counted_steps, 1):.1f} %)"
+                      for r in spec) + "."]
     return "\n".join(lines) + "\n"
 
 

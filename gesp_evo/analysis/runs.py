@@ -41,6 +41,9 @@ class RunData:
     cum_wall: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: the run's config as written (before validation), for the report
     config: dict[str, Any] = field(default_factory=dict)
+    #: speculative parallel runs (``executor.speculative``): steps simulated beyond the ones the
+    #: sequential run simulates (cut tails and re-runs), which the budget does not count
+    speculative_steps: int = 0
 
     @property
     def sign(self) -> float:
@@ -138,6 +141,7 @@ def load_run(path: Path) -> RunData:
         reeval_final=[f for f in finals if math.isfinite(f)], reeval_generation=gens,
         generation=cols["generation"], cum_wall=np.cumsum(cols["wall_seconds"]),
         config=dict(meta.get("raw_config") or {}),
+        speculative_steps=int((meta.get("speculation") or {}).get("speculative_steps", 0)),
     )
 
 

@@ -75,6 +75,8 @@ class RunSummary:
     wall_seconds: float
     #: why the run ended before its budget, if it did (e.g. every evaluation failing)
     stop_reason: str | None = None
+    #: speculative parallel runs: steps simulated beyond ``steps`` (cut tails, re-runs)
+    speculative_steps: int = 0
 
 
 class _Progress:
@@ -457,7 +459,9 @@ def run_experiment(
         bar.close()
         executor.close()
         store.close()
-    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall(), stop_reason)
+    extra = speculator.stats.simulated_steps - used_steps if speculator is not None else 0
+    return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall(), stop_reason,
+                      speculative_steps=extra)
 
 
 def _retrain(cfg: C.ExperimentConfig, task: dict[str, Any], store: Store, executor: Any,
