@@ -262,6 +262,7 @@ def run_experiment(
     keep_curves = cfg.output.keep_curves
     sync: int | None
     speculator: Speculator | None = None
+    speculative_steps = 0  # beyond the sequential run's steps (speculative runs)
     if nested is None:
         need_curves = bool(gesps(stopper)) or keep_curves or cfg.output.shadow
 
@@ -434,9 +435,10 @@ def run_experiment(
                            speculator=speculator)
         if speculator is not None:
             st = speculator.stats
+            speculative_steps = st.simulated_steps - used_steps
             store.set_meta(speculation={"simulated_steps": st.simulated_steps, "cuts": st.cuts,
                                         "reruns": st.reruns,
-                                        "speculative_steps": st.simulated_steps - used_steps})
+                                        "speculative_steps": speculative_steps})
         if nested is not None and nested.retrain is not None and not store.retrain():
             store.write_retrain(_retrain(cfg, task, store, executor, sign))
         final_rows = []
@@ -459,9 +461,8 @@ def run_experiment(
         bar.close()
         executor.close()
         store.close()
-    extra = speculator.stats.simulated_steps - used_steps if speculator is not None else 0
     return RunSummary(out, generation, n_evals, used_steps, best_fitness, wall(), stop_reason,
-                      speculative_steps=extra)
+                      speculative_steps=speculative_steps)
 
 
 def _retrain(cfg: C.ExperimentConfig, task: dict[str, Any], store: Store, executor: Any,

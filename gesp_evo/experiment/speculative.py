@@ -136,11 +136,11 @@ class Speculator:
         nxt = 0
         done = 0
         while done < n:
-            running = sum(1 for f in futures.values() if not f.done())
-            while nxt < n and len(futures) < self.window and running < self.in_flight:
+            unfinished = sum(1 for f in futures.values() if not f.done())
+            while nxt < n and len(futures) < self.window and unfinished < self.in_flight:
                 futures[nxt] = self.submit(make(nxt, stopper.frozen()))
                 nxt += 1
-                running += 1
+                unfinished += 1
             head = futures[done]
             if not head.done():
                 wait([f for f in futures.values() if not f.done()], return_when=FIRST_COMPLETED)
