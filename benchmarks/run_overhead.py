@@ -176,6 +176,19 @@ def split_table(name: str, runs: dict[str, dict[str, Any]]) -> None:
                   f"the run adds around each evaluation)")
 
 
+def fastest_runs(arms: dict[str, tuple[str, dict[str, Any]]], repeats: int, tmp: Path,
+                 tag: str) -> dict[str, dict[str, Any]]:
+    """Each arm (config, overrides) timed ``repeats`` times, the arms interleaved; each arm's
+    fastest run is kept (the runs are identical, so this only filters out machine noise)."""
+    runs: dict[str, dict[str, Any]] = {}
+    for rep in range(repeats):
+        for arm, (config, over) in arms.items():
+            r = timed_run(config, over, tmp / f"{tag}_{arm}_{rep}")
+            if arm not in runs or r["wall"] < runs[arm]["wall"]:
+                runs[arm] = r
+    return runs
+
+
 def same_bodies(population: int, repeats: int, tmp: Path) -> None:
     """Both 2D configs for their first generation only: the same random bodies (one seed gives
     both arms the same initial population and evaluation seeds), Standard's run to the end,
@@ -185,12 +198,7 @@ def same_bodies(population: int, repeats: int, tmp: Path) -> None:
     std, gesp, _ = WORLDS["2D L-System"]
     over = {"budget.generations": 1, "learner.population": population,
             "reevaluate.each_generation": False, "stopper_sync": 1}
-    runs: dict[str, dict[str, Any]] = {}
-    for rep in range(repeats):
-        for arm, config in (("Standard", std), ("GESP", gesp)):
-            r = timed_run(config, over, tmp / f"same_{arm}_{rep}")
-            if arm not in runs or r["wall"] < runs[arm]["wall"]:
-                runs[arm] = r
+    runs = fastest_runs({"Standard": (std, over), "GESP": (gesp, over)}, repeats, tmp, "same")
     split_table(f"2D L-System, same bodies (generation 0 of both configs, population "
                 f"{population})", runs)
 
@@ -296,10 +304,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=300_000, help="2D budget per run")
     ap.add_argument("--arena-steps", type=int, default=15_000, help="arena budget per run")
-    ap.add_argument("--no-parallel", action="store_true")
+    which = ap.add_mutually_exclusive_group()
+    which.add_argument("--no-parallel", action="store_true", help="skip the worker comparison")
     ap.add_argument("--worker-rounds", type=int, default=3,
                     help="interleaved rounds of the 1 / 2 / 2-Ray worker runs")
-    ap.add_argument("--only-workers", action="store_true",
+    which.add_argument("--only-workers", action="store_true",
                     help="run only the worker comparison")
     ap.add_argument("--same-bodies", type=int, default=200, metavar="POPULATION",
                     help="2D: also run both configs' generation 0 at this population (the same "
@@ -316,13 +325,7 @@ def main() -> None:
             if kind == "frames":
                 over["reevaluate.each_generation"] = False
             arms = {"Standard": (std, {**over, "stopper_sync": 1}), "GESP": (gesp, over)}
-            runs: dict[str, dict[str, Any]] = {}
-            for rep in range(args.repeats):  # interleaved; keep each arm's least disturbed run
-                for arm, (config, arm_over) in arms.items():
-                    r = timed_run(config, arm_over, tmp / f"{kind}_{arm}_{rep}")
-                    if arm not in runs or r["wall"] < runs[arm]["wall"]:
-                        runs[arm] = r
-            split_table(name, runs)
+            split_table(name, fastest_runs(arms, args.repeats, tmp, kind))
         if args.same_bodies and not args.only_workers:
             same_bodies(args.same_bodies, args.repeats, tmp)
         if not args.no_parallel:

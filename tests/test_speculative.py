@@ -182,9 +182,15 @@ def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
 
     import threading
 
-    def finish_in_order() -> None:  # the "workers": finish the oldest unfinished task
+    def finish_in_order(expected: int) -> None:
+        """The "workers": wait until the speculator has filled what it may (or dispatched
+        everything), then finish the oldest unfinished task, so the peak does not depend on
+        thread timing; a speculator stuck below ``expected`` fails after the time-out."""
         for _ in range(40):
-            while not any(not f.done() for f in pending):
+            for _wait in range(200):
+                unfinished = sum(1 for f in pending if not f.done())
+                if unfinished >= expected or (unfinished and len(pending) == 40):
+                    break
                 threading.Event().wait(0.001)
             f = next(f for f in pending if not f.done())
             f.set_result(Evaluation(1.0, 3, "completed", curve=np.ones(3),
@@ -193,7 +199,7 @@ def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
     for workers, window, expected in ((2, 16, 3), (3, 16, 4), (4, 2, 2)):
         pending.clear()
         peak = 0
-        worker = threading.Thread(target=finish_in_order)
+        worker = threading.Thread(target=finish_in_order, args=(expected,))
         worker.start()
         got: list[int] = []
         Speculator(submit, window, workers).run(40, make, GESP(3, 1),
