@@ -1,0 +1,124 @@
+"""Behaviour held still across refactors: one small-budget run of every shipped config family
+writes a store whose results tables hash to the digest recorded here.
+
+The digests were recorded on the landed main before the core redesign (4ac924c). A change meant
+to keep behaviour (a refactor, a move, a speed-up) must leave them untouched; a change meant to
+alter the dynamics or the search (the 2D world's fidelity work, say) renews the digests of the
+families it touches, in the same commit, and says so. Regenerate with
+``python tests/test_behaviour_hashes.py`` (prints the table to paste below).
+
+What is hashed: every row of every table of ``run.db`` except what the clock decides
+(``evaluations.wall_seconds``, the ``meta`` table's timestamps and status, and any ``wall`` key
+in a checkpoint's state, and the pickled pycma object inside it, which carries pycma's own timer;
+the learner's state still shows in every evaluation after it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sqlite3
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: family -> (config, overrides, needs); ``needs`` is an importable module the family requires.
+FAMILIES: dict[str, tuple[str, dict[str, Any], str | None]] = {
+    "classic": ("configs/classic/pendulum_gesp.yaml",
+                {"budget": {"steps": 8000}, "reevaluate": {"final_episodes": 2}}, None),
+    "modular2d": ("configs/modular2d/lsystem_gesp.yaml",
+                  {"budget": {"steps": 60000}, "learner.population": 10,
+                   "task.t_max": 1200, "task.reeval_t_max": 1500}, None),
+    "arena": ("configs/arena/obstacles_nipes_gesp.yaml",
+              {"budget": {"steps": 1500}, "task.t_max": 50}, None),
+    "nested_modular2d": ("configs/nested/lsystem_gesp_two_level.yaml",
+                         {"budget": {"steps": 40000}, "learner.mu": 2, "learner.lambda": 2,
+                          "nested.learner.popsize": 4, "nested.budget": {"evaluations": 8},
+                          "task.t_max": 800, "task.reeval_t_max": 800}, None),
+    "nested_arena": ("configs/nested/arena_obstacles_gesp_two_level.yaml",
+                     {"budget": {"steps": 2400}, "learner.mu": 2, "learner.lambda": 2,
+                      "nested.learner.popsize": 4, "nested.budget": {"evaluations": 8},
+                      "task.t_max": 40}, None),
+    "mujoco": ("configs/mujoco/swimmer_gesp.yaml",
+               {"budget": {"steps": 4000}, "task.t_max": 200, "reevaluate": {"final_episodes": 1}},
+               "mujoco"),
+}
+
+#: Recorded at 4ac924c (before the core redesign).
+DIGESTS: dict[str, str] = {
+    "classic": "f71b08fa9f41334a8166701e558e3417bbc27a42afbff4ca053bdc2ae94270b7",
+    "modular2d": "40f4ffed56131b807dd3967ecdfc6ffd344cbc234da25dcfb936320fa2229422",
+    "arena": "6430bf16d94f5861390cbc7c47d33aacbace05bcb8b5d384bac13b6fa90770ac",
+    "nested_modular2d": "39cb778cccbb60ad151ff505a4ea6765779ce2076b464f70516ff6d51dd003cd",
+    "nested_arena": "919e250240e296209b177fd8ec9353c3c2514167097b1272d36ea1689b6fc2cf",
+    "mujoco": "a615d193e6f14511666ccaaa76e4981ef2f95ad68d185393dc9b931003cd52f1",
+}
+
+_CLOCK_META = {"started", "finished", "status", "wall_seconds", "elapsed"}
+
+
+def _strip_wall(value: Any) -> Any:
+    if isinstance(value, str) and value.startswith("gASV"):
+        return "<pickle>"  # pycma's pickled ES holds its own wall-clock timer
+    if isinstance(value, dict):
+        return {k: _strip_wall(v) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, list):
+        return [_strip_wall(v) for v in value]
+    return value
+
+
+def store_digest(db: Path) -> str:
+    """SHA-256 over every table's rows, in primary-key order, minus what the clock decides."""
+    conn = sqlite3.connect(db)
+    h = hashlib.sha256()
+    try:
+        tables = [r[0] for r in conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")]
+        for table in tables:
+            cols = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
+            keep = [c for c in cols if c != "wall_seconds"]
+            rows = conn.execute(f"SELECT {', '.join(keep)} FROM {table} ORDER BY rowid").fetchall()
+            h.update(table.encode())
+            for row in rows:
+                if table == "meta" and row[0] in _CLOCK_META:
+                    continue
+                if table == "meta" and row[0] == "config":
+                    continue  # the config echo: covered by the behaviour itself
+                if table == "checkpoints":
+                    row = (row[0], json.dumps(_strip_wall(json.loads(row[1])), sort_keys=True))
+                h.update(repr(row).encode())
+    finally:
+        conn.close()
+    return h.hexdigest()
+
+
+def run_family(family: str, out: Path) -> str:
+    from gesp_evo.experiment.config import load_experiment
+    from gesp_evo.experiment.runner import run_experiment
+
+    config, overrides, _ = FAMILIES[family]
+    cfg, raw = load_experiment(ROOT / config, overrides)
+    run_experiment(cfg, raw, out, progress=False)
+    return store_digest(out / "run.db")
+
+
+@pytest.mark.parametrize("family", list(FAMILIES))
+def test_a_small_run_of_each_family_writes_the_recorded_store(family, tmp_path):
+    needs = FAMILIES[family][2]
+    if needs is not None:
+        pytest.importorskip(needs, reason=f"the {family} family needs the '{needs}' extra")
+    assert family in DIGESTS, f"no digest recorded for {family}"
+    assert run_family(family, tmp_path / family) == DIGESTS[family]
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    wanted = sys.argv[1:] or list(FAMILIES)
+    with tempfile.TemporaryDirectory() as tmp:
+        for fam in wanted:
+            print(f'    "{fam}": "{run_family(fam, Path(tmp) / fam)}",', flush=True)
