@@ -241,7 +241,10 @@ class RayExecutor:
             ) from None
         self._ray = ray
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": workers}
+            # no address: always a fresh local instance ("local"), never a cluster that happens
+            # to run on this machine (ray.init() alone joins one, and then refuses num_cpus)
+            kwargs: dict[str, Any] = ({"address": address} if address
+                                      else {"address": "local", "num_cpus": workers})
             ray.init(log_to_driver=False, **kwargs)
         self._remote = ray.remote(max_retries=1)(run_task)  # a dead worker: one retry
         self._died = tuple(getattr(ray.exceptions, n) for n in
