@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import ConfigError, GespEvoError, StoreError
 
 
 class _Interrupted(Exception):
@@ -83,7 +83,7 @@ def _floats(text: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise UserError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
+        raise ConfigError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
 
 
 def cmd_shadow(args: argparse.Namespace) -> None:
@@ -93,12 +93,12 @@ def cmd_shadow(args: argparse.Namespace) -> None:
 
     rules = [r.strip() for r in args.rule.split(",") if r.strip()]
     if not rules or any(r not in ("paper", "simple") for r in rules):
-        raise UserError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
+        raise ConfigError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
     stoppers = []
     for text in args.stopper or []:
         cfg = yaml.safe_load(text)
         if not isinstance(cfg, dict):
-            raise UserError(f"--stopper expects a mapping such as '{{type: progress_rate, "
+            raise ConfigError(f"--stopper expects a mapping such as '{{type: progress_rate, "
                             f"rate: 0.04}}', got {text!r}")
         stoppers.append(cfg)
     rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
@@ -121,7 +121,7 @@ def cmd_resume(args: argparse.Namespace) -> None:
     meta = store.meta()
     store.close()
     if meta.get("status") == "done":
-        raise UserError(f"{args.dir}: this run is already finished")
+        raise StoreError(f"{args.dir}: this run is already finished")
     cfg = validate_experiment(meta["raw_config"], str(args.dir))
     out = Path(store.path).parent
     s = _interruptible(out, lambda: run_experiment(cfg, meta["raw_config"], out,
@@ -218,28 +218,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _user_errors() -> tuple[type[BaseException], ...]:
-    """Errors that describe bad input (a config, a body, an arena, a terrain), not a bug: the
-    CLI prints them as one line and exits with status 2 instead of a traceback."""
-    from gesp_evo.controllers.linear import PolicyShapeError
-    from gesp_evo.encodings.base import EncodingError
-    from gesp_evo.environments.arena.spec import ArenaSpecError
-    from gesp_evo.environments.modular2d.body import BodySpecError
-    from gesp_evo.environments.modular2d.terrain import TerrainError
-    from gesp_evo.evolvers.base import LearnerError
-    from gesp_evo.stopping import StopperError
-
-    return (UserError, StopperError, BodySpecError, ArenaSpecError, TerrainError, EncodingError,
-            LearnerError, PolicyShapeError)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         args.func(args)
-    except _user_errors() as exc:
+    except GespEvoError as exc:
         print(f"gesp-evo: error: {exc}", file=sys.stderr)
         return 2
     except _Interrupted as exc:

@@ -11,7 +11,8 @@ import yaml
 
 from gesp_evo.environments.arena import env as env_module
 from gesp_evo.environments.arena.env import ExploreArenaEnv
-from gesp_evo.environments.arena.spec import ArenaSpecError, load_arena
+from gesp_evo.environments.arena.spec import load_arena
+from gesp_evo.errors import ArenaSpecError
 
 OUTER = [
     {"from": [-1.0, -1.0], "to": [1.0, -1.0], "thickness": 0.03},

@@ -15,7 +15,6 @@ import pytest
 
 from gesp_evo.controllers.elman import Elman, elman_n_params
 from gesp_evo.encodings import GENOMES, genome_from_dict
-from gesp_evo.encodings.base import EncodingError
 from gesp_evo.encodings.controller_arena import ArenaControllerSpace, inherit_controller
 from gesp_evo.encodings.wheeled import (
     FLOOR_CLEARANCE,
@@ -36,6 +35,7 @@ from gesp_evo.encodings.wheeled import (
 )
 from gesp_evo.environments.arena.env import ExploreArenaEnv, check_start
 from gesp_evo.environments.arena.spec import arena_from_dict, load_arena
+from gesp_evo.errors import EncodingError
 from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
@@ -374,12 +374,12 @@ def test_bad_nested_arena_config_is_one_line_exit_2_and_writes_nothing(tmp_path,
 
 
 def test_a_2d_task_refuses_the_wheeled_encoding_and_archive_needs_arena(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import ConfigError
 
-    with pytest.raises(UserError, match="'wheeled' encodes arena bodies, not 2D creatures"):
+    with pytest.raises(ConfigError, match="'wheeled' encodes arena bodies, not 2D creatures"):
         load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp.yaml",
                         {"task.genome.type": "wheeled"})
-    with pytest.raises(UserError, match="nested.init: archive keys controllers by body type"):
+    with pytest.raises(ConfigError, match="nested.init: archive keys controllers by body type"):
         load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp.yaml", {"nested.init": "archive"})
 
 

@@ -8,7 +8,8 @@ from PIL import Image
 
 from gesp_evo.environments.arena.env import ExploreArenaEnv
 from gesp_evo.environments.arena.render import render_arena_png
-from gesp_evo.environments.arena.spec import ArenaSpecError, shipped_dir
+from gesp_evo.environments.arena.spec import shipped_dir
+from gesp_evo.errors import ArenaSpecError
 
 CONFIG_DIR = shipped_dir()  # the one copy of each shipped arena (package data)
 

@@ -8,7 +8,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from gesp_evo.controllers.linear import MLPPolicy, PolicyShapeError
+from gesp_evo.controllers.linear import MLPPolicy
+from gesp_evo.errors import PolicyShapeError
 from gesp_evo.evolvers.base import ranks
 from gesp_evo.evolvers.cmaes import CMAES
 

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from gesp_evo.encodings import GENOMES, LSystemGenome
+from gesp_evo.errors import LearnerError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.evolvers.base import LearnerError, rank_key, tournament
+from gesp_evo.evolvers.base import rank_key, tournament
 from gesp_evo.evolvers.generational import GenerationalEA
 
 

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from gesp_evo.evolvers.base import LearnerError
+from gesp_evo.errors import LearnerError
 from gesp_evo.evolvers.nipes import FITNESS_STAGNATION_STD, NIPES
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k, knn_sparseness
 

@@ -12,6 +12,7 @@ import yaml
 
 from gesp_evo.encodings import EncodingError, genome_from_dict
 from gesp_evo.encodings.neat import ConnectionGene, NEATGenome, NodeGene
+from gesp_evo.errors import ConfigError
 from gesp_evo.evolvers.neat import (
     NEAT,
     MutationSettings,
@@ -21,7 +22,6 @@ from gesp_evo.evolvers.neat import (
     mutate_genome,
 )
 from gesp_evo.experiment.config import load_experiment
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 
@@ -184,7 +184,7 @@ def test_neat_needs_a_neat_policy(tmp_path):
     p = tmp_path / "bad.yaml"
     p.write_text(yaml.safe_dump(raw))
     cfg, raw = load_experiment(p)
-    with pytest.raises(UserError, match="policy.type=neat"):
+    with pytest.raises(ConfigError, match="policy.type=neat"):
         run_experiment(cfg, raw, tmp_path / "bad", progress=False)
 
 

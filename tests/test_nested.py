@@ -302,7 +302,7 @@ def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
 
 
 def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import StoreError
 
     db = run(tmp_path, "a", **{"budget.generations": 1})
     conn = sqlite3.connect(db)
@@ -317,7 +317,7 @@ def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
     conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '99')")
     conn.commit()
     conn.close()
-    with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
+    with pytest.raises(StoreError, match="schema version 99 is newer than this gesp-evo reads"):
         Store.open(db)
 
 

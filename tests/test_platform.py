@@ -160,13 +160,13 @@ def test_stopper_sync_sets_when_the_reference_may_change(tmp_path):
 def test_ray_executor_matches_serial_or_says_how_to_install(tmp_path):
     import importlib.util
 
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import MissingExtraError
 
     cfg_path = small(tmp_path)
     over = {"executor.type": "ray", "executor.workers": 2, "budget.steps": 2000}
     cfg, raw = load_experiment(cfg_path, over)
     if importlib.util.find_spec("ray") is None:
-        with pytest.raises(UserError, match=r"pip install 'gesp-evo\[ray\]'"):
+        with pytest.raises(MissingExtraError, match=r"pip install 'gesp-evo\[ray\]'"):
             run_experiment(cfg, raw, tmp_path / "ray", progress=False)
         assert not (tmp_path / "ray").exists()  # failed before writing anything
         return

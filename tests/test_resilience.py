@@ -355,6 +355,31 @@ def test_a_checkpoint_holding_a_malicious_pickle_is_refused_and_nothing_runs(tmp
     assert status(out)[1:] == (6, 0)  # nothing evaluated, nothing dropped
 
 
+def test_a_checkpoint_row_that_is_not_json_is_a_one_line_store_error(tmp_path, capsys):
+    data = copy.deepcopy(GYM)
+    data["budget"] = {"generations": 2}
+    data["output"] = {"checkpoint_every": 1}
+    (tmp_path / "exp.json").write_text(json.dumps(data))
+    out = tmp_path / "run"
+    assert main(["run", str(tmp_path / "exp.json"), "--out", str(out), "--quiet",
+                 "--set", "budget.generations=1"]) == 0
+    conn = sqlite3.connect(out / "run.db")
+    with conn:  # interrupted after generation 0 of 2, and its checkpoint row damaged
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'status'", (json.dumps("running"),))
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'raw_config'", (json.dumps(data),))
+        (gen,) = conn.execute("SELECT generation FROM checkpoints").fetchone()
+        conn.execute("UPDATE checkpoints SET state = ? WHERE generation = ?", ("{not json", gen))
+    conn.close()
+    capsys.readouterr()
+    assert main(["resume", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"gesp-evo: error: {out / 'run.db'}: the checkpoint of generation {gen} is not "
+                   "JSON (Expecting property name enclosed in double quotes, line 1)\n")
+    conn = sqlite3.connect(out / "run.db")
+    assert conn.execute("SELECT COUNT(*) FROM evaluations").fetchone() == (6,)  # nothing ran
+    conn.close()
+
+
 @pytest.mark.parametrize("world, kwargs", [
     ("gym", {"bogus": 1}), ("gym", {"g": "heavy"}),
     ("modular2d", {"bogus": 1}), ("modular2d", {"iterations": "many"}),

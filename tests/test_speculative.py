@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment.config import load_experiment
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.speculative import check_replayable, replay
 from gesp_evo.stopping import GESP, AnyOf, ProgressRate, Stopper
@@ -139,13 +139,13 @@ def test_a_stopper_that_learns_between_evaluations_is_refused():
         def end(self, evaluation):  # noqa: D102 - it learns, so replay cannot be exact
             pass
 
-    with pytest.raises(UserError, match="learns between evaluations"):
+    with pytest.raises(ConfigError, match="learns between evaluations"):
         check_replayable(AnyOf(GESP(10, 2), Learning()))
     check_replayable(AnyOf(GESP(10, 2), ProgressRate(0.1)))
 
 
 def test_speculative_needs_sequential_semantics():
-    with pytest.raises(UserError, match="needs stopper_sync: 1"):
+    with pytest.raises(ConfigError, match="needs stopper_sync: 1"):
         load_experiment(CASES["modular2d"][0], {"stopper_sync": 4, "executor.speculative": True})
 
 

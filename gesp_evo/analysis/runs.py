@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import StoreError
 from gesp_evo.experiment.store import DB_NAME, Store
 
 
@@ -117,9 +117,9 @@ def find_stores(paths: list[str | Path]) -> list[Path]:
         elif p.is_dir():
             found.extend(sorted(p.rglob(DB_NAME)))
         else:
-            raise UserError(f"no run store at {p}")
+            raise StoreError(f"no run store at {p}")
     if not found:
-        raise UserError(f"no run stores ({DB_NAME}) found under {', '.join(map(str, paths))}")
+        raise StoreError(f"no run stores ({DB_NAME}) found under {', '.join(map(str, paths))}")
     return found
 
 

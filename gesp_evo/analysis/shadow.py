@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.errors import ConfigError, MissingExtraError, StoreError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import FAILED, STOPPED, Stopper
 
 log = logging.getLogger(__name__)
@@ -87,7 +87,7 @@ class Decision:
 
 
 def load_shadow(path: str | Path) -> ShadowRun:
-    """Read a shadow run's store; a run without whole curves is a UserError that says so."""
+    """Read a shadow run's store; a run without whole curves is a StoreError that says so."""
     from gesp_evo.experiment.store import Store
 
     store = Store.open(path)
@@ -98,7 +98,7 @@ def load_shadow(path: str | Path) -> ShadowRun:
     finally:
         store.close()
     if not meta.get("shadow") or (len(curves) and any(c is None for c in curves)):
-        raise UserError(f"{path}: not a shadow run (run it with --set output.shadow=true to keep "
+        raise StoreError(f"{path}: not a shadow run (run it with --set output.shadow=true to keep "
                         "every evaluation's whole curve)")
     cfg = meta.get("config", {})
     return ShadowRun(
@@ -122,10 +122,10 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
     try:
         model = TypeAdapter(C.StopperConfig).validate_python(stopper_cfg)
     except ValidationError as exc:
-        raise UserError(f"stopper {stopper_cfg!r}: {exc.errors()[0]['msg']}") from None
+        raise ConfigError(f"stopper {stopper_cfg!r}: {exc.errors()[0]['msg']}") from None
     leaves = model.stoppers if isinstance(model, C.AnyOfConfig) else [model]
     if any(isinstance(s, C.NoMovementConfig) for s in leaves):
-        raise UserError("no_movement reads each step's info (the robot's displacement), which a "
+        raise ConfigError("no_movement reads each step's info (the robot's displacement), which a "
                         "store does not keep; it cannot be replayed from f[t] curves")
     return build_stopper(model, t_max, direction)
 
@@ -268,7 +268,7 @@ def analyse(paths: Sequence[str | Path], fractions: Sequence[float] = PAPER_TGRA
             try:  # the run's own stopper when it can be replayed (not one that reads info)
                 build(own, rs[0].t_max, rs[0].direction)
                 extra.append(own)
-            except UserError as exc:
+            except (ConfigError, MissingExtraError) as exc:
                 log.warning("%s: the run's own stopper is not replayed: %s", panel, exc)
         for cfg in extra:
             settings.append((json.dumps(cfg, sort_keys=True), None, None, cfg))

@@ -13,9 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-
-class PolicyShapeError(ValueError):
-    """The parameter vector does not fit the policy."""
+from gesp_evo.errors import PolicyShapeError
 
 
 class MLPPolicy:

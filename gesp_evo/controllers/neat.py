@@ -14,8 +14,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from gesp_evo.controllers.linear import PolicyShapeError
 from gesp_evo.encodings.neat import NEATGenome
+from gesp_evo.errors import PolicyShapeError
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ knowing which encoding they evolve.
 from collections.abc import Mapping
 from typing import Any
 
-from gesp_evo.encodings.base import EncodingError, Genome
+from gesp_evo.encodings.base import Genome
 from gesp_evo.encodings.cppn import CPPNGenome
 from gesp_evo.encodings.direct import DirectGenome
 from gesp_evo.encodings.lsystem import LSystemGenome
@@ -17,6 +17,7 @@ from gesp_evo.encodings.neat import NEATGenome
 from gesp_evo.encodings.reference import reference_initial_population
 from gesp_evo.encodings.vector import VectorGenome
 from gesp_evo.encodings.wheeled import WheeledGenome
+from gesp_evo.errors import EncodingError
 
 #: Genome classes by their ``kind``: the one registry. ``genome_from_dict`` rebuilds any of them,
 #: and a config's ``task.genome.type`` accepts every entry that can ``decode`` a body, so

@@ -19,12 +19,9 @@ from typing import Any, ClassVar, Protocol, TypeVar, runtime_checkable
 import numpy as np
 
 from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams, Oscillator
+from gesp_evo.errors import EncodingError
 
 G = TypeVar("G", bound="Genome")
-
-
-class EncodingError(ValueError):
-    """A genome dictionary is malformed (the message names the offending field)."""
 
 
 @runtime_checkable

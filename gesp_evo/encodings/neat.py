@@ -23,7 +23,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gesp_evo.encodings.base import EncodingError, check_keys
+from gesp_evo.encodings.base import check_keys
+from gesp_evo.errors import EncodingError
 
 
 def _sigmoid(x: float) -> float:

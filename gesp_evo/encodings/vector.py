@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gesp_evo.encodings.base import EncodingError
+from gesp_evo.errors import EncodingError
 
 
 @dataclass(frozen=True)

@@ -56,9 +56,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gesp_evo.encodings.base import EncodingError, check_keys
+from gesp_evo.encodings.base import check_keys
 from gesp_evo.environments.arena import geometry
 from gesp_evo.environments.arena.robot import DistanceSensorSpec, RobotSpec, WheelSpec
+from gesp_evo.errors import EncodingError
 
 # -- limits (metres, radians) ------------------------------------------------------------------
 LENGTH = (0.10, 0.20)

@@ -28,15 +28,12 @@ from typing import Any, Literal, Protocol, get_args
 import numpy as np
 
 from gesp_evo.encodings import genome_from_dict
+from gesp_evo.errors import LearnerError
 from gesp_evo.stopping.base import Direction
 
 Censoring = Literal["value_at_stop", "rank_below_completed"]
 #: the policy names, read off the Literal (one list)
 CENSORING_POLICIES: tuple[str, ...] = get_args(Censoring)
-
-
-class LearnerError(ValueError):
-    """A learner was misconfigured or driven out of order (the message says which)."""
 
 
 class Scored(Protocol):

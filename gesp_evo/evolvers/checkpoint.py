@@ -5,7 +5,7 @@ pycma's ``CMAEvolutionStrategy`` has no public state export, so a checkpoint kee
 whatever it names: a run directory someone sent you could then run any code on ``gesp-evo
 resume``. ``load_es`` unpickles with an allow-list instead: exactly the classes and helper
 functions a pycma strategy made by this project holds (pycma's own classes, numpy arrays and
-Generators, our ``GeneratorRandn``). Anything else is refused with a ``UserError`` before a
+Generators, our ``GeneratorRandn``). Anything else is refused with a ``StoreError`` before a
 single object is built, so nothing runs. A pycma or numpy upgrade that pickles a new class
 shows up as that same clear error (and in ``tests/test_checkpoint_safety.py``), never as code
 that runs silently.
@@ -19,7 +19,7 @@ import io
 import pickle
 from typing import Any
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import StoreError
 
 #: (module, name) pairs a checkpointed pycma strategy may name; nothing else is ever imported.
 ALLOWED: frozenset[tuple[str, str]] = frozenset({
@@ -66,7 +66,7 @@ ALLOWED: frozenset[tuple[str, str]] = frozenset({
 class _AllowListUnpickler(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
         if (module, name) not in ALLOWED:
-            raise UserError(
+            raise StoreError(
                 f"checkpoint: the learner state names {module}.{name}, which no gesp-evo "
                 "checkpoint holds; refusing to load it (the run store may have been tampered "
                 "with, or written by another pycma version)")
@@ -79,16 +79,16 @@ def dump_es(es: Any) -> str:
 
 
 def load_es(text: str) -> Any:
-    """The pycma strategy ``dump_es`` wrote; refuses (``UserError``) any pickle naming a
+    """The pycma strategy ``dump_es`` wrote; refuses (``StoreError``) any pickle naming a
     callable outside ``ALLOWED``."""
     try:
         raw = base64.b64decode(text, validate=True)
     except (binascii.Error, TypeError, ValueError):
-        raise UserError("checkpoint: the learner state is not base64 text") from None
+        raise StoreError("checkpoint: the learner state is not base64 text") from None
     try:
         return _AllowListUnpickler(io.BytesIO(raw)).load()
-    except UserError:
+    except StoreError:
         raise
     except Exception as exc:  # truncated or garbled bytes
-        raise UserError(f"checkpoint: the learner state cannot be read ({type(exc).__name__}: "
+        raise StoreError(f"checkpoint: the learner state cannot be read ({type(exc).__name__}: "
                         f"{exc})") from None

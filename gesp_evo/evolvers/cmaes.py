@@ -21,7 +21,8 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ranks
+from gesp_evo.errors import LearnerError
+from gesp_evo.evolvers.base import Censoring, check_censoring, ranks
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 
 log = logging.getLogger(__name__)

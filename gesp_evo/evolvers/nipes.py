@@ -84,7 +84,8 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, rank_key, record_of
+from gesp_evo.errors import LearnerError
+from gesp_evo.evolvers.base import Censoring, check_censoring, rank_key, record_of
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k

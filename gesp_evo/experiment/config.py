@@ -2,7 +2,7 @@
 
 Every model forbids unknown fields, so a typo is an error that names the field and the file.
 ``load_experiment(path, overrides)`` and ``load_suite(path)`` are the entry points; both raise
-``UserError`` with a one-line message.
+``ConfigError`` with a one-line message.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Annotated, Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.evolvers.neat import NEATConfig
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import StopperError, resolve_grace
 from gesp_evo.stopping.base import Direction
 
@@ -438,19 +438,19 @@ class SuiteConfig(Strict):
 def _read_yaml(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if p.is_dir():
-        raise UserError(f"{p}: is a directory, not a config file")
+        raise ConfigError(f"{p}: is a directory, not a config file")
     if not p.is_file():
-        raise UserError(f"config file not found: {p}")
+        raise ConfigError(f"config file not found: {p}")
     try:
         data = yaml.safe_load(p.read_text())
     except UnicodeDecodeError:
-        raise UserError(f"{p}: not UTF-8 text") from None
+        raise ConfigError(f"{p}: not UTF-8 text") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
-        raise UserError(f"{p}: not valid YAML{where}") from None
+        raise ConfigError(f"{p}: not valid YAML{where}") from None
     if not isinstance(data, dict):
-        raise UserError(f"{p}: the top level must be a mapping")
+        raise ConfigError(f"{p}: the top level must be a mapping")
     return data
 
 
@@ -480,11 +480,11 @@ def _format_error(exc: ValidationError, source: str) -> str:
 def parse_override(item: str) -> tuple[str, Any]:
     """``a.b=c`` -> ("a.b", c), with c parsed as a YAML scalar (numbers, booleans, lists)."""
     if "=" not in item:
-        raise UserError(f"--set expects key=value, got {item!r}")
+        raise ConfigError(f"--set expects key=value, got {item!r}")
     key, raw = item.split("=", 1)
     key = key.strip()
     if not key:
-        raise UserError(f"--set expects key=value, got {item!r}")
+        raise ConfigError(f"--set expects key=value, got {item!r}")
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except yaml.YAMLError:
@@ -513,7 +513,7 @@ def validate_experiment(data: dict[str, Any], source: str) -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise UserError(_format_error(exc, source)) from None
+        raise ConfigError(_format_error(exc, source)) from None
 
 
 #: Task fields that may name a file (a terrain or arena YAML) rather than a shipped name.
@@ -562,10 +562,10 @@ def load_suite(path: str | Path) -> tuple[SuiteConfig, Path]:
     try:
         suite = SuiteConfig.model_validate(data)
     except ValidationError as exc:
-        raise UserError(_format_error(exc, str(path))) from None
+        raise ConfigError(_format_error(exc, str(path))) from None
     base = (Path(path).parent / suite.base).resolve()
     if not base.is_file():
-        raise UserError(f"{path}: base: experiment file not found: {base}")
+        raise ConfigError(f"{path}: base: experiment file not found: {base}")
     return suite, base
 
 
@@ -579,7 +579,7 @@ def expand_suite(
     cells: list[list[tuple[str, str, dict[str, Any]]]] = [[]]
     for axis, variants in suite.axes.items():
         if not variants:
-            raise UserError(f"{source}: axes.{axis}: needs at least one variant")
+            raise ConfigError(f"{source}: axes.{axis}: needs at least one variant")
         cells = [c + [(axis, label, ov)] for c in cells for label, ov in variants.items()]
     runs = []
     for cell in cells:

@@ -25,8 +25,8 @@ from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, as_c
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, runtime_checkable
 
+from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.problems import EvalTask, failed_evaluation, run_task
 
 log = logging.getLogger(__name__)
@@ -236,7 +236,7 @@ class RayExecutor:
         try:
             import ray
         except ImportError:
-            raise UserError(
+            raise MissingExtraError(
                 "executor.type=ray needs the ray extra: pip install 'gesp-evo[ray]'"
             ) from None
         self._ray = ray
@@ -296,4 +296,4 @@ def make_executor(kind: str, workers: int = 1, address: str | None = None) -> Ex
         return ProcessExecutor(workers)
     if kind == "ray":
         return RayExecutor(workers, address)
-    raise UserError(f"executor.type: unknown executor {kind!r}")
+    raise ConfigError(f"executor.type: unknown executor {kind!r}")

@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 from gesp_evo.controllers.linear import MLPPolicy
+from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation, rollout
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.faults import inject
 from gesp_evo.stopping import FAILED, Stopper, StopperError
 
@@ -49,18 +49,18 @@ class Problem:
     # -- nested runs: a body apart from its controller (tasks with bodies override these) --------
     def decode_body(self, genome: Any) -> Any:
         """The body a genome encodes, without its controller."""
-        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
 
     def controller_space(self, body: Any) -> Any:
         """The controller vector ``body`` needs (``.size``, and ``.joint_paths`` to inherit)."""
-        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
 
     def evaluate_controller(
         self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the (normalised) controller ``x``."""
-        raise UserError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
 
     def inherit_controller(self, parent_space: Any, parent_x: np.ndarray, child_space: Any
                            ) -> np.ndarray:
@@ -73,7 +73,7 @@ class Problem:
     def body_type(self, body: Any) -> Any:
         """The key of the controller archive (``nested.init: archive``): bodies of one type
         have controllers of one shape."""
-        raise UserError(f"task.type={self.task.get('type')!r} has no body types for a "
+        raise ConfigError(f"task.type={self.task.get('type')!r} has no body types for a "
                         f"controller archive")
 
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
@@ -106,8 +106,10 @@ class GymProblem(Problem):
             self.env = gym.make(
                 task["env_id"], max_episode_steps=self.t_max, disable_env_checker=True, **kwargs,
             )
+        except gym.error.DependencyNotInstalled as exc:
+            raise MissingExtraError(f"task.env_id: {exc}") from None
         except gym.error.Error as exc:
-            raise UserError(f"task.env_id: {exc}") from None
+            raise ConfigError(f"task.env_id: {exc}") from None
         except (TypeError, ValueError) as exc:
             raise env_kwargs_error(kwargs, exc) from None
         if kwargs:  # a bad value often shows only when the physics runs: try one step now
@@ -196,7 +198,7 @@ def env_kwargs_error(kwargs: dict[str, Any], exc: BaseException) -> BaseExceptio
     if not kwargs or type(exc).__module__.startswith("gesp_evo"):
         return exc
     msg = " ".join(str(exc).split()) or type(exc).__name__
-    return UserError(f"task.env_kwargs {kwargs!r}: {msg}")
+    return ConfigError(f"task.env_kwargs {kwargs!r}: {msg}")
 
 
 _CACHE: dict[str, Problem] = {}

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation, rollout
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.faults import inject
 from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
@@ -138,7 +138,7 @@ def _genome_factory(genome: dict[str, Any] | None) -> Any:
     """``rng -> body genome`` for ``task.genome`` (None without one: a flat controller run).
 
     Raises:
-        UserError: an encoding that does not make arena bodies, or bad ``params``.
+        ConfigError: an encoding that does not make arena bodies, or bad ``params``.
     """
     if not genome:
         return None
@@ -147,7 +147,7 @@ def _genome_factory(genome: dict[str, Any] | None) -> Any:
 
     cls: Any = GENOMES.get(genome.get("type", ""))
     if cls is None or getattr(cls, "task", None) != "arena":
-        raise UserError(f"task.genome.type: {genome.get('type')!r} does not encode arena bodies "
+        raise ConfigError(f"task.genome.type: {genome.get('type')!r} does not encode arena bodies "
                         f"(arena encodings: {', '.join(arena_encodings())})")
     params = dict(genome.get("params") or {})
     check = getattr(cls, "check_params", None)
@@ -155,9 +155,9 @@ def _genome_factory(genome: dict[str, Any] | None) -> Any:
         if check is not None:
             check(**params)
     except TypeError as exc:
-        raise UserError(f"task.genome.params: {exc}") from None
+        raise ConfigError(f"task.genome.params: {exc}") from None
     except EncodingError as exc:
-        raise UserError(f"task.genome.params.{exc}") from None
+        raise ConfigError(f"task.genome.params.{exc}") from None
     return functools.partial(cls.random, **params)
 
 

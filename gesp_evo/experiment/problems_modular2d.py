@@ -12,8 +12,8 @@ import functools
 from typing import Any
 
 from gesp_evo.encodings import GENOMES, genome_from_dict
+from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation, rollout
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.faults import inject
 from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
@@ -31,12 +31,12 @@ class Modular2DProblem(Problem):
         genome = task.get("genome") or {"type": "lsystem"}
         cls: Any = GENOMES.get(genome["type"])
         if cls is None:
-            raise UserError(f"task.genome.type: unknown encoding {genome['type']!r}")
+            raise ConfigError(f"task.genome.type: unknown encoding {genome['type']!r}")
         params = dict(genome.get("params") or {})
         try:
             self.genome_factory = functools.partial(cls.random, **params)
         except TypeError as exc:
-            raise UserError(f"task.genome.params: {exc}") from None
+            raise ConfigError(f"task.genome.params: {exc}") from None
         kwargs = dict(task.get("env_kwargs") or {})
         self._make = functools.partial(Modular2DEnv, None, task.get("terrain", "rough_seed4"),
                                        **kwargs)

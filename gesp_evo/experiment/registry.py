@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.experiment import config as C
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import (
     GESP,
     AnyOf,
@@ -31,11 +31,11 @@ def _no_movement(cfg: C.NoMovementConfig, t_max: int, direction: str) -> Stopper
     try:
         from gesp_evo.stopping.no_movement import NoMovement
     except ImportError:  # pragma: no cover - arrives with the arena
-        raise UserError("stopper.type=no_movement is not available in this build") from None
+        raise MissingExtraError("stopper.type=no_movement is not available in this build") from None
     try:
         return NoMovement(**{**cfg.params, "direction": direction})  # any_of needs it to match
     except TypeError as exc:
-        raise UserError(f"stopper.params: {exc}") from None
+        raise ConfigError(f"stopper.params: {exc}") from None
 
 
 _LEAVES: dict[type, Callable[[Any, int, Direction], Stopper]] = {
@@ -57,7 +57,7 @@ def as_direction(direction: str) -> Direction:
         return "maximize"
     if direction == "minimize":
         return "minimize"
-    raise UserError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
+    raise ConfigError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
 
 
 def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:
@@ -68,7 +68,7 @@ def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:
             return AnyOf(*(build_stopper(c, t_max, direction) for c in cfg.stoppers))
         return _LEAVES[type(cfg)](cfg, t_max, direction)
     except StopperError as exc:
-        raise UserError(f"stopper: {exc}") from None
+        raise ConfigError(f"stopper: {exc}") from None
 
 
 def stopper_label(cfg: Any) -> str:
@@ -90,26 +90,26 @@ def problem_class(task_type: str) -> type:
     try:
         target = PROBLEMS[task_type]
     except KeyError:
-        raise UserError(f"task.type: unknown task {task_type!r}") from None
+        raise ConfigError(f"task.type: unknown task {task_type!r}") from None
     module, name = target.split(":")
     try:
         return getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError) as exc:
-        raise UserError(f"task.type={task_type!r} is not available: {exc}") from None
+        raise MissingExtraError(f"task.type={task_type!r} is not available: {exc}") from None
 
 
 def _vector_start(x0: np.ndarray | None, n_params: int | None, what: str) -> list[float] | None:
     if x0 is None:
         return None
     if n_params is not None and len(x0) != n_params:
-        raise UserError(f"{what}: needs {n_params} entries, got {len(x0)}")
+        raise ConfigError(f"{what}: needs {n_params} entries, got {len(x0)}")
     return [float(v) for v in x0]
 
 
 def _cmaes(cfg: C.CMAESConfig, n_params: int | None, rng: np.random.Generator, direction: str,
            genome_factory: Any, x0: np.ndarray | None) -> Any:
     if n_params is None:
-        raise UserError("learner.type=cmaes needs a task with a parameter vector")
+        raise ConfigError("learner.type=cmaes needs a task with a parameter vector")
     from gesp_evo.evolvers.cmaes import CMAES
 
     return CMAES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize,
@@ -120,10 +120,10 @@ def _cmaes(cfg: C.CMAESConfig, n_params: int | None, rng: np.random.Generator, d
 def _nipes(cfg: C.NIPESConfig, n_params: int | None, rng: np.random.Generator, direction: str,
            genome_factory: Any, x0: np.ndarray | None) -> Any:
     if n_params is None:
-        raise UserError("learner.type=nipes needs a task with a parameter vector")
+        raise ConfigError("learner.type=nipes needs a task with a parameter vector")
     start = _vector_start(x0, n_params, "learner.x0") if x0 is not None else cfg.x0
     if start is not None and len(start) != n_params:
-        raise UserError(f"learner.x0: needs {n_params} entries, got {len(start)}")
+        raise ConfigError(f"learner.x0: needs {n_params} entries, got {len(start)}")
     from gesp_evo.evolvers.nipes import NIPES
 
     return NIPES(n_params, rng, sigma0=cfg.sigma0, popsize=cfg.popsize, x0=start,
@@ -145,7 +145,7 @@ def _seeded_population(genome_factory: Any, rng: np.random.Generator, x0: np.nda
     from gesp_evo.encodings.vector import VectorGenome
 
     if not isinstance(first, VectorGenome):
-        raise UserError("an inherited start needs a vector search space")
+        raise ConfigError("an inherited start needs a vector search space")
     start = VectorGenome.of(x0, first.sigma)
     return [start] + [start.mutate(rng) for _ in range(n - 1)]
 
@@ -153,7 +153,7 @@ def _seeded_population(genome_factory: Any, rng: np.random.Generator, x0: np.nda
 def _generational(cfg: C.GenerationalConfig, n_params: int | None, rng: np.random.Generator,
                   direction: Direction, genome_factory: Any, x0: np.ndarray | None) -> Any:
     if genome_factory is None:
-        raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
+        raise ConfigError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     from gesp_evo.evolvers.generational import GenerationalEA
 
     return GenerationalEA(genome_factory, rng, population=cfg.population,
@@ -165,7 +165,7 @@ def _generational(cfg: C.GenerationalConfig, n_params: int | None, rng: np.rando
 def _mu_lambda(cfg: C.MuLambdaConfig, n_params: int | None, rng: np.random.Generator,
                direction: Direction, genome_factory: Any, x0: np.ndarray | None) -> Any:
     if genome_factory is None:
-        raise UserError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
+        raise ConfigError(f"learner.type={cfg.type} needs a task with a genome (e.g. modular2d)")
     from gesp_evo.evolvers.mu_lambda import MuPlusLambda
 
     return MuPlusLambda(genome_factory, rng, mu=cfg.mu, lambda_=cfg.lambda_,
@@ -176,7 +176,7 @@ def _mu_lambda(cfg: C.MuLambdaConfig, n_params: int | None, rng: np.random.Gener
 def _neat(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
           genome_factory: Any, x0: np.ndarray | None) -> Any:
     if not hasattr(genome_factory, "n_inputs"):
-        raise UserError("learner.type=neat needs a gym task with policy.type=neat")
+        raise ConfigError("learner.type=neat needs a gym task with policy.type=neat")
     return cfg.build(genome_factory.n_inputs, genome_factory.n_outputs, rng, direction)
 
 
@@ -201,5 +201,5 @@ def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, dire
     try:
         builder = LEARNERS[type(cfg)]
     except KeyError:
-        raise UserError(f"learner.type: unknown learner {cfg!r}") from None
+        raise ConfigError(f"learner.type: unknown learner {cfg!r}") from None
     return builder(cfg, n_params, rng, as_direction(direction), genome_factory, x0)

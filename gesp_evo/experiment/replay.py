@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import ConfigError, StoreError
 from gesp_evo.experiment.store import DB_NAME, Store
 
 
@@ -25,19 +25,19 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
             store.close()
         task = meta.get("config", {}).get("task", {})
         if task.get("type") != "modular2d":
-            raise UserError(f"{p}: replay draws 2D creatures; this run's task is "
+            raise StoreError(f"{p}: replay draws 2D creatures; this run's task is "
                             f"{task.get('type')!r}")
         if best is None or "genome" not in best[1]:
-            raise UserError(f"{p}: the run has no eligible best genome yet")
+            raise StoreError(f"{p}: the run has no eligible best genome yet")
         return _decoded(best[1]), task.get("terrain")
     if not p.is_file():
-        raise UserError(f"replay source not found: {p}")
+        raise StoreError(f"replay source not found: {p}")
     try:
         data = json.loads(p.read_text())
     except json.JSONDecodeError as exc:
-        raise UserError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+        raise StoreError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
     except UnicodeDecodeError:
-        raise UserError(f"{p}: not UTF-8 text (a run directory, a genome or a body JSON)") from None
+        raise StoreError(f"{p}: not UTF-8 text (a run directory, a genome or a body JSON)") from None
     if isinstance(data, dict) and "kind" in data:
         return genome_from_dict(data).decode(), None
     if isinstance(data, dict) and "genome" in data:
@@ -51,7 +51,7 @@ def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
     from gesp_evo.environments.modular2d.render import save_replay, save_snapshot
 
     if frames < 1:
-        raise UserError(f"--frames must be >= 1, got {frames}")
+        raise ConfigError(f"--frames must be >= 1, got {frames}")
     body, run_terrain = _body_from(source)
     terrain = terrain or run_terrain or "rough_seed4"
     try:
@@ -59,7 +59,7 @@ def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
         if snapshot:
             written.append(save_snapshot(body, terrain, snapshot, frame=frames))
     except (ValueError, RuntimeError) as exc:
-        raise UserError(str(exc)) from None
+        raise ConfigError(str(exc)) from None
     return written
 
 
@@ -97,26 +97,26 @@ def show_body(arena: str | Path, source: str | Path, out: str | Path | None = No
         finally:
             store.close()
         if task.get("type") != "arena" or not task.get("genome"):
-            raise UserError(f"{p}: not a nested arena run (task {task.get('type')!r})")
+            raise StoreError(f"{p}: not a nested arena run (task {task.get('type')!r})")
         if best is None:
-            raise UserError(f"{p}: the run has no eligible best body yet")
+            raise StoreError(f"{p}: the run has no eligible best body yet")
         data: Any = best[1]
     else:
         if not p.is_file():
-            raise UserError(f"body file not found: {p}")
+            raise StoreError(f"body file not found: {p}")
         try:
             data = json.loads(p.read_text())
         except json.JSONDecodeError as exc:
-            raise UserError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+            raise StoreError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
         except UnicodeDecodeError:
-            raise UserError(f"{p}: not UTF-8 text (a genome JSON or a run directory)") from None
+            raise StoreError(f"{p}: not UTF-8 text (a genome JSON or a run directory)") from None
         if not isinstance(data, dict):
-            raise UserError(f"{p}: expected a JSON object (a wheeled genome or a stored body)")
+            raise StoreError(f"{p}: expected a JSON object (a wheeled genome or a stored body)")
         if "kind" in data:
             data = {"genome": data}
     genome = genome_from_dict(data.get("genome") or {})
     if getattr(genome, "task", None) != "arena":
-        raise UserError(f"{p}: a {genome.kind!r} genome is not an arena body (use wheeled)")
+        raise StoreError(f"{p}: a {genome.kind!r} genome is not an arena body (use wheeled)")
     robot = genome.decode()
     spec = load_arena(arena)
     visited = trajectory = None

@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.stopping import GESP, STOPPED, AnyOf, Stopper
 
 
@@ -44,7 +44,7 @@ def check_replayable(stopper: Stopper) -> None:
     """Speculation is exact when GESP is the only leaf that learns between evaluations."""
     for leaf in leaves(stopper):
         if not isinstance(leaf, GESP) and type(leaf).end is not Stopper.end:
-            raise UserError(f"executor.speculative: stopper {leaf.name!r} learns between "
+            raise ConfigError(f"executor.speculative: stopper {leaf.name!r} learns between "
                             "evaluations; speculative runs support GESP and task stoppers")
 
 
@@ -118,7 +118,7 @@ class Speculator:
     def __init__(self, submit: Callable[[Any], Future], window: int,
                  workers: int | None = None) -> None:
         if window < 1:
-            raise UserError(f"executor.speculative window must be >= 1, got {window}")
+            raise ConfigError(f"executor.speculative window must be >= 1, got {window}")
         self.submit = submit
         self.window = window
         self.workers = window if workers is None else max(1, min(workers, window))

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import StoreError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -127,6 +127,16 @@ def _zblob(curve: Any) -> bytes:
     return zlib.compress(np.asarray(curve, dtype=np.float64).tobytes(), 6)
 
 
+def _loads(path: Path, text: Any, what: str) -> Any:
+    """A JSON column's value; a row that is not JSON (a damaged or hand-edited store) is a
+    ``StoreError`` naming the file and the row, not a decoder traceback."""
+    try:
+        return json.loads(text)
+    except (TypeError, ValueError) as exc:
+        detail = f"{exc.msg}, line {exc.lineno}" if isinstance(exc, json.JSONDecodeError) else exc
+        raise StoreError(f"{path}: {what} is not JSON ({detail})") from None
+
+
 class Store:
     """A run's SQLite file. Use ``Store.create`` for a new run, ``Store.open`` to read/resume."""
 
@@ -140,7 +150,7 @@ class Store:
         out = Path(out_dir)
         path = out / DB_NAME
         if path.exists():
-            raise UserError(f"{path} already exists: choose another --out or use 'gesp-evo resume'")
+            raise StoreError(f"{path} already exists: choose another --out or use 'gesp-evo resume'")
         out.mkdir(parents=True, exist_ok=True)
         conn = _connect(path)
         conn.executescript(SCHEMA)
@@ -159,17 +169,17 @@ class Store:
         if p.is_dir():
             p = p / DB_NAME
         if not p.is_file():
-            raise UserError(f"no run store at {p}")
+            raise StoreError(f"no run store at {p}")
         conn = sqlite3.connect(p)
         try:
             row = conn.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
         except sqlite3.DatabaseError:
             conn.close()
-            raise UserError(f"{p} is not a gesp-evo run store") from None
-        version = 1 if row is None else json.loads(row[0])
+            raise StoreError(f"{p} is not a gesp-evo run store") from None
+        version = 1 if row is None else _loads(p, row[0], "meta 'schema_version'")
         if not isinstance(version, int) or version > SCHEMA_VERSION:
             conn.close()
-            raise UserError(f"{p}: store schema version {version!r} is newer than this gesp-evo "
+            raise StoreError(f"{p}: store schema version {version!r} is newer than this gesp-evo "
                             f"reads ({SCHEMA_VERSION}); upgrade gesp-evo to open it")
         conn.close()
         conn = _connect(p)
@@ -192,7 +202,8 @@ class Store:
             )
 
     def meta(self) -> dict[str, Any]:
-        return {k: json.loads(v) for k, v in self.conn.execute("SELECT key, value FROM meta")}
+        return {k: _loads(self.path, v, f"meta {k!r}")
+                for k, v in self.conn.execute("SELECT key, value FROM meta")}
 
     # -- writing one generation --------------------------------------------------------------
     def add_genome(self, data: Any) -> int:
@@ -318,7 +329,7 @@ class Store:
             "SELECT b.fitness, g.data FROM best b JOIN genomes g ON g.id = b.genome_id"
             " ORDER BY b.rowid DESC LIMIT 1"
         ).fetchone()
-        return None if row is None else (float(row[0]), json.loads(row[1]))
+        return None if row is None else (float(row[0]), _loads(self.path, row[1], "the best genome"))
 
     def reevaluations(self, kind: str | None = None) -> list[dict[str, Any]]:
         q = "SELECT generation, kind, episode, fitness, steps, outcome FROM reevaluations"
@@ -341,7 +352,13 @@ class Store:
         row = self.conn.execute(
             "SELECT generation, state FROM checkpoints ORDER BY generation DESC LIMIT 1"
         ).fetchone()
-        return None if row is None else (int(row[0]), json.loads(row[1]))
+        if row is None:
+            return None
+        what = f"the checkpoint of generation {row[0]}"
+        state = _loads(self.path, row[1], what)
+        if not isinstance(state, dict):
+            raise StoreError(f"{self.path}: {what} is not a JSON object")
+        return int(row[0]), state
 
     def truncate_after(self, generation: int) -> None:
         """Drop everything written after ``generation`` (a generation that never checkpointed),
@@ -387,8 +404,10 @@ class Store:
         out = []
         for r in self.conn.execute(q):
             d = dict(zip(keys, r, strict=True))
-            d["genome"] = json.loads(d["genome"])
-            d["controller"] = json.loads(d["controller"]) if d["controller"] else None
+            where = f"body {d['generation']}.{d['idx']}"
+            d["genome"] = _loads(self.path, d["genome"], f"the genome of {where}")
+            d["controller"] = (_loads(self.path, d["controller"], f"the controller of {where}")
+                               if d["controller"] else None)
             lc = d["learning_curve"]  # float64: the values the outer stopper compared
             d["learning_curve"] = None if lc is None else np.frombuffer(lc, dtype=np.float64)
             d["eligible"] = bool(d["eligible"])

@@ -14,8 +14,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.experiment.config import expand_suite, load_suite, validate_experiment
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import DB_NAME, Store
 
@@ -62,7 +62,7 @@ def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
     cells = expand_suite(suite, base, str(path))
     out = Path(out_dir)
     if jobs < 1:
-        raise UserError(f"--jobs must be >= 1, got {jobs}")
+        raise ConfigError(f"--jobs must be >= 1, got {jobs}")
     dirs = [str(out / name) for name, *_ in cells]
     if jobs == 1:
         for (name, labels, _cfg, raw), d in zip(cells, dirs, strict=True):

@@ -1,8 +1,10 @@
 """Environment-agnostic stopping criteria: GESP and problem-specific stoppers.
 
-Nothing here imports a simulator or any other part of the project.
+Nothing here imports a simulator or any other part of the project but its error tree
+(``gesp_evo.errors``).
 """
 
+from gesp_evo.errors import StopperError
 from gesp_evo.stopping.base import (
     COMPLETED,
     FAILED,
@@ -12,7 +14,6 @@ from gesp_evo.stopping.base import (
     FinishedEvaluation,
     NeverStop,
     Stopper,
-    StopperError,
 )
 from gesp_evo.stopping.compose import AnyOf
 from gesp_evo.stopping.gesp import GESP, resolve_grace

@@ -12,7 +12,8 @@ stopper has learned across evaluations; only ``end`` does. That split lets a par
 frozen copies to workers (which call only ``begin``/``report``) while the main process calls
 ``end`` in submission order, so results do not depend on the number of workers.
 
-This module imports nothing of the rest of the project: stoppers are environment-agnostic.
+This module imports nothing of the rest of the project but its error tree (``gesp_evo.errors``):
+stoppers are environment-agnostic.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ import copy
 from collections.abc import Mapping
 from typing import Any, Literal, Protocol, runtime_checkable
 
+from gesp_evo.errors import StopperError
+
 Direction = Literal["maximize", "minimize"]
 
 #: Outcomes of an evaluation, as recorded by the rollout loop.
@@ -28,10 +31,6 @@ COMPLETED = "completed"  # reached t_max
 TERMINATED = "terminated"  # the task (environment) ended it
 STOPPED = "stopped"  # a stopper ended it
 FAILED = "failed"  # the simulation broke (NaN, exception)
-
-
-class StopperError(ValueError):
-    """A stopper was configured with invalid parameters."""
 
 
 @runtime_checkable

@@ -5,7 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from gesp_evo.stopping.base import FinishedEvaluation, Stopper, StopperError
+from gesp_evo.errors import StopperError
+from gesp_evo.stopping.base import FinishedEvaluation, Stopper
 
 
 class AnyOf(Stopper):

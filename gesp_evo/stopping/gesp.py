@@ -32,13 +32,8 @@ import math
 from collections.abc import Mapping
 from typing import Any, Literal
 
-from gesp_evo.stopping.base import (
-    FAILED,
-    Direction,
-    FinishedEvaluation,
-    Stopper,
-    StopperError,
-)
+from gesp_evo.errors import StopperError
+from gesp_evo.stopping.base import FAILED, Direction, FinishedEvaluation, Stopper
 
 Rule = Literal["paper", "simple"]
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from gesp_evo.stopping.base import Direction, Stopper, StopperError
+from gesp_evo.errors import StopperError
+from gesp_evo.stopping.base import Direction, Stopper
 
 
 class NoMovement(Stopper):

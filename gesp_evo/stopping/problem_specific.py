@@ -10,7 +10,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from gesp_evo.stopping.base import Direction, Stopper, StopperError
+from gesp_evo.errors import StopperError
+from gesp_evo.stopping.base import Direction, Stopper
 
 
 def _finite(name: str, value: float) -> float:

@@ -56,15 +56,12 @@ from pydantic import (
 )
 
 from gesp_evo.environments.arena import geometry
+from gesp_evo.errors import ArenaSpecError
 
 log = logging.getLogger(__name__)
 
 #: Slack (m) allowed when checking that geometry lies inside the square, for rounded coordinates.
 _EDGE_TOL = 1e-6
-
-
-class ArenaSpecError(ValueError):
-    """An arena file is malformed; the one-line message names the file and the field."""
 
 
 Vec2 = tuple[float, float]

@@ -19,14 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from gesp_evo.errors import BodySpecError
+
 ModuleKind = Literal["rect", "circle"]
 SITES: tuple[str, ...] = ("left", "right", "top")
 #: Most nodes a body may have: the L-System's 41 (max_size 40 plus the root).
 NODE_LIMIT = 41
-
-
-class BodySpecError(ValueError):
-    """A body specification is malformed (the message names the offending node and field)."""
 
 
 def _num(value: Any, where: str, *, positive: bool = False) -> float:

@@ -30,6 +30,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from gesp_evo.errors import TerrainError
+
 #: The paper's terrain constants (docs/modular2d.md, "Terrain").
 TERRAIN_STEP = 14 / 30
 TERRAIN_LENGTH = 200
@@ -39,10 +41,6 @@ TERRAIN_GRASS = 10
 MAX_PERTURBANCE = 24
 SCALE = 30.0
 GROUND_FRICTION = 2.5
-
-
-class TerrainError(ValueError):
-    """A terrain file or terrain parameters are invalid (the message names file and field)."""
 
 
 @dataclass(frozen=True, eq=False)
