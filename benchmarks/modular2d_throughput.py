@@ -39,7 +39,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import gesp_evo  # noqa: F401  (registers the envs)
+import gesp_evo.environments  # noqa: F401  (registers the envs)
 import gesp_evo.environments.modular2d.env as env_mod
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.random_bodies import random_body

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import gesp_evo  # noqa: F401  (registers the envs)
+import gesp_evo.environments  # noqa: F401  (registers the envs)
 from gesp_evo.environments.arena.env import ExploreArenaEnv
 from gesp_evo.environments.arena.spec import load_arena, shipped_arenas, shipped_dir
 

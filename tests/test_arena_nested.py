@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesp_evo.controllers.arena import ArenaControllerSpace, inherit_controller
 from gesp_evo.controllers.elman import Elman, elman_n_params
 from gesp_evo.encodings import GENOMES, genome_from_dict
-from gesp_evo.encodings.controller_arena import ArenaControllerSpace, inherit_controller
 from gesp_evo.encodings.wheeled import (
     FLOOR_CLEARANCE,
     HEIGHT,

@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import gesp_evo  # noqa: F401
+import gesp_evo.environments  # noqa: F401  (registers the envs)
 from gesp_evo.environments.arena.robot import RobotSpec, WheelSpec
 
 

@@ -13,7 +13,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 from pymunk._chipmunk_cffi import lib as _cp
 
-import gesp_evo  # noqa: F401  (registers the envs)
+import gesp_evo.environments  # noqa: F401  (registers the envs)
 from gesp_evo.environments.modular2d.body import (
     BodySpec,
     BodySpecError,

@@ -13,7 +13,7 @@ from gesp_evo.environments.modular2d.builder import PhysicsParams
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.geometry import Pose, attach, is_pruned, site_offset
 from gesp_evo.environments.modular2d.random_bodies import random_body
-from gesp_evo.environments.modular2d.render import save_replay, save_snapshot
+from gesp_evo.experiment.video import save_replay, save_snapshot
 
 BOX = ModuleParams("rect", width=0.2, height=0.8, angle=math.pi / 2)
 BALL = ModuleParams("circle", radius=0.25, angle=math.pi / 2)

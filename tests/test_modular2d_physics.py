@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from gesp_evo.controllers.oscillator import OscillatorBank
 from gesp_evo.environments.modular2d.body import (
     BodySpec,
     ModuleParams,
@@ -17,6 +16,7 @@ from gesp_evo.environments.modular2d.body import (
 )
 from gesp_evo.environments.modular2d.builder import PhysicsParams
 from gesp_evo.environments.modular2d.env import Modular2DEnv
+from gesp_evo.environments.modular2d.oscillator import OscillatorBank
 from gesp_evo.environments.modular2d.random_bodies import random_body
 from gesp_evo.environments.modular2d.terrain import load_terrain
 

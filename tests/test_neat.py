@@ -11,16 +11,18 @@ import pytest
 import yaml
 
 from gesp_evo.encodings import EncodingError, genome_from_dict
-from gesp_evo.encodings.neat import ConnectionGene, NEATGenome, NodeGene
-from gesp_evo.errors import ConfigError
-from gesp_evo.evolvers.neat import (
-    NEAT,
+from gesp_evo.encodings.neat import (
+    ConnectionGene,
     MutationSettings,
+    NEATGenome,
+    NodeGene,
     NodeIds,
     crossover,
     distance,
     mutate_genome,
 )
+from gesp_evo.errors import ConfigError
+from gesp_evo.evolvers.neat import NEAT
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store

@@ -255,7 +255,7 @@ def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
 
 
 def test_inheritance_maps_joints_by_their_path_from_the_root():
-    from gesp_evo.encodings.controller2d import controller_space, inherit_controller
+    from gesp_evo.controllers.modular2d import controller_space, inherit_controller
     from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams, Node, Oscillator
 
     m = ModuleParams()

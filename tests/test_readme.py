@@ -121,7 +121,7 @@ def _yaml_blocks() -> list[dict]:
 def test_yaml_examples_load_and_run(index, tmp_path, monkeypatch):
     import gymnasium as gym
 
-    import gesp_evo  # noqa: F401  (registers the envs)
+    import gesp_evo.environments  # noqa: F401  (registers the envs)
     from gesp_evo.cli import main
     from gesp_evo.environments.arena import load_arena
 

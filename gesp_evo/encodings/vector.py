@@ -3,7 +3,7 @@
 The (mu + lambda) and generational learners evolve genomes (``mutate``/``to_dict``); this makes a
 controller vector one of them, so the same learners can search a body's controller in the nested
 loop. Values live in the normalised box ``[-1, 1]^n`` (what a controller space maps to its
-bounds, see ``gesp_evo.encodings.controller2d``); mutation adds Gaussian noise of ``sigma`` to
+bounds, see ``gesp_evo.controllers.modular2d``); mutation adds Gaussian noise of ``sigma`` to
 every coordinate and clips back into the box.
 """
 

@@ -1,7 +1,8 @@
-"""Simulated environments, registered with gymnasium when ``gesp_evo`` is imported.
+"""Simulated environments, registered with gymnasium when ``gesp_evo.environments`` is imported.
 
-Registration uses entry-point strings, so importing ``gesp_evo`` does not import pymunk or
-PyBullet; they load on the first ``gym.make``.
+Registration uses entry-point strings, so importing this package does not import pymunk or
+PyBullet; they load on the first ``gym.make``. ``gym.make("gesp_evo.environments:gesp_evo/
+Modular2D-v0")`` imports this package itself, in a process that has not.
 """
 
 import gymnasium as gym

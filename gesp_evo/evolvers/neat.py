@@ -29,174 +29,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from gesp_evo.encodings.neat import (
-    ACTIVATIONS,
-    ConnectionGene,
+    MutationSettings,
     NEATGenome,
-    NodeGene,
-    creates_cycle,
+    NodeIds,
+    crossover,
+    distance,
+    mutate_genome,
 )
+from gesp_evo.errors import LearnerError
 from gesp_evo.evolvers.base import (
     Censoring,
-    LearnerError,
     check_censoring,
     rank_key,
     ranks,
     record_of,
 )
-
-
-@dataclass(frozen=True)
-class MutationSettings:
-    """neat-python's ``DefaultGenome`` mutation parameters (defaults: Verma's Mario config)."""
-
-    conn_add_prob: float = 0.988
-    conn_delete_prob: float = 0.146
-    node_add_prob: float = 0.25
-    node_delete_prob: float = 0.1
-    weight_init_stdev: float = 1.0
-    weight_mutate_rate: float = 0.46
-    weight_mutate_power: float = 0.825
-    weight_replace_rate: float = 0.0245
-    weight_limit: float = 30.0
-    bias_init_stdev: float = 1.0
-    bias_mutate_rate: float = 0.0509
-    bias_mutate_power: float = 2.093
-    bias_replace_rate: float = 0.1
-    bias_limit: float = 30.0
-    enabled_mutate_rate: float = 0.01
-    activation_default: str = "relu"
-    activation_options: tuple[str, ...] = ("sigmoid",)
-    activation_mutate_rate: float = 0.01
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "activation_options", tuple(self.activation_options))
-        for name in (self.activation_default, *self.activation_options):
-            if name not in ACTIVATIONS:
-                raise LearnerError(f"neat: unknown activation {name!r}; known: {sorted(ACTIVATIONS)}")
-
-
-@dataclass
-class NodeIds:
-    """Hands out hidden-node ids; within one generation the same split gets the same id (the
-    role of NEAT's innovation list)."""
-
-    next_id: int
-    splits: dict[tuple[int, int], int] = field(default_factory=dict)
-
-    def for_split(self, key: tuple[int, int]) -> int:
-        if key not in self.splits:
-            self.splits[key] = self.next_id
-            self.next_id += 1
-        return self.splits[key]
-
-
-def _float_mutation(x: float, rng: np.random.Generator, rate: float, power: float,
-                    replace: float, stdev: float, limit: float) -> float:
-    r = rng.random()
-    if r < rate:
-        x = x + float(rng.normal(0.0, power))
-    elif r < rate + replace:
-        x = float(rng.normal(0.0, stdev))
-    return max(-limit, min(limit, x))
-
-
-def mutate_genome(g: NEATGenome, rng: np.random.Generator, s: MutationSettings,
-                  ids: NodeIds) -> NEATGenome:
-    """neat-python's ``DefaultGenome.mutate``: structural mutations, each with its own
-    probability, then every gene's attributes."""
-    nodes = {n.id: n for n in g.nodes}
-    conns = {c.key: c for c in g.connections}
-    first_hidden = g.first_hidden
-    if rng.random() < s.node_add_prob and conns:
-        keys = list(conns)
-        old = conns[keys[int(rng.integers(len(keys)))]]
-        new_id = ids.for_split(old.key)
-        if new_id not in nodes:
-            nodes[new_id] = NodeGene(new_id, 0.0, s.activation_default)
-            conns[old.key] = ConnectionGene(old.source, old.target, old.weight, False)
-            conns[(old.source, new_id)] = ConnectionGene(old.source, new_id, 1.0)
-            conns[(new_id, old.target)] = ConnectionGene(new_id, old.target, old.weight)
-    if rng.random() < s.node_delete_prob:
-        hidden = [i for i in nodes if i >= first_hidden]
-        if hidden:
-            victim = hidden[int(rng.integers(len(hidden)))]
-            del nodes[victim]
-            conns = {k: c for k, c in conns.items() if victim not in k}
-    if rng.random() < s.conn_add_prob:
-        sources = list(range(g.n_inputs)) + list(nodes)
-        targets = list(nodes)
-        src = sources[int(rng.integers(len(sources)))]
-        dst = targets[int(rng.integers(len(targets)))]
-        both_outputs = src >= g.n_inputs and src < first_hidden and dst < first_hidden
-        if (src, dst) not in conns and not both_outputs:
-            if not creates_cycle(list(conns.values()), src, dst):
-                w = float(rng.normal(0.0, s.weight_init_stdev))
-                conns[(src, dst)] = ConnectionGene(src, dst, max(-s.weight_limit,
-                                                                 min(s.weight_limit, w)))
-    if rng.random() < s.conn_delete_prob and conns:
-        keys = list(conns)
-        del conns[keys[int(rng.integers(len(keys)))]]
-    new_conns = []
-    for c in conns.values():
-        w = _float_mutation(c.weight, rng, s.weight_mutate_rate, s.weight_mutate_power,
-                            s.weight_replace_rate, s.weight_init_stdev, s.weight_limit)
-        enabled = c.enabled
-        if rng.random() < s.enabled_mutate_rate:
-            enabled = bool(rng.random() < 0.5)
-        new_conns.append(ConnectionGene(c.source, c.target, w, enabled))
-    new_nodes = []
-    for n in nodes.values():
-        b = _float_mutation(n.bias, rng, s.bias_mutate_rate, s.bias_mutate_power,
-                            s.bias_replace_rate, s.bias_init_stdev, s.bias_limit)
-        act = n.activation
-        if s.activation_options and rng.random() < s.activation_mutate_rate:
-            act = s.activation_options[int(rng.integers(len(s.activation_options)))]
-        new_nodes.append(NodeGene(n.id, b, act))
-    outputs = [n for n in new_nodes if n.id < first_hidden]
-    hidden = sorted((n for n in new_nodes if n.id >= first_hidden), key=lambda n: n.id)
-    return NEATGenome(g.n_inputs, g.n_outputs, tuple(outputs + hidden), tuple(new_conns))
-
-
-def crossover(fitter: NEATGenome, other: NEATGenome, rng: np.random.Generator) -> NEATGenome:
-    """The child has the fitter parent's genes; a gene both parents have takes its attributes
-    from either at random (neat-python's ``configure_crossover``). Its structure is the fitter
-    parent's, so it is acyclic."""
-    other_nodes = {n.id: n for n in other.nodes}
-    other_conns = {c.key: c for c in other.connections}
-    nodes = [n if n.id not in other_nodes or rng.random() < 0.5 else other_nodes[n.id]
-             for n in fitter.nodes]
-    conns = []
-    for c in fitter.connections:
-        o = other_conns.get(c.key)
-        conns.append(c if o is None or rng.random() < 0.5 else o)
-    return NEATGenome(fitter.n_inputs, fitter.n_outputs, tuple(nodes), tuple(conns))
-
-
-def distance(a: NEATGenome, b: NEATGenome, c_disjoint: float, c_weight: float) -> float:
-    """neat-python's genomic distance: nodes and connections, each
-    ``(c_weight * attribute differences + c_disjoint * disjoint genes) / larger gene count``."""
-    total = 0.0
-    an = {n.id: n for n in a.nodes}
-    bn = {n.id: n for n in b.nodes}
-    diff = sum(abs(an[i].bias - bn[i].bias) + (an[i].activation != bn[i].activation)
-               for i in an.keys() & bn.keys())
-    disjoint = len(an.keys() ^ bn.keys())
-    total += (c_weight * diff + c_disjoint * disjoint) / max(len(an), len(bn))
-    ac = {c.key: c for c in a.connections}
-    bc = {c.key: c for c in b.connections}
-    if ac or bc:
-        diff = sum(abs(ac[k].weight - bc[k].weight) + (ac[k].enabled != bc[k].enabled)
-                   for k in ac.keys() & bc.keys())
-        disjoint = len(ac.keys() ^ bc.keys())
-        total += (c_weight * diff + c_disjoint * disjoint) / max(len(ac), len(bc))
-    return total
 
 
 @dataclass

@@ -16,6 +16,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+import gesp_evo.environments  # noqa: F401  (registers the gym ids a task may name)
 from gesp_evo.controllers.linear import MLPPolicy
 from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation, rollout
@@ -66,7 +67,7 @@ class Problem:
                            ) -> np.ndarray:
         """A child body's first controller from its parent's best (``nested.init: inherit``):
         by default the 2D bodies' rule, joints matched by their path from the root."""
-        from gesp_evo.encodings.controller2d import inherit_controller
+        from gesp_evo.controllers.modular2d import inherit_controller
 
         return inherit_controller(parent_space, parent_x, child_space)
 

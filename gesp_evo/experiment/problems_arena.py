@@ -4,7 +4,7 @@ visited. The PyBullet world is built once per process.
 
 With ``task.genome`` (a wheeled body encoding, ``gesp_evo.encodings.wheeled``) the problem also
 serves nested runs: ``decode_body`` gives a genome's ``RobotSpec``, ``controller_space`` the
-Elman network sized by it (``gesp_evo.encodings.controller_arena``), ``evaluate_controller`` one
+Elman network sized by it (``gesp_evo.controllers.arena``), ``evaluate_controller`` one
 inner evaluation of that body driven by a controller vector. The env swaps bodies in place
 (``ExploreArenaEnv.set_robot``), so a worker keeps one PyBullet server whatever it evaluates, and
 the same body evaluated in any worker gives the same result.
@@ -90,7 +90,7 @@ class ArenaProblem(Problem):
         return body
 
     def controller_space(self, body: Any) -> Any:
-        from gesp_evo.encodings.controller_arena import controller_space
+        from gesp_evo.controllers.arena import controller_space
 
         return controller_space(body, self.recurrent)
 
@@ -100,7 +100,7 @@ class ArenaProblem(Problem):
         return int(body.n_wheels), int(body.n_sensors)
 
     def inherit_controller(self, parent_space: Any, parent_x: Any, child_space: Any) -> np.ndarray:
-        from gesp_evo.encodings.controller_arena import inherit_controller
+        from gesp_evo.controllers.arena import inherit_controller
 
         return inherit_controller(parent_space, np.asarray(parent_x, dtype=float), child_space)
 
@@ -109,7 +109,7 @@ class ArenaProblem(Problem):
         keep_curve: bool = True, trace: bool = False, t_max: int | None = None,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the controller vector ``x`` (used as the
-        network's weights, see ``gesp_evo.encodings.controller_arena``)."""
+        network's weights, see ``gesp_evo.controllers.arena``)."""
         inject(seed)
         self.env.set_robot(body)
         policy = self._elman(space.weights(x), n_in=space.n_in, n_out=space.n_out,

@@ -64,12 +64,12 @@ class Modular2DProblem(Problem):
     # -- nested runs: the body apart from its controller ----------------------------------
     def decode_body(self, genome: Any) -> Any:
         """The body a genome encodes, its own oscillator genes dropped."""
-        from gesp_evo.encodings.controller2d import body_without_controller
+        from gesp_evo.controllers.modular2d import body_without_controller
 
         return body_without_controller(genome.decode())
 
     def controller_space(self, body: Any) -> Any:
-        from gesp_evo.encodings.controller2d import controller_space
+        from gesp_evo.controllers.modular2d import controller_space
 
         return controller_space(body)
 
@@ -78,7 +78,7 @@ class Modular2DProblem(Problem):
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the normalised controller ``x``."""
-        from gesp_evo.encodings.controller2d import apply_controller
+        from gesp_evo.controllers.modular2d import apply_controller
 
         env = self.train_env
         inject(seed)
@@ -108,7 +108,7 @@ class ControlledBody:
     def decode(self) -> Any:
         import numpy as np
 
-        from gesp_evo.encodings.controller2d import apply_controller, body_without_controller
+        from gesp_evo.controllers.modular2d import apply_controller, body_without_controller
 
         return apply_controller(body_without_controller(self.genome.decode()),
                                 np.asarray(self.controller, dtype=float))

@@ -48,7 +48,7 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
 def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
            frames: int = 1000, fps: int = 25, snapshot: str | None = None) -> list[Path]:
     """Write a GIF/MP4 (and optionally a PNG snapshot) of a body's no-stopping rollout."""
-    from gesp_evo.environments.modular2d.render import save_replay, save_snapshot
+    from gesp_evo.experiment.video import save_replay, save_snapshot
 
     if frames < 1:
         raise ConfigError(f"--frames must be >= 1, got {frames}")

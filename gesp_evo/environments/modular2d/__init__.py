@@ -1,7 +1,8 @@
 """The 2D modular-creature world on pymunk (a rebuild of gym_rem2D).
 
 ``BodySpec`` and friends import nothing heavy; the world itself (``Modular2DEnv``, the builder,
-the renderer) loads pymunk on first access, so encodings can use body specs cheaply.
+the renderer) loads pymunk on first access, so encodings can use body specs cheaply. Snapshots
+and replay files of a rollout are written by ``gesp_evo.experiment.video``.
 """
 
 from importlib import import_module
@@ -32,9 +33,6 @@ _LAZY = {
     "BuiltBody": "builder",
     "build_body": "builder",
     "draw_frame": "render",
-    "save_replay": "render",
-    "save_snapshot": "render",
-    "render_rollout": "render",
     "random_body": "random_bodies",
 }
 

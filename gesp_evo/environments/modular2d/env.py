@@ -77,7 +77,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from gesp_evo.controllers.oscillator import OscillatorBank
 from gesp_evo.environments.modular2d.body import (
     BodySpec,
     BodySpecError,
@@ -94,6 +93,7 @@ from gesp_evo.environments.modular2d.builder import (
     make_space,
 )
 from gesp_evo.environments.modular2d.landing import CIRCLE, RECT, Ground, land
+from gesp_evo.environments.modular2d.oscillator import OscillatorBank
 from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
 
 try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python properties.

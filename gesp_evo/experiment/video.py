@@ -1,0 +1,128 @@
+"""PNG snapshots and GIF/MP4 replays of a 2D creature: what ``gesp-evo replay`` writes.
+
+They take plain data (a body spec and a terrain), simulate the body in ``Modular2DEnv`` and draw
+every kept frame with ``gesp_evo.environments.modular2d.render.draw_frame``. Writing files sits
+here, above the environments, so the renderer draws frames and nothing more (and imports no env).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from gesp_evo.environments.modular2d.body import BodySpec
+from gesp_evo.environments.modular2d.builder import PhysicsParams
+from gesp_evo.environments.modular2d.env import Modular2DEnv
+from gesp_evo.environments.modular2d.render import draw_frame
+from gesp_evo.environments.modular2d.terrain import Terrain
+
+log = logging.getLogger(__name__)
+
+
+def _make_env(body, terrain, mode: str, physics: PhysicsParams | None, size, t_max: int):
+    return Modular2DEnv(
+        body, terrain, mode=mode, t_max=t_max, physics=physics, render_mode="rgb_array",
+        render_size=size,
+    )
+
+
+def render_rollout(
+    body: BodySpec | dict | str | Path | None,
+    terrain: str | Path | Terrain = "rough_seed4",
+    *,
+    frames: int = 1000,
+    every: int = 2,
+    size: tuple[int, int] = (640, 360),
+    mode: str = "test",
+    physics: PhysicsParams | None = None,
+) -> list[np.ndarray]:
+    """Simulate ``frames`` frames and return every ``every``-th frame as an RGB array (the
+    first image is the spawn pose). Training mode stops early when the root leaves the ground
+    at x < 0, as the training episode would."""
+    if frames < 0 or every < 1:
+        raise ValueError("frames must be >= 0 and every >= 1")
+    env = _make_env(body, terrain, mode, physics, size, max(frames, 1))
+    env.reset()
+    images = [_labelled(env)]
+    for t in range(1, frames + 1):
+        _obs, _r, terminated, _trunc, info = env.step(0)
+        if t % every == 0 or terminated:
+            images.append(_labelled(env))
+        if terminated:
+            break
+    env.close()
+    return images
+
+
+def _labelled(env) -> np.ndarray:
+    label = f"t={env.frame}  x={env.root_x:.3f}"
+    return draw_frame(env.built, env.terrain, env.render_size, label=label)
+
+
+def save_replay(
+    body: BodySpec | dict | str | Path | None,
+    terrain: str | Path | Terrain,
+    path: str | Path,
+    *,
+    frames: int = 1000,
+    fps: int = 25,
+    every: int = 2,
+    size: tuple[int, int] = (640, 360),
+    mode: str = "test",
+    physics: PhysicsParams | None = None,
+) -> Path:
+    """Write a GIF (``.gif``) or MP4 (``.mp4``, needs imageio-ffmpeg) of a body's rollout.
+
+    The world runs at 50 frames/s; ``every=2`` with ``fps=25`` plays in real time. Returns the
+    path written.
+    """
+    import imageio.v2 as imageio
+
+    out = Path(path)
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"replay path must end in .gif or .mp4, got {out.name!r}")
+    images = render_rollout(
+        body, terrain, frames=frames, every=every, size=size, mode=mode, physics=physics
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if suffix == ".gif":
+        imageio.mimsave(out, images, duration=1000.0 / fps, loop=0)
+    else:
+        try:
+            imageio.mimsave(out, images, fps=fps, macro_block_size=1)
+        except (ImportError, ValueError, RuntimeError) as exc:
+            raise RuntimeError(
+                f"writing MP4 needs the imageio-ffmpeg package ({exc}); use a .gif path instead"
+            ) from exc
+    log.info("wrote %d frames to %s", len(images), out)
+    return out
+
+
+def save_snapshot(
+    body: BodySpec | dict | str | Path | None,
+    terrain: str | Path | Terrain,
+    path: str | Path,
+    *,
+    frame: int = 0,
+    size: tuple[int, int] = (640, 360),
+    mode: str = "test",
+    physics: PhysicsParams | None = None,
+) -> Path:
+    """Write a PNG of the body after ``frame`` frames (0: the spawn pose). Returns the path."""
+    images = render_rollout(
+        body, terrain, frames=frame, every=max(frame, 1), size=size, mode=mode, physics=physics
+    )
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(images[-1]).save(out)
+    return out
+
+
+def frame_count_for(seconds: float, dt: float = 1.0 / 50.0) -> int:
+    """Frames of simulated time (helper for CLI options given in seconds)."""
+    return int(math.ceil(seconds / dt))

@@ -1,0 +1,73 @@
+"""The package's layers (pyproject.toml, [tool.importlinter]) hold, and would catch a breach.
+
+cli > analysis > experiment > evolvers | controllers > encodings > environments > evaluation >
+stopping > errors: a module may import only from its own layer or below. ``stopping`` is the
+project's heart and loads numpy and nothing else of the third-party world.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTRACT = "gesp_evo layers"
+LINT = shutil.which("lint-imports")
+
+needs_linter = pytest.mark.skipif(LINT is None, reason="import-linter is in the dev extra")
+
+
+def _lint(package_parent: Path) -> subprocess.CompletedProcess[str]:
+    """``lint-imports`` with this repository's contract over the ``gesp_evo`` found in
+    ``package_parent``."""
+    env = {**os.environ, "PYTHONPATH": str(package_parent)}
+    return subprocess.run(
+        [str(LINT), str(ROOT / "pyproject.toml"), "--no-cache", "--no-logo"],
+        cwd=package_parent, env=env, capture_output=True, text=True, timeout=300,
+    )
+
+
+@needs_linter
+def test_the_layers_contract_is_kept_by_the_tree():
+    done = _lint(ROOT)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"{CONTRACT} KEPT" in done.stdout
+    assert "1 kept, 0 broken" in done.stdout
+
+
+@needs_linter
+def test_an_upward_import_breaks_the_contract(tmp_path):
+    shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
+    planted = tmp_path / "gesp_evo" / "stopping" / "compose.py"
+    planted.write_text(planted.read_text() + "\nimport gesp_evo.experiment  # noqa: E402\n")
+    done = _lint(tmp_path)
+    assert done.returncode != 0
+    assert f"{CONTRACT} BROKEN" in done.stdout
+    assert "gesp_evo.stopping is not allowed to import gesp_evo.experiment" in done.stdout
+    assert "gesp_evo.stopping.compose -> gesp_evo.experiment" in done.stdout
+
+
+def test_importing_the_stoppers_loads_numpy_and_the_standard_library_only():
+    """Measured in a fresh interpreter, against what it had loaded before (site hooks)."""
+    code = (
+        "import json, sys\n"
+        "before = set(sys.modules)\n"
+        "import gesp_evo.stopping\n"
+        "print(json.dumps(sorted({m.split('.')[0] for m in set(sys.modules) - before})))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, timeout=120)
+    loaded = set(json.loads(out.stdout))
+    assert "gesp_evo" in loaded
+    assert not loaded & {"gymnasium", "pymunk", "pybullet", "scipy", "pydantic", "yaml", "PIL"}
+    foreign = {m for m in loaded - {"gesp_evo", "numpy"}
+               if m not in sys.stdlib_module_names}
+    assert foreign == set()
