@@ -120,7 +120,7 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
     from gesp_evo.experiment.registry import build_stopper
 
     try:
-        model = TypeAdapter(C.StopperConfig).validate_python(stopper_cfg)
+        model: C.StopperConfig = TypeAdapter(C.StopperConfig).validate_python(stopper_cfg)
     except ValidationError as exc:
         raise ConfigError(f"stopper {stopper_cfg!r}: {exc.errors()[0]['msg']}") from None
     leaves = model.stoppers if isinstance(model, C.AnyOfConfig) else [model]
@@ -192,8 +192,8 @@ def _one(run: ShadowRun, i: int, frozen: Stopper) -> tuple[Decision, Evaluation]
     return d, Evaluation(d.fitness, n, outcome, None, d.eligible, curve=curve)
 
 
-def _best(sign: float, fitness: Sequence[float], eligible: Sequence[bool],
-          outcome: Sequence[str]) -> tuple[int | None, float]:
+def _best(sign: float, fitness: Sequence[float] | np.ndarray, eligible: Sequence[bool] | np.ndarray,
+          outcome: Sequence[str] | np.ndarray) -> tuple[int | None, float]:
     """Index and value of the first best eligible evaluation."""
     best_i, best_v = None, -math.inf
     for i, (f, ok, o) in enumerate(zip(fitness, eligible, outcome, strict=True)):
@@ -259,9 +259,9 @@ def analyse(paths: Sequence[str | Path], fractions: Sequence[float] = PAPER_TGRA
     rows: list[Row] = []
     for panel, rs in by_panel.items():
         settings: list[tuple[str, float | None, str | None, dict[str, Any] | None]] = []
-        for rule in rules:
-            for fr in fractions:
-                settings.append((f"gesp {rule} t_grace={fr:g}", fr, rule, None))
+        for gesp_rule in rules:
+            for fraction in fractions:
+                settings.append((f"gesp {gesp_rule} t_grace={fraction:g}", fraction, gesp_rule, None))
         extra = list(stoppers)
         own = rs[0].stopper
         if own.get("type") not in ("never", "gesp") and own not in extra:
@@ -270,12 +270,16 @@ def analyse(paths: Sequence[str | Path], fractions: Sequence[float] = PAPER_TGRA
                 extra.append(own)
             except (ConfigError, MissingExtraError) as exc:
                 log.warning("%s: the run's own stopper is not replayed: %s", panel, exc)
-        for cfg in extra:
-            settings.append((json.dumps(cfg, sort_keys=True), None, None, cfg))
+        for extra_cfg in extra:
+            settings.append((json.dumps(extra_cfg, sort_keys=True), None, None, extra_cfg))
         for label, fr, rule, cfg in settings:
             props = []
             for r in rs:
-                c = gesp_config(fr, rule, r.stopper) if cfg is None else cfg
+                if cfg is None:  # a GESP setting: the run's own GESP options at this t_grace
+                    assert fr is not None and rule is not None
+                    c = gesp_config(fr, rule, r.stopper)
+                else:
+                    c = cfg
                 props.append(proportions(r, replay(r, build(c, r.t_max, r.direction))))
             rows.append(Row(panel, label, fr, rule, len(rs),
                             float(np.mean([p.best_not_missed for p in props])),
@@ -308,7 +312,7 @@ def plot(rows: Sequence[Row], path: str | Path) -> Path:
         ax = fig.add_subplot(1, n, k + 1)
         pts = sorted((r for r in rows if (r.panel, r.rule) == (panel, rule)),
                      key=lambda r: r.fraction or 0.0)
-        x = [r.fraction for r in pts]
+        x = [math.nan if r.fraction is None else r.fraction for r in pts]
         for attr, label, style in (("best_not_missed", "best solution not missed", "o-"),
                                    ("steps_computed", "steps computed", "s-"),
                                    ("improves", "GESP improves result", "^-")):

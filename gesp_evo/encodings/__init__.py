@@ -22,7 +22,7 @@ from gesp_evo.errors import EncodingError
 #: Genome classes by their ``kind``: the one registry. ``genome_from_dict`` rebuilds any of them,
 #: and a config's ``task.genome.type`` accepts every entry that can ``decode`` a body, so
 #: registering a class here is all a new encoding needs.
-GENOMES: dict[str, type] = {
+GENOMES: dict[str, type[Genome]] = {
     LSystemGenome.kind: LSystemGenome,
     DirectGenome.kind: DirectGenome,
     CPPNGenome.kind: CPPNGenome,

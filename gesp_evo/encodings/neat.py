@@ -352,8 +352,8 @@ def mutate_genome(g: NEATGenome, rng: np.random.Generator, s: MutationSettings,
             act = s.activation_options[int(rng.integers(len(s.activation_options)))]
         new_nodes.append(NodeGene(n.id, b, act))
     outputs = [n for n in new_nodes if n.id < first_hidden]
-    hidden = sorted((n for n in new_nodes if n.id >= first_hidden), key=lambda n: n.id)
-    return NEATGenome(g.n_inputs, g.n_outputs, tuple(outputs + hidden), tuple(new_conns))
+    hidden_nodes = sorted((n for n in new_nodes if n.id >= first_hidden), key=lambda n: n.id)
+    return NEATGenome(g.n_inputs, g.n_outputs, tuple(outputs + hidden_nodes), tuple(new_conns))
 
 
 def crossover(fitter: NEATGenome, other: NEATGenome, rng: np.random.Generator) -> NEATGenome:

@@ -398,9 +398,9 @@ def stability_margin(robot: RobotSpec) -> float:
     masses = [robot.chassis_mass] + [w.mass for w in robot.wheels]
     xy = [(0.0, 0.0)] + pts
     if robot.caster:
-        pts.append(tuple(robot.caster_position))
+        pts.append((robot.caster_position[0], robot.caster_position[1]))
         masses.append(CASTER_MASS)
-        xy.append(tuple(robot.caster_position))
+        xy.append((robot.caster_position[0], robot.caster_position[1]))
     com = np.average(np.asarray(xy, dtype=float), axis=0, weights=masses)
     return _margin(np.asarray(pts, dtype=float), com)
 

@@ -94,8 +94,8 @@ class CMAES:
         self.popsize = popsize
         self.censoring = check_censoring(censoring)
         self.sign = 1.0 if direction == "maximize" else -1.0
-        x0 = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
-        self._es = self._new_es(x0)
+        start = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
+        self._es = self._new_es(start)
         self.generation = 0
         self.restarts = 0
         self.best_candidate: np.ndarray | None = None

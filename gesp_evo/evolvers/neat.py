@@ -334,6 +334,13 @@ class NEAT:
 
 
 # -- config ----------------------------------------------------------------------------------
+Activation = Literal["sigmoid", "relu", "tanh", "identity", "sin", "gauss"]
+
+
+def _default_activation_options() -> list[Activation]:
+    return ["sigmoid"]
+
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -356,9 +363,8 @@ class NEATMutationConfig(_Strict):
     bias_replace_rate: float = Field(default=0.1, ge=0.0, le=1.0)
     bias_limit: float = Field(default=30.0, gt=0.0)
     enabled_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
-    activation_default: Literal["sigmoid", "relu", "tanh", "identity", "sin", "gauss"] = "relu"
-    activation_options: list[Literal["sigmoid", "relu", "tanh", "identity", "sin", "gauss"]] = \
-        Field(default_factory=lambda: ["sigmoid"])
+    activation_default: Activation = "relu"
+    activation_options: list[Activation] = Field(default_factory=_default_activation_options)
     activation_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
 
 

@@ -179,9 +179,8 @@ class NIPES:
         self.censoring = check_censoring(censoring)
         self.direction = direction
         self.sign = 1.0 if direction == "maximize" else -1.0
-        if x0 is None:
-            x0 = self.rng.uniform(-1.0, 1.0, self.n_params)
-        self.x0 = np.array(x0, dtype=float)
+        self.x0 = np.array(self.rng.uniform(-1.0, 1.0, self.n_params) if x0 is None else x0,
+                           dtype=float)
         if self.x0.shape != (self.n_params,):
             raise LearnerError(f"x0 must have {self.n_params} entries, got shape {self.x0.shape}")
         self.archive = NoveltyArchive(self.rng, k=self.k, novelty_threshold=novelty_threshold,
@@ -286,7 +285,7 @@ class NIPES:
             self.best_fitness = float(rec["fitness"])
             self.best_candidate = np.array(x, dtype=float)
 
-    def cma_values(self, records: Sequence[dict[str, Any]], novelty: Sequence[float],
+    def cma_values(self, records: Sequence[dict[str, Any]], novelty: Sequence[float] | np.ndarray,
                    r: float) -> list[float]:
         """The values told to pycma (minimised): ``1 - [(1 - r) sign f + r novelty]``, with the
         censoring policy's tiers kept apart (stopped below completed under

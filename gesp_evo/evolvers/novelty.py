@@ -132,7 +132,8 @@ class NoveltyArchive:
         return knn_sparseness(population, self._data, self.k if k is None else int(k),
                               self.identical_distance)
 
-    def update(self, population: Sequence[Descriptor], novelty: Sequence[float]) -> list[bool]:
+    def update(self, population: Sequence[Descriptor],
+               novelty: Sequence[float] | np.ndarray) -> list[bool]:
         """Apply the insertion rule to each individual in order; returns which were added."""
         if len(novelty) != len(population):
             raise ValueError("update() needs one novelty value per individual")

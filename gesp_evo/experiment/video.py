@@ -12,6 +12,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 from PIL import Image
 
 from gesp_evo.environments.modular2d.body import BodySpec
@@ -89,12 +90,13 @@ def save_replay(
     images = render_rollout(
         body, terrain, frames=frames, every=every, size=size, mode=mode, physics=physics
     )
+    frames_out: list[ArrayLike] = list(images)
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
-        imageio.mimsave(out, images, duration=1000.0 / fps, loop=0)
+        imageio.mimsave(out, frames_out, duration=1000.0 / fps, loop=0)
     else:
         try:
-            imageio.mimsave(out, images, fps=fps, macro_block_size=1)
+            imageio.mimsave(out, frames_out, fps=fps, macro_block_size=1)
         except (ImportError, ValueError, RuntimeError) as exc:
             raise RuntimeError(
                 f"writing MP4 needs the imageio-ffmpeg package ({exc}); use a .gif path instead"

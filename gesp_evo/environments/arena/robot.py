@@ -89,8 +89,8 @@ class RobotSpec:
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"robot.{name} must be a positive number, got {v!r}")
 
-        for i, s in enumerate(self.chassis_size):
-            positive(f"chassis_size[{i}]", s)
+        for i, size in enumerate(self.chassis_size):
+            positive(f"chassis_size[{i}]", size)
         positive("chassis_mass", self.chassis_mass)
         if not self.wheels:
             raise ValueError("robot.wheels must hold at least one wheel")

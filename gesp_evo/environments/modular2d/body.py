@@ -75,7 +75,9 @@ class ModuleParams:
             raise BodySpecError(f"{where}.kind must be 'rect' or 'circle', got {kind!r}")
         if unknown:
             raise BodySpecError(f"{where}: unknown field(s) {sorted(unknown)} for a {kind}")
-        m = cls(**{k: (v if k == "kind" else _num(v, f"{where}.{k}")) for k, v in d.items()})
+        fields: dict[str, Any] = {k: (v if k == "kind" else _num(v, f"{where}.{k}"))
+                                  for k, v in d.items()}
+        m = cls(**fields)
         m.validate(where)
         return m
 

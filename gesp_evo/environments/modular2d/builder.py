@@ -299,7 +299,7 @@ def surface_pieces(points) -> list[tuple[float, float, float, float]]:
                 pieces[-1] = [px0, py0, x1, y1]
                 continue
         pieces.append([x0, y0, x1, y1])
-    return [tuple(p) for p in pieces]
+    return [(p[0], p[1], p[2], p[3]) for p in pieces]
 
 
 def ground_polygons(terrain: Terrain) -> list[list[tuple[float, float]]]:

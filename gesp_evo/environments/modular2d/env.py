@@ -75,6 +75,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import pymunk
 from gymnasium import spaces
 
 from gesp_evo.environments.modular2d.body import (
@@ -196,6 +197,9 @@ def coerce_body(body: BodySpec | dict | str | Path | None) -> BodySpec:
         f"body must be a BodySpec, a mapping, JSON or a path, got {type(body).__name__}"
     )
 
+#: what an open-loop step with the compiled loop passes as joint targets (it reads none)
+_NO_TARGETS: list[float] = []
+
 
 class Modular2DEnv(gym.Env):
     """The 2D modular-creature world as a gymnasium environment (see the module docstring)."""
@@ -263,7 +267,7 @@ class Modular2DEnv(gym.Env):
         self.params = params
         self.terrain = load_terrain(terrain)
         self._static: StaticGround | None = None
-        self.space = None
+        self.space: pymunk.Space | None = None
         self.built: BuiltBody | None = None
         self._t = 0
         self._x = math.nan
@@ -351,7 +355,7 @@ class Modular2DEnv(gym.Env):
         self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
         self._land_events = 0
-        self._land = None
+        self._land: tuple[Ground, float, float, float] | None = None
         if self.params.continuous_landing:
             p = self.params
             self._land = (self._ground(), p.landing_friction(self.terrain.friction),
@@ -393,6 +397,7 @@ class Modular2DEnv(gym.Env):
             land = {"ground": (g.xs, g.ys, g.k, g.nx, g.ny), "mu": mu, "linear_slop": slop,
                     "shapes": [tuple(float(v) for v in row[1:]) for row in self._land_tab]}
         jtab = self._jtab
+        assert self.built is not None  # reset() builds the world before the loop
         if self._open:
             params = [(o.amplitude, o.phase, o.frequency, o.offset) for o in oscillators]
             active = list(self._bank.active)
@@ -430,6 +435,7 @@ class Modular2DEnv(gym.Env):
     def _observe(self) -> Any:
         if self.control == "open_loop":
             return 0
+        assert self.built is not None  # step() checked it
         bodies = self.built.bodies
         n = len(self.built.joints)
         obs = np.empty(2 * n, dtype=np.float32)
@@ -440,14 +446,15 @@ class Modular2DEnv(gym.Env):
         return np.clip(obs, -self._obs_high, self._obs_high, out=obs)
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-        if self.built is None:
+        built = self.built
+        if built is None:
             raise RuntimeError("call reset() before step()")
         t = self._t + 1
         self._t = t
         open_loop = self._open
         servo = self._servo
         if open_loop:
-            targets = None if servo is not None else self._bank.step()
+            targets: list[float] = _NO_TARGETS if servo is not None else self._bank.step()
         else:
             targets = np.asarray(action, dtype=np.float64).reshape(-1).tolist()
             if len(targets) != len(self._jtab):
@@ -500,13 +507,14 @@ class Modular2DEnv(gym.Env):
                 servo.drive()
             else:
                 servo.drive_with(targets)
+            assert self.space is not None  # set with self.built by reset()
             self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
             if boost is not None and boost.boosted:
                 boost.restore()
             if self._land is not None:
                 self._land_pass()
             self._first_step = False
-            root = self.built.root
+            root = built.root
             x = root.position.x + root.velocity.x * self._dt
         self._x = x
         obs = 0 if open_loop else self._observe()
@@ -522,6 +530,7 @@ class Modular2DEnv(gym.Env):
     def _land_pass(self) -> int:
         """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
         loop runs the same arithmetic in C after its own steps); how many modules landed."""
+        assert self._land is not None  # callers check it
         g, mu, slop, dt = self._land
         before = self._land_events
         for body, kind, hx, hy, rad, mass, moment in self._land_tab:
@@ -545,6 +554,7 @@ class Modular2DEnv(gym.Env):
         return self._land_events
 
     def _drive_vectorised(self, targets: list[float], gain: float) -> None:
+        assert self.space is not None  # set by reset()
         buf = self._vbuf
         buf.clear()
         _batch.get_space_bodies(self.space, _SPIN_FIELDS, buf)
@@ -564,6 +574,7 @@ class Modular2DEnv(gym.Env):
             sr(m, v)
 
     def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
+        assert self.built is not None  # set by reset()
         bodies = self.built.bodies
         idt, lim, capw = self._idt, self._lim, self._capw
         for pk, ck, ref, oi, m in jtab:
@@ -585,6 +596,7 @@ class Modular2DEnv(gym.Env):
 
         if self.built is None:
             self.reset()
+        assert self.built is not None  # reset() built it
         return draw_frame(self.built, self.terrain, size=self.render_size)
 
     def close(self) -> None:
@@ -606,6 +618,8 @@ class Modular2DEnv(gym.Env):
 
     def joint_angles(self) -> np.ndarray:
         """Joint angles relative to the attach pose (rad), in joint order."""
+        if self.built is None:
+            raise RuntimeError("call reset() before joint_angles()")
         b = self.built.bodies
         dt = self.params.dt
         return np.array(
@@ -614,6 +628,8 @@ class Modular2DEnv(gym.Env):
 
     def body_states(self) -> np.ndarray:
         """(n_bodies, 6) array: x, y, angle, vx, vy, angular velocity of every built body."""
+        if self.built is None:
+            raise RuntimeError("call reset() before body_states()")
         return np.array(
             [
                 (b.position.x, b.position.y, b.angle, b.velocity.x, b.velocity.y,

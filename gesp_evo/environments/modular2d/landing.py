@@ -34,6 +34,10 @@ from __future__ import annotations
 import math
 from bisect import bisect_left
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: Bisection steps for the TOI fraction (2^-24 of a step: far below Box2D's TOI tolerance).
 BISECT_STEPS = 24
@@ -51,7 +55,7 @@ class Ground:
 
     __slots__ = ("xs", "ys", "k", "nx", "ny", "n")
 
-    def __init__(self, points: Sequence[Sequence[float]]) -> None:
+    def __init__(self, points: Sequence[Sequence[float]] | np.ndarray) -> None:
         self.xs = [float(p[0]) for p in points]
         self.ys = [float(p[1]) for p in points]
         self.n = len(self.xs)

@@ -24,7 +24,7 @@ import struct
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, cast
 
 import numpy as np
 import yaml
@@ -263,10 +263,8 @@ class StepsTerrainConfig(_Base):
     tail: float = Field(5.0, ge=0, allow_inf_nan=False)
 
 
-TerrainConfig = Annotated[
-    FlatTerrainConfig | RoughTerrainConfig | PointsTerrainConfig | StepsTerrainConfig,
-    Field(discriminator="kind"),
-]
+TerrainModel = FlatTerrainConfig | RoughTerrainConfig | PointsTerrainConfig | StepsTerrainConfig
+TerrainConfig = Annotated[TerrainModel, Field(discriminator="kind")]
 
 
 class _TerrainFile(BaseModel):
@@ -290,8 +288,9 @@ def terrain_from_config(
     cfg: dict[str, Any] | BaseModel, *, base_dir: Path | None = None, where: str = "terrain"
 ) -> Terrain:
     """Build a :class:`Terrain` from a parsed config mapping (or a validated model)."""
+    model: TerrainModel
     if isinstance(cfg, BaseModel):
-        model = cfg
+        model = cast(TerrainModel, cfg)
     else:
         if not isinstance(cfg, dict):
             raise TerrainError(f"{where}: a terrain must be a mapping, got {type(cfg).__name__}")
@@ -304,7 +303,7 @@ def terrain_from_config(
         except ValidationError as exc:
             raise TerrainError(_format_validation(exc, where)) from None
     name = model.name or where
-    common = {"friction": model.friction, "fill_depth": model.fill_depth, "name": name}
+    common: dict[str, Any] = {"friction": model.friction, "fill_depth": model.fill_depth, "name": name}
     if isinstance(model, FlatTerrainConfig):
         pts = flat_points(model.length, model.height, model.start)
     elif isinstance(model, RoughTerrainConfig):
