@@ -71,3 +71,21 @@ def test_importing_the_stoppers_loads_numpy_and_the_standard_library_only():
     foreign = {m for m in loaded - {"gesp_evo", "numpy"}
                if m not in sys.stdlib_module_names}
     assert foreign == set()
+
+
+def test_the_gym_ids_are_registered_by_the_environments_package_not_by_gesp_evo():
+    """``import gesp_evo`` registers nothing; ``gym.make("gesp_evo.environments:ID")`` imports the
+    package that registers the ids, in a fresh interpreter."""
+    code = (
+        "import gymnasium as gym, gesp_evo\n"
+        "assert 'gesp_evo/Modular2D-v0' not in gym.registry\n"
+        "env = gym.make('gesp_evo.environments:gesp_evo/Modular2D-v0', t_max=5)\n"
+        "print(type(env.unwrapped).__name__, sorted(i for i in gym.registry if i.startswith('gesp_evo/')))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True, timeout=120)
+    assert out.stdout.split(" ", 1) == [
+        "Modular2DEnv",
+        "['gesp_evo/ExploreArena-v0', 'gesp_evo/Modular2D-v0', 'gesp_evo/SuperMarioTiles-v0']\n",
+    ]
