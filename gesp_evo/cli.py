@@ -99,7 +99,7 @@ def cmd_shadow(args: argparse.Namespace) -> None:
         cfg = yaml.safe_load(text)
         if not isinstance(cfg, dict):
             raise ConfigError(f"--stopper expects a mapping such as '{{type: progress_rate, "
-                            f"rate: 0.04}}', got {text!r}")
+                              f"rate: 0.04}}', got {text!r}")
         stoppers.append(cfg)
     rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "shadow"

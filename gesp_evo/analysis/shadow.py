@@ -99,7 +99,7 @@ def load_shadow(path: str | Path) -> ShadowRun:
         store.close()
     if not meta.get("shadow") or (len(curves) and any(c is None for c in curves)):
         raise StoreError(f"{path}: not a shadow run (run it with --set output.shadow=true to keep "
-                        "every evaluation's whole curve)")
+                         "every evaluation's whole curve)")
     cfg = meta.get("config", {})
     return ShadowRun(
         path=Path(store.path).parent, name=meta.get("name", "?"), seed=int(meta.get("seed", 0)),
@@ -126,7 +126,7 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
     leaves = model.stoppers if isinstance(model, C.AnyOfConfig) else [model]
     if any(isinstance(s, C.NoMovementConfig) for s in leaves):
         raise ConfigError("no_movement reads each step's info (the robot's displacement), which a "
-                        "store does not keep; it cannot be replayed from f[t] curves")
+                          "store does not keep; it cannot be replayed from f[t] curves")
     return build_stopper(model, t_max, direction)
 
 

@@ -91,4 +91,4 @@ def load_es(text: str) -> Any:
         raise
     except Exception as exc:  # truncated or garbled bytes
         raise StoreError(f"checkpoint: the learner state cannot be read ({type(exc).__name__}: "
-                        f"{exc})") from None
+                         f"{exc})") from None

@@ -26,7 +26,7 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
         task = meta.get("config", {}).get("task", {})
         if task.get("type") != "modular2d":
             raise StoreError(f"{p}: replay draws 2D creatures; this run's task is "
-                            f"{task.get('type')!r}")
+                             f"{task.get('type')!r}")
         if best is None or "genome" not in best[1]:
             raise StoreError(f"{p}: the run has no eligible best genome yet")
         return _decoded(best[1]), task.get("terrain")

@@ -45,7 +45,7 @@ def check_replayable(stopper: Stopper) -> None:
     for leaf in leaves(stopper):
         if not isinstance(leaf, GESP) and type(leaf).end is not Stopper.end:
             raise ConfigError(f"executor.speculative: stopper {leaf.name!r} learns between "
-                            "evaluations; speculative runs support GESP and task stoppers")
+                              "evaluations; speculative runs support GESP and task stoppers")
 
 
 def replay(ev: Evaluation, stopper: Stopper) -> Evaluation | None:

@@ -180,7 +180,7 @@ class Store:
         if not isinstance(version, int) or version > SCHEMA_VERSION:
             conn.close()
             raise StoreError(f"{p}: store schema version {version!r} is newer than this gesp-evo "
-                            f"reads ({SCHEMA_VERSION}); upgrade gesp-evo to open it")
+                             f"reads ({SCHEMA_VERSION}); upgrade gesp-evo to open it")
         conn.close()
         conn = _connect(p)
         conn.executescript(SCHEMA)  # a version-1 file gains the (empty) nested tables
