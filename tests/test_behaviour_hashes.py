@@ -110,7 +110,9 @@ def run_family(family: str, out: Path) -> str:
 def test_a_small_run_of_each_family_writes_the_recorded_store(family, tmp_path):
     needs = FAMILIES[family][2]
     if needs is not None:
-        pytest.importorskip(needs, reason=f"the {family} family needs the '{needs}' extra")
+        from tests.requirements import require_module  # here: the file also runs as a script
+
+        require_module(needs, extra=needs)
     assert family in DIGESTS, f"no digest recorded for {family}"
     assert run_family(family, tmp_path / family) == DIGESTS[family]
 

@@ -20,6 +20,7 @@ from gesp_evo.experiment.problems import GymProblem
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from gesp_evo.stopping import NoProgress
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs" / "mario").glob("*.yaml"))
@@ -58,9 +59,7 @@ def test_without_the_extra_the_task_says_how_to_install_it(monkeypatch):
 
 @pytest.fixture(scope="module")
 def mario():
-    pytest.importorskip(
-        "gymnasium_mariobros",
-        reason='the mario extra is not installed (pip install -e ".[mario]")')
+    require_module("gymnasium_mariobros", extra="mario")
     env = gym.make("gesp_evo/SuperMarioTiles-v0", level="1-1", actions="right_only",
                    disable_env_checker=True)
     yield env

@@ -15,6 +15,7 @@ from gesp_evo.experiment.problems import get_problem
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from gesp_evo.stopping import resolve_grace
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs" / "mujoco").glob("*.yaml"))
@@ -51,8 +52,7 @@ def test_the_suite_is_nine_task_settings_times_two_stoppers_times_five_seeds():
 
 @pytest.fixture(scope="module")
 def mujoco():
-    return pytest.importorskip(
-        "mujoco", reason='the mujoco extra is not installed (pip install -e ".[mujoco]")')
+    return require_module("mujoco", extra="mujoco")
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.stem for p in CONFIGS])

@@ -20,6 +20,7 @@ from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from tests.cli_checks import assert_run_refused, edited
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"
@@ -153,7 +154,7 @@ def test_two_level_gesp_decisions_equal_an_independent_recomputation(tmp_path):
 
 
 def test_same_store_for_serial_process_and_ray(tmp_path):
-    pytest.importorskip("ray", reason="the ray extra is not installed")
+    require_module("ray", extra="ray")
     short = {"task.t_max": 300, "stopper.t_grace": 30}
     serial = dump(run(tmp_path, "serial", **short))
     procs = dump(run(tmp_path, "process", **short,

@@ -2,7 +2,8 @@
 page checked in a real browser (headless Chromium: every image loaded, no console error).
 
 Chromium comes from Debian's ``chromium`` package, which ``.ci/run`` installs; without it the
-browser tests fail with a message saying so (a report nobody opened is not a tested report).
+browser tests are skipped with a message saying how to install it, and fail under CI (a report
+nobody opened is not a tested report; see tests/requirements.py).
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -23,6 +23,7 @@ from scipy.stats import mannwhitneyu
 from gesp_evo.analysis.html import markdown_to_html
 from gesp_evo.analysis.report import mann_whitney, median_iqr, pointwise_pvalues
 from gesp_evo.cli import main
+from tests.requirements import require_program
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITES = ROOT / "configs" / "suites"
@@ -150,12 +151,16 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-ne
 
 
 def chromium() -> str:
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        found = shutil.which(name)
-        if found:
-            return found
-    pytest.fail("headless Chromium is needed to check the HTML report and was not found: "
-                "install Debian's package (apt-get install -y chromium; .ci/run does)")
+    return require_program("chromium", "chromium-browser", "google-chrome",
+                           hint="headless Chromium checks the HTML report: "
+                                "apt-get install -y chromium; .ci/run does")
+
+
+@pytest.fixture(scope="module")
+def browser() -> str:
+    """Asked for before the suites the browser tests open, so a missing browser skips them
+    without running the suites first."""
+    return chromium()
 
 
 def browse(page: Path, tmp: Path, *args: str) -> subprocess.CompletedProcess:
@@ -193,7 +198,7 @@ def check_in_browser(report: Path, tmp: Path) -> tuple[list[dict], Path]:
 
 
 @pytest.mark.slow
-def test_the_quickstart_report_renders_in_chromium_with_every_image(quickstart, tmp_path):
+def test_the_quickstart_report_renders_in_chromium_with_every_image(browser, quickstart, tmp_path):
     images, _shot = check_in_browser(quickstart / "report", tmp_path)
     assert len(images) == 2 + 9  # attainment, box plots, one GIF per arm
     assert all(i["complete"] and i["w"] > 0 and i["h"] > 0 for i in images), images
@@ -201,7 +206,7 @@ def test_the_quickstart_report_renders_in_chromium_with_every_image(quickstart, 
 
 
 @pytest.mark.slow
-def test_the_arena_report_renders_in_chromium_with_trajectories(arena, tmp_path):
+def test_the_arena_report_renders_in_chromium_with_trajectories(browser, arena, tmp_path):
     report = arena / "report"
     images, _shot = check_in_browser(report, tmp_path)
     assert len(images) == 2 + 4  # attainment, box plots, a trajectory per arena and stopper

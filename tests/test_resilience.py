@@ -37,6 +37,7 @@ from gesp_evo.experiment.faults import ENV_VAR
 from gesp_evo.experiment.problems import clear_problems
 from gesp_evo.experiment.runner import eval_seed, run_experiment
 from gesp_evo.experiment.store import Store
+from tests.requirements import require_module
 
 GYM: dict[str, Any] = {
     "name": "kill_gym", "seed": 3,
@@ -227,7 +228,7 @@ def test_a_run_where_every_evaluation_fails_ends_cleanly(tmp_path, monkeypatch, 
 def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(executor, tmp_path,
                                                                                monkeypatch):
     if executor == "ray":
-        ray = pytest.importorskip("ray")
+        ray = require_module("ray", extra="ray")
         ray.shutdown()  # Ray's workers take the environment of the ray.init that starts them
     data = copy.deepcopy(GYM)
     data["budget"] = {"generations": 3}

@@ -16,6 +16,7 @@ from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.speculative import check_replayable, replay
 from gesp_evo.stopping import GESP, AnyOf, ProgressRate, Stopper
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
@@ -60,12 +61,8 @@ def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
     over = {**over, "output.keep_curves": True}
     runs = {"serial": {}, "process": {"executor.type": "process", "executor.workers": 2,
                                       "executor.speculative": True}}
-    try:
-        import ray  # noqa: F401
-
-        runs["ray"] = {"executor.type": "ray", "executor.workers": 2, "executor.speculative": True}
-    except ImportError:
-        pytest.fail("the ray extra is part of the test setup (.ci/run installs it)")
+    require_module("ray", extra="ray")
+    runs["ray"] = {"executor.type": "ray", "executor.workers": 2, "executor.speculative": True}
     out = {}
     summaries = {}
     for name, extra in runs.items():
