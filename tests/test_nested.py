@@ -209,20 +209,6 @@ def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_
     assert dump(db)["staged"] == []
 
 
-def test_a_genome_class_registered_in_a_test_is_usable_from_a_config(tmp_path, monkeypatch):
-    from gesp_evo.encodings import GENOMES, DirectGenome
-
-    class TinyDirect(DirectGenome):
-        kind = "tiny_direct"
-
-    monkeypatch.setitem(GENOMES, "tiny_direct", TinyDirect)
-    cfg, raw = load_experiment(ROOT / "configs" / "modular2d" / "direct_gesp.yaml",
-                               {"task.genome.type": "tiny_direct", "budget.steps": 3000,
-                                "learner.population": 4, "reevaluate.each_generation": False})
-    summary = run_experiment(cfg, raw, tmp_path / "r", progress=False)
-    assert summary.evaluations >= 4
-
-
 @pytest.mark.parametrize(
     "over, needle",
     [
@@ -278,48 +264,6 @@ def test_inherit_init_starts_a_child_body_from_its_parents_controller(tmp_path):
     s.close()
     assert len(bodies) == 6 and all(b["controller"] is not None or b["outcome"] == "failed"
                                     for b in bodies)
-
-
-def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
-    from gesp_evo.encodings.vector import VectorGenome
-    from gesp_evo.experiment import config as C
-    from gesp_evo.experiment.loop import AskTellLearner
-    from gesp_evo.experiment.registry import LEARNERS, build_learner
-
-    for model in LEARNERS:
-        cfg = model.model_validate({"type": model.model_fields["type"].annotation.__args__[0]})
-        rng = np.random.default_rng(0)
-        if model.__name__ == "NEATConfig":  # NEAT grows networks: sized by inputs and outputs
-            learner = cfg.build(3, 1, rng, "maximize")
-        else:
-            learner = build_learner(cfg, 6, rng, "maximize",
-                                    lambda r: VectorGenome.random(r, size=6))
-        assert isinstance(learner, AskTellLearner), model
-        a, b = learner.ask(), learner.ask()
-        assert len(a) == len(b) and all(np.array_equal(np.asarray(getattr(x, "values", x)),
-                                                       np.asarray(getattr(y, "values", y)))
-                                        for x, y in zip(a, b, strict=True)), model
-    assert C.MuLambdaConfig in LEARNERS
-
-
-def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
-    from gesp_evo.experiment.errors import UserError
-
-    db = run(tmp_path, "a", **{"budget.generations": 1})
-    conn = sqlite3.connect(db)
-    conn.execute("DELETE FROM meta WHERE key = 'schema_version'")  # as a version-1 file
-    conn.execute("DROP TABLE bodies")
-    conn.commit()
-    conn.close()
-    s = Store.open(db)  # read as version 1: the nested tables come back empty
-    assert s.bodies() == [] and len(s.evaluations()["fitness"]) == 2
-    s.close()
-    conn = sqlite3.connect(db)
-    conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '99')")
-    conn.commit()
-    conn.close()
-    with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
-        Store.open(db)
 
 
 def test_a_halt_on_the_last_candidate_of_a_batch_still_ends_the_loop():

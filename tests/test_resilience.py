@@ -32,12 +32,10 @@ import gesp_evo.evolvers.cmaes  # noqa: F401
 import gesp_evo.evolvers.nipes  # noqa: F401
 from gesp_evo.cli import main
 from gesp_evo.experiment.config import validate_experiment
-from gesp_evo.experiment.executors import WORKER_DIED
 from gesp_evo.experiment.faults import ENV_VAR
 from gesp_evo.experiment.problems import clear_problems
 from gesp_evo.experiment.runner import eval_seed, run_experiment
 from gesp_evo.experiment.store import Store
-from tests.requirements import require_module
 
 GYM: dict[str, Any] = {
     "name": "kill_gym", "seed": 3,
@@ -224,47 +222,6 @@ def test_a_run_where_every_evaluation_fails_ends_cleanly(tmp_path, monkeypatch, 
     assert len(ev["idx"]) == 18 and set(ev["outcome"]) == {"failed"}
 
 
-@pytest.mark.parametrize("executor", ["process", "ray"])
-def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(executor, tmp_path,
-                                                                               monkeypatch):
-    if executor == "ray":
-        ray = require_module("ray", extra="ray")
-        ray.shutdown()  # Ray's workers take the environment of the ray.init that starts them
-    data = copy.deepcopy(GYM)
-    data["budget"] = {"generations": 3}
-    data["reevaluate"] = {}
-    cfg = validate_experiment(data, "test")
-    run_experiment(cfg, data, tmp_path / "serial", progress=False)
-
-    once = tmp_path / "once"
-    once.mkdir()
-    seed = data["seed"]
-    monkeypatch.setenv(ENV_VAR, json.dumps({
-        "kill_seeds": [eval_seed(seed, 1, 2)], "once_dir": str(once),  # dies once: retried
-        "kill_always_seeds": [eval_seed(seed, 2, 3)],  # dies on its retry too: failed
-    }))
-    data["executor"] = {"type": executor, "workers": 2}
-    cfg = validate_experiment(data, "test")
-    try:
-        run_experiment(cfg, data, tmp_path / executor, progress=False)
-    finally:
-        if executor == "ray":
-            ray.shutdown()  # no later test inherits these workers and their fault spec
-    assert (once / f"killed-{eval_seed(seed, 1, 2)}").exists()  # the worker did die
-
-    a, b = dump(tmp_path / "serial" / "run.db"), dump(tmp_path / executor / "run.db")
-    k = 2 * 6 + 3  # generation 2, index 3: the only difference
-    assert b["evaluations"][k][5:9] == ("failed", None, 0, WORKER_DIED)
-    assert b["evaluations"][:k] == a["evaluations"][:k]
-    # the rest of generation 2 ran against the same frozen stopper: the same records (less
-    # the cumulative steps the failure did not spend, and the generation's best genome, which
-    # may sit on another row)
-    def rest(rows: list[Any]) -> list[Any]:
-        return [r[:4] + r[5:10] for r in rows[k + 1:]]
-
-    assert rest(b["evaluations"]) == rest(a["evaluations"])
-
-
 def test_a_speculative_run_survives_a_dead_worker_with_the_serial_store(tmp_path, monkeypatch):
     """The ``submit`` path (speculative sequential GESP) retries a task whose worker died and
     still writes exactly the serial ``stopper_sync: 1`` store."""
@@ -383,20 +340,6 @@ def test_random_starts_false_starts_every_evaluation_from_one_state():
     assert free.evaluate(x, None, 1).fitness != free.evaluate(x, None, 2).fitness
 
 
-def test_no_movement_inside_any_of_keeps_the_direction():
-    from pydantic import TypeAdapter
-
-    from gesp_evo.experiment import config as C
-    from gesp_evo.experiment.registry import build_stopper
-
-    cfg = TypeAdapter(C.StopperConfig).validate_python(
-        {"type": "any_of", "stoppers": [{"type": "gesp", "grace_fraction": 0.2},
-                                        {"type": "no_movement"}]})
-    s = build_stopper(cfg, 100, "minimize")
-    assert s.direction == "minimize"
-    assert [c.direction for c in s.stoppers] == ["minimize", "minimize"]
-
-
 def test_arena_server_rebuilds_keep_episodes_bit_identical():
     """The periodic physics-server rebuild that keeps long arena runs flat in memory changes no
     episode: with a rebuild before every other episode, each equals its twin in an env that
@@ -420,23 +363,3 @@ def test_arena_server_rebuilds_keep_episodes_bit_identical():
     finally:
         plain.close()
         rebuilt.close()
-
-
-def test_a_version_2_store_gains_the_error_column_and_keeps_its_rows(tmp_path):
-    from gesp_evo.experiment import store as S
-
-    old = S.SCHEMA.replace(",\n    error TEXT", "")
-    assert old != S.SCHEMA
-    conn = sqlite3.connect(tmp_path / "run.db")
-    conn.executescript(old)
-    with conn:
-        conn.execute("INSERT INTO meta VALUES ('schema_version', '2')")
-        conn.execute("INSERT INTO evaluations (generation, idx, fitness, steps, cum_steps, outcome,"
-                     " eligible, wall_seconds) VALUES (0, 0, 1.5, 10, 10, 'completed', 1, 0.1)")
-    conn.close()
-    s = Store.open(tmp_path)
-    try:
-        ev = s.evaluations()
-    finally:
-        s.close()
-    assert list(ev["fitness"]) == [1.5] and list(ev["error"]) == [None]

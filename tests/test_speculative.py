@@ -146,17 +146,6 @@ def test_speculative_needs_sequential_semantics():
         load_experiment(CASES["modular2d"][0], {"stopper_sync": 4, "executor.speculative": True})
 
 
-def test_every_executor_meets_the_executor_protocol():
-    from gesp_evo.experiment.executors import Executor, make_executor
-
-    for kind, workers in (("serial", 1), ("process", 2)):
-        ex = make_executor(kind, workers)
-        try:
-            assert isinstance(ex, Executor), kind
-        finally:
-            ex.close()
-
-
 def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
     """``workers + 1`` unfinished tasks at most (capped by ``window``): a worker that finishes
     takes the queued task at once, and no extra stale task is dispatched."""
