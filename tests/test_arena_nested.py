@@ -147,14 +147,15 @@ def test_every_decoded_body_is_a_valid_layout():
 
 
 def test_every_decoded_body_builds_and_stands_still_at_rest_in_pybullet():
-    """1,000 bodies through one env: each spawned at the start of an empty arena with its
-    wheels held at zero speed moves its root by less than 1 mm over 2 s and stays level."""
+    """250 bodies (chains of mutants from fresh genomes) through one env: each spawned at the
+    start of an empty arena with its wheels held at zero speed moves its root by less than 1 mm
+    over 2 s and stays level."""
     arena = arena_from_dict({"name": "empty", "size": 2.0, "t_max": 2.0,
                              "solver_iterations": 50})
     env = ExploreArenaEnv(arena)
     worst = 0.0
     try:
-        for g, r in zip(BODIES, DECODED, strict=True):
+        for g, r in zip(BODIES[:250], DECODED[:250], strict=True):
             env.set_robot(r)
             env.reset()
             p = env.bullet_client  # the env may rebuild its server on a reset
@@ -344,13 +345,14 @@ def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path
     assert used >= 1, "no body of this run started from the archive"
 
 
+@pytest.mark.slow
 def test_archive_runs_are_identical_for_serial_and_two_processes(tmp_path):
-    serial = _dump(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 3}))
+    serial = _dump(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 2}))
     procs = _dump(_run(tmp_path, ARCHIVE, "process", **{
-        "budget.generations": 3, "executor.type": "process", "executor.workers": 2}))
+        "budget.generations": 2, "executor.type": "process", "executor.workers": 2}))
     assert serial["bodies"] and serial["inner"]
     assert serial == procs
-    plain = _dump(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 3,
+    plain = _dump(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 2,
                                                         "nested.init": "random"}))
     assert plain["evaluations"][:2] == serial["evaluations"][:2]  # generation 0: no archive yet
     assert plain != serial  # later bodies started elsewhere

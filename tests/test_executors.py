@@ -48,6 +48,7 @@ def test_same_seed_same_store_across_executors(tmp_path):
                               runs[0]["fitness"][:20])
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 def test_ray_executor_matches_serial_or_says_how_to_install(tmp_path):
     import importlib.util
 
@@ -68,6 +69,7 @@ def test_ray_executor_matches_serial_or_says_how_to_install(tmp_path):
     assert np.array_equal(a["fitness"], b["fitness"])
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 @pytest.mark.parametrize("executor", ["process", "ray"])
 def test_a_worker_killed_mid_task_is_replaced_and_the_task_retried_then_failed(executor, tmp_path,
                                                                                monkeypatch):

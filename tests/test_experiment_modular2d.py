@@ -31,6 +31,7 @@ def small_run(tmp_path: Path, name: str, stopper: dict, **over) -> Store:
     return Store.open(tmp_path / name)
 
 
+@pytest.mark.slow
 def test_problem_specific_and_gesp_stops_are_recorded_as_specified(tmp_path):
     ps = small_run(tmp_path, "ps", {"type": "progress_rate", "rate": 0.04})
     ev = ps.evaluations()
@@ -56,20 +57,6 @@ def test_same_seed_same_2d_run_with_two_workers(tmp_path):
     ea, eb = a.evaluations(), b.evaluations()
     for col in ("fitness", "steps", "outcome"):
         assert np.array_equal(ea[col], eb[col]), col
-
-
-@pytest.mark.slow
-def test_quickstart_suite_reports_every_encoding(tmp_path):
-    out = tmp_path / "qs"
-    args = ["compare", str(ROOT / "configs" / "suites" / "quickstart.yaml"), "--out", str(out),
-            "--jobs", "2", "--quiet", "--set", "budget.steps=2500", "--set",
-            "task.reeval_t_max=200", "--set", "learner.population=4", "--gif-frames", "40"]
-    assert main(args) == 0
-    md = (out / "report" / "report.md").read_text()
-    for enc in ("lsystem", "direct", "cppn"):
-        assert f"### {enc}" in md
-    for stopper in ("standard", "problem_specific", "gesp"):
-        assert f"| {stopper} | 2 |" in md
 
 
 @pytest.mark.parametrize("suffix", [".gif", ".mp4"])

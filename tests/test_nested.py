@@ -153,6 +153,7 @@ def test_two_level_gesp_decisions_equal_an_independent_recomputation(tmp_path):
             assert b["outcome"] == "stopped" and b["inner_evaluations"] == d, (b, d)
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 def test_same_store_for_serial_process_and_ray(tmp_path):
     require_module("ray", extra="ray")
     short = {"task.t_max": 300, "stopper.t_grace": 30}
@@ -165,6 +166,7 @@ def test_same_store_for_serial_process_and_ray(tmp_path):
     assert serial == ray
 
 
+@pytest.mark.slow
 def test_sigkill_during_an_outer_generation_then_resume_gives_the_uninterrupted_store(tmp_path):
     # generations of 6 bodies: a kill lands while some of them are staged and others are not
     over = tiny(**{"budget.generations": 3, "learner.mu": 6, "learner.lambda": 6})

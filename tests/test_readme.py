@@ -4,11 +4,13 @@ Every fenced block of the README is taken up here, by language:
 
 - ``python``: executed; when a ``text`` block follows it, that is what it must print;
 - ``yaml``: an arena file (it has ``walls``/``obstacles``/``start``) is loaded and driven for a
-  few steps; an experiment config (it has ``task``) is run as printed;
+  few steps; an experiment config (it has ``task``) is run as printed, its step budget cut to
+  ``YAML_STEPS`` if larger;
 - ``bash``: every command is run in order, in a scratch directory holding a copy of
   ``configs/``, through the ``gesp-evo`` entry point (in-process). Commands whose printed budget
   takes minutes or hours get smaller budgets appended (``SMALL``: later ``--set`` values win),
-  and suites run on their first seed only; everything else (output paths, flags) is as printed.
+  suites run on their first seed only, and animations are 40 frames long (``--frames``,
+  ``--gif-frames``); everything else (output paths, flags) is as printed.
   The run that ``gesp-evo resume`` later continues is interrupted after its first generation,
   as Ctrl-C would, so the resume does real work. ``pip install`` is not re-run, and the test
   command is checked to be exactly what ``.ci/run`` runs.
@@ -34,6 +36,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
+#: The step budget of a README config run by this file (the nested example's 150 000 take half a
+#: minute; budgets are checked between generations, so this still runs a whole first one).
+YAML_STEPS = 20000
+
 #: Overrides appended to ``gesp-evo run/compare CONFIG`` so that each command takes seconds.
 _SUITE_SMALL = ["--set", "budget.steps=1", "--set", "learner.population=4",
                 "--set", "task.t_max=500", "--set", "task.reeval_t_max=100"]
@@ -49,7 +55,8 @@ SMALL: dict[str, list[str]] = {
     "configs/suites/quickstart.yaml": _SUITE_SMALL,
     "configs/suites/lsystem_stoppers.yaml": _SUITE_SMALL,
     # every task of the sweep: one generation of short episodes
-    "configs/suites/tgrace_sweep.yaml": ["--set", "budget.steps=600", "--set", "task.t_max=300"],
+    "configs/suites/tgrace_sweep.yaml": ["--set", "budget.steps=600", "--set", "task.t_max=300",
+                                         "--set", "reevaluate.each_generation=false"],
     "configs/nested/lsystem_gesp_two_level.yaml": [
         "--set", "budget.generations=2", "--set", "learner.mu=2", "--set", "learner.lambda=2",
         "--set", "nested.budget.evaluations=4", "--set", "task.t_max=600",
@@ -117,6 +124,7 @@ def _yaml_blocks() -> list[dict]:
     return [yaml.safe_load(body) for lang, body in BLOCKS if lang == "yaml"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_yaml_blocks())))
 def test_yaml_examples_load_and_run(index, tmp_path, monkeypatch):
     import gymnasium as gym
@@ -128,10 +136,12 @@ def test_yaml_examples_load_and_run(index, tmp_path, monkeypatch):
     data = _yaml_blocks()[index]
     body = [b for lang, b in BLOCKS if lang == "yaml"][index]
     monkeypatch.chdir(tmp_path)
-    if "task" in data:  # an experiment config: run it as printed
+    if "task" in data:  # an experiment config: run it as printed, at a step budget of seconds
         path = tmp_path / f"{data.get('name', 'experiment')}.yaml"
         path.write_text(body)
-        assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+        steps = data.get("budget", {}).get("steps", 0)
+        small = ["--set", f"budget.steps={YAML_STEPS}"] if steps > YAML_STEPS else []
+        assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet", *small]) == 0
         assert (tmp_path / "run" / "run.db").is_file()
     elif {"walls", "obstacles", "start"} & set(data):  # an arena file
         path = tmp_path / f"{data.get('name', 'arena')}.yaml"
@@ -200,6 +210,8 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
             args += ["--frames", "40"]
         elif sub not in ("report", "resume", "arena", "shadow"):
             pytest.fail(f"README command not covered by this test: {command}")
+        if sub in ("compare", "report"):
+            args += ["--gif-frames", "40"]  # the default 600-frame GIFs: ~6 s each to encode
         out = args[args.index("--out") + 1] if "--out" in args else None
         if sub == "run" and out in resumed:
             # interrupt after the first generation, as Ctrl-C would, so `resume` has work to do

@@ -28,9 +28,11 @@ from tests.requirements import require_program
 ROOT = Path(__file__).resolve().parents[1]
 SUITES = ROOT / "configs" / "suites"
 
-#: the quickstart suite at a budget of seconds
-QUICK = ["--set", "budget.steps=2500", "--set", "task.reeval_t_max=200",
+#: the quickstart suite at a budget of seconds, on two jobs as the README runs it
+QUICK = ["--jobs", "2", "--set", "budget.steps=2500", "--set", "task.reeval_t_max=200",
          "--set", "learner.population=4", "--gif-frames", "40"]
+#: the tests sharing the quickstart suite's run run on one pytest-xdist worker (it runs once)
+QUICKSTART_RUN = pytest.mark.xdist_group("quickstart")
 
 
 # -- statistics ------------------------------------------------------------------------------
@@ -106,6 +108,17 @@ def arena(tmp_path_factory) -> Path:
 
 
 @pytest.mark.slow
+@QUICKSTART_RUN
+def test_quickstart_suite_reports_every_encoding(quickstart):
+    md = (quickstart / "report" / "report.md").read_text()
+    for enc in ("lsystem", "direct", "cppn"):
+        assert f"### {enc}" in md
+    for stopper in ("standard", "problem_specific", "gesp"):
+        assert f"| {stopper} | 2 |" in md
+
+
+@pytest.mark.slow
+@QUICKSTART_RUN
 def test_every_plot_is_rebuilt_from_the_stores_alone(quickstart, tmp_path):
     """A fresh process with nothing but the run directories writes the same report."""
     first = quickstart / "report"
@@ -198,6 +211,7 @@ def check_in_browser(report: Path, tmp: Path) -> tuple[list[dict], Path]:
 
 
 @pytest.mark.slow
+@QUICKSTART_RUN
 def test_the_quickstart_report_renders_in_chromium_with_every_image(browser, quickstart, tmp_path):
     images, _shot = check_in_browser(quickstart / "report", tmp_path)
     assert len(images) == 2 + 9  # attainment, box plots, one GIF per arm

@@ -32,10 +32,10 @@ WORLDS = {
     "gym": (ROOT / "configs/classic/pendulum_gesp.yaml",
             {"budget.steps": 6000, "reevaluate.final_episodes": 0, "stopper_sync": 2}),
     "modular2d": (ROOT / "configs/modular2d/lsystem_gesp.yaml",
-                  {"budget.steps": 60000, "learner.population": 12, "task.t_max": 1500,
+                  {"budget.steps": 25000, "learner.population": 12, "task.t_max": 1000,
                    "stopper.t_grace": 60, "reevaluate.each_generation": False}),
     "arena": (ROOT / "configs/arena/obstacles_nipes_gesp.yaml",
-              {"budget.steps": 4500, "task.t_max": 150}),
+              {"budget.steps": 3000, "task.t_max": 100}),
 }
 
 

@@ -55,6 +55,7 @@ def meta(db: Path, key: str):
     return None if row is None else json.loads(row[0])
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 @pytest.mark.parametrize("world", sorted(CASES))
 def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
     path, over = CASES[world]
@@ -201,7 +202,8 @@ def test_speculative_on_one_worker_is_the_plain_sequential_run(tmp_path):
     for name, extra in (("serial", {}), ("one", {"executor.type": "process",
                                                  "executor.workers": 1,
                                                  "executor.speculative": True})):
-        cfg, raw = load_experiment(path, {**over, "budget.steps": 5000, **extra})
+        cfg, raw = load_experiment(path, {**over, "budget.steps": 5000, "learner.population": 20,
+                                          **extra})
         run_experiment(cfg, raw, tmp_path / name, progress=False)
         out[name] = tables(tmp_path / name / "run.db")
     assert out["one"] == out["serial"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import yaml
 
 from gesp_evo.cli import main
@@ -29,6 +30,7 @@ def test_the_sweep_covers_the_papers_t_grace_values_on_every_task():
         assert sorted(fractions) == [0.0, 0.05, 0.2, 0.5, 1.0], task
 
 
+@pytest.mark.slow
 def test_the_sweep_report_has_a_box_plot_per_task_and_gesp_never_stops_cartpole(tmp_path):
     suite = yaml.safe_load(SWEEP.read_text())
     suite["base"] = str((SWEEP.parent / suite["base"]).resolve())
