@@ -27,7 +27,7 @@ def test_kept_curves_round_trip_through_the_store(tmp_path):
 
 
 def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import StoreError
 
     db = run(tmp_path, "a", **{"budget.generations": 1})
     conn = sqlite3.connect(db)
@@ -42,7 +42,7 @@ def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
     conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '99')")
     conn.commit()
     conn.close()
-    with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
+    with pytest.raises(StoreError, match="schema version 99 is newer than this gesp-evo reads"):
         Store.open(db)
 
 

@@ -21,7 +21,8 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ranks
+from gesp_evo.errors import LearnerError
+from gesp_evo.evolvers.base import Censoring, check_censoring, ranks
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 
 log = logging.getLogger(__name__)
@@ -93,8 +94,8 @@ class CMAES:
         self.popsize = popsize
         self.censoring = check_censoring(censoring)
         self.sign = 1.0 if direction == "maximize" else -1.0
-        x0 = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
-        self._es = self._new_es(x0)
+        start = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
+        self._es = self._new_es(start)
         self.generation = 0
         self.restarts = 0
         self.best_candidate: np.ndarray | None = None

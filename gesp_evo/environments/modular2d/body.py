@@ -19,14 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from gesp_evo.errors import BodySpecError
+
 ModuleKind = Literal["rect", "circle"]
 SITES: tuple[str, ...] = ("left", "right", "top")
 #: Most nodes a body may have: the L-System's 41 (max_size 40 plus the root).
 NODE_LIMIT = 41
-
-
-class BodySpecError(ValueError):
-    """A body specification is malformed (the message names the offending node and field)."""
 
 
 def _num(value: Any, where: str, *, positive: bool = False) -> float:
@@ -77,7 +75,9 @@ class ModuleParams:
             raise BodySpecError(f"{where}.kind must be 'rect' or 'circle', got {kind!r}")
         if unknown:
             raise BodySpecError(f"{where}: unknown field(s) {sorted(unknown)} for a {kind}")
-        m = cls(**{k: (v if k == "kind" else _num(v, f"{where}.{k}")) for k, v in d.items()})
+        fields: dict[str, Any] = {k: (v if k == "kind" else _num(v, f"{where}.{k}"))
+                                  for k, v in d.items()}
+        m = cls(**fields)
         m.validate(where)
         return m
 
