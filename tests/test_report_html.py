@@ -166,7 +166,7 @@ FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-ne
 def chromium() -> str:
     return require_program("chromium", "chromium-browser", "google-chrome",
                            hint="headless Chromium checks the HTML report: "
-                                "apt-get install -y chromium; .ci/run does")
+                                "apt-get install chromium; .ci/run does")
 
 
 @pytest.fixture(scope="module")
