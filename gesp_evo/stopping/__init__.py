@@ -1,4 +1,4 @@
-"""Environment-agnostic stopping criteria: GESP and problem-specific stoppers.
+"""Environment-agnostic stopping criteria: GESP, problem-specific stoppers, body-level pruners.
 
 Nothing here imports a simulator or any other part of the project.
 """
@@ -14,6 +14,7 @@ from gesp_evo.stopping.base import (
     Stopper,
     StopperError,
 )
+from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
 from gesp_evo.stopping.compose import AnyOf
 from gesp_evo.stopping.gesp import GESP, resolve_grace
 from gesp_evo.stopping.no_movement import NoMovement
@@ -28,10 +29,14 @@ __all__ = [
     "AnyOf",
     "Direction",
     "FinishedEvaluation",
+    "Median",
     "NeverStop",
+    "NoGain",
     "NoMovement",
     "NoProgress",
+    "Percentile",
     "ProgressRate",
+    "Rungs",
     "Stopper",
     "StopperError",
     "Threshold",
