@@ -1,9 +1,11 @@
 """What a stopper costs inside the rollout loop, on Pendulum-v1 (the cheapest step we run).
 
 Prints the cost of one ``report`` call for each stopper (with a reference in place, so GESP runs
-its full comparison), and the share of rollout time spent in the stopper, measured two ways side
-by side in one process: (a) per-call cost x calls / rollout time, and (b) the difference between
-rollouts with GESP and with no stopper at all. Target: at most 2 %.
+its full comparison; the body pruners as frozen copies after 1000 earlier curves), what the
+body pruners' ``frozen()`` and ``end()`` cost as their history grows, and the share of rollout
+time spent in the stopper, measured two ways side by side in one process: (a) per-call cost x
+calls / rollout time, and (b) the difference between rollouts with GESP and with no stopper at
+all. Target: at most 2 %.
 
     python benchmarks/stopper_overhead.py [--episodes 200]
 """
@@ -12,13 +14,24 @@ from __future__ import annotations
 
 import argparse
 import time
+from types import SimpleNamespace
 
 import gymnasium as gym
 import numpy as np
 
 from gesp_evo.controllers.linear import MLPPolicy
 from gesp_evo.evaluation import rollout
-from gesp_evo.stopping import GESP, AnyOf, NeverStop, NoProgress, ProgressRate, Stopper
+from gesp_evo.stopping import (
+    GESP,
+    AnyOf,
+    Median,
+    NeverStop,
+    NoGain,
+    NoProgress,
+    ProgressRate,
+    Rungs,
+    Stopper,
+)
 
 T_MAX = 200
 
@@ -34,6 +47,32 @@ def per_call_ns(stopper: Stopper, curve: list[float], repeats: int) -> float:
                 stopper.report(t, f)
         best = min(best, (time.perf_counter_ns() - t0) / (repeats * len(curve)))
     return best
+
+
+def with_history(stopper: Stopper, bodies: int) -> Stopper:
+    """``stopper`` after ``end`` has seen ``bodies`` full-length curves of different heights."""
+    for i in range(bodies):
+        curve = [-2.0 * t + 0.001 * i for t in range(1, T_MAX + 1)]
+        stopper.end(SimpleNamespace(fitness=curve[-1], steps=T_MAX, outcome="completed",
+                                    eligible=True, curve=curve))
+    return stopper
+
+
+def history_costs() -> None:
+    """Microseconds per ``frozen()`` and per ``end()`` after ``n`` earlier curves."""
+    print("\n| body pruner | earlier curves | us per frozen() | us per end() |")
+    print("|---|---|---|---|")
+    for label, make in (("median", lambda: Median(startup=1)), ("rungs", lambda: Rungs(eta=2))):
+        for n in (10, 1000):
+            s = with_history(make(), n)
+            t0 = time.perf_counter_ns()
+            for _ in range(1000):
+                s.frozen()
+            freeze = (time.perf_counter_ns() - t0) / 1000 / 1e3
+            t0 = time.perf_counter_ns()
+            with_history(s, 20)
+            end = (time.perf_counter_ns() - t0) / 20 / 1e3
+            print(f"| {label} | {n} | {freeze:.2f} | {end:.1f} |")
 
 
 def main() -> None:
@@ -55,6 +94,9 @@ def main() -> None:
         "progress_rate": ProgressRate(-5.0, offset=0.0),
         "no_progress": NoProgress(1000),
         "any_of(gesp, progress_rate)": AnyOf(gesp(), ProgressRate(-5.0)),
+        "no_gain": NoGain(),
+        "median (interval 1)": with_history(Median(startup=1), 1000).frozen(),
+        "rungs (eta 2)": with_history(Rungs(eta=2), 1000).frozen(),
     }
     stoppers["gesp (simple rule)"].load_state_dict({"reference": ref})
     print("| stopper | ns per report() |")
@@ -63,6 +105,7 @@ def main() -> None:
     for name, s in stoppers.items():
         costs[name] = per_call_ns(s, up, 2000)
         print(f"| {name} | {costs[name]:.0f} |")
+    history_costs()
 
     env = gym.make("Pendulum-v1", disable_env_checker=True)
     policy = MLPPolicy(env.observation_space, env.action_space)

@@ -384,3 +384,13 @@ def test_end_needs_the_curve():
 
     with pytest.raises(StopperError, match="^rungs needs the learning curve of each body"):
         Rungs().end(NoCurve())
+
+
+def test_no_gain_refuses_a_step_that_does_not_advance():
+    s = NoGain()
+    s.begin()
+    s.report(1, 1.0)
+    s.report(2, 1.5)
+    with pytest.raises(StopperError) as err:
+        s.report(2, 1.5)
+    assert str(err.value) == "no_gain was told t=2 after t=2: t must increase"

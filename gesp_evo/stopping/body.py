@@ -31,7 +31,7 @@ from __future__ import annotations
 import copy
 import math
 import sys
-from bisect import bisect_right, insort
+from bisect import insort
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -113,21 +113,23 @@ class NoGain(Stopper):
         self.begin()
 
     def begin(self) -> None:
-        self._ts: list[int] = []
+        #: the signed curve so far, ``_vs[t - 1] = f(t)``; a step skipped between two reports
+        #: holds the earlier report's value, steps before the first report are NaN
         self._vs: list[float] = []
 
     def report(self, t: int, f: float, info: Mapping[str, Any] | None = None) -> bool:
         v = self._s * f
-        ts, vs = self._ts, self._vs
-        ts.append(t)
+        vs = self._vs
+        gap = t - 1 - len(vs)
+        if gap:
+            if gap < 0:
+                raise StopperError(f"no_gain was told t={t} after t={len(vs)}: t must increase")
+            vs.extend([vs[-1] if vs else math.nan] * gap)  # sparse: hold the last value
         vs.append(v)
         if t <= self.grace:
             return False
         back = round(self.ratio * t)
-        if back < 1 or back >= t:
-            return False
-        j = bisect_right(ts, back) - 1  # the last report at or before ``back`` (held value)
-        return j >= 0 and v <= vs[j]
+        return 1 <= back < t and v <= vs[back - 1]
 
     def __repr__(self) -> str:
         return f"NoGain(ratio={self.ratio}, grace={self.grace}, direction={self.direction!r})"
@@ -153,8 +155,10 @@ class _PeerStopper(Stopper):
         self._values: list[list[float]] = []
         #: per decision point: the bound a body's signed value must not fall below
         self._bounds: list[float] = []
+        #: per decision point: its t (``_at(i)``, kept so ``report`` needs no call)
+        self._points: list[int] = []
         self._bodies = 0  # finished, non-failed bodies seen by ``end``
-        self._shared = False  # ``_bounds`` is shared with a frozen copy: copy before writing
+        self._shared = False  # the lists are shared with a frozen copy: copy before writing
         self._frozen = False
         self.begin()
 
@@ -170,28 +174,28 @@ class _PeerStopper(Stopper):
 
     # -- one body -----------------------------------------------------------------------------
     def begin(self) -> None:
+        bounds = self._bounds
         self._i = 0
-        self._next = self._at(0)
+        # the next decision point this body can be judged at (none: never stops)
+        self._next = (self._points[0] if bounds and self._bodies >= self.startup else _BEYOND)
         self._prev = math.nan  # the last reported signed value (held between reports)
 
     def report(self, t: int, f: float, info: Mapping[str, Any] | None = None) -> bool:
         v = self._s * f
-        if t < self._next or self._bodies < self.startup:
+        nxt = self._next
+        if t < nxt:
             self._prev = v
             return False
-        bounds = self._bounds
+        bounds, points = self._bounds, self._points
+        n = len(bounds)
+        i = self._i
         stop = False
-        while self._next <= t:
-            i = self._i
-            if i >= len(bounds):  # no earlier body got this far: no later decision either
-                self._next = _BEYOND
-                break
-            x = v if self._next == t else self._prev
-            self._i = i + 1
-            self._next = self._at(i + 1)
-            if x < bounds[i]:
-                stop = True
-                break
+        while nxt <= t and not stop:
+            stop = (v if nxt == t else self._prev) < bounds[i]
+            i += 1
+            nxt = points[i] if i < n else _BEYOND  # past the last point an earlier body reached
+        self._i = i
+        self._next = nxt
         self._prev = v
         return stop
 
@@ -208,6 +212,7 @@ class _PeerStopper(Stopper):
     def _add(self, curve: Sequence[float]) -> None:
         if self._shared:
             self._bounds = list(self._bounds)
+            self._points = list(self._points)
             self._shared = False
         values, bounds, s = self._values, self._bounds, self._s
         i, t, n = 0, self._at(0), len(curve)
@@ -215,6 +220,7 @@ class _PeerStopper(Stopper):
             if i == len(values):
                 values.append([])
                 bounds.append(_NONE)
+                self._points.append(t)
             x = s * curve[t - 1]
             if x == x:  # a NaN reached the point but has no rank: it is left out
                 insort(values[i], x)
@@ -241,7 +247,7 @@ class _PeerStopper(Stopper):
     @property
     def decision_points(self) -> list[int]:
         """The values of ``t`` at which some earlier body has been recorded."""
-        return [self._at(i) for i in range(len(self._bounds))]
+        return list(self._points)
 
     def state_dict(self) -> dict[str, Any]:
         if self._frozen:
@@ -258,6 +264,7 @@ class _PeerStopper(Stopper):
         s = self._s
         self._values = [sorted(s * _decode(x) for x in vals) for vals in state.get("values", [])]
         self._bounds = [self._bound(vals) if vals else _NONE for vals in self._values]
+        self._points = [self._at(i) for i in range(len(self._values))]
         self._bodies = int(state.get("bodies", 0))
         self._shared = False
 
