@@ -394,3 +394,12 @@ def test_no_gain_refuses_a_step_that_does_not_advance():
     with pytest.raises(StopperError) as err:
         s.report(2, 1.5)
     assert str(err.value) == "no_gain was told t=2 after t=2: t must increase"
+
+
+def test_reprs_name_every_parameter():
+    assert repr(NoGain()) == "NoGain(ratio=0.5, grace=0, direction='maximize')"
+    assert repr(Percentile(25, direction="minimize")) == (
+        "Percentile(q=25.0, startup=5, warmup=0, interval=1, direction='minimize')")
+    assert repr(Median(startup=2)) == (
+        "Median(startup=2, warmup=0, interval=1, direction='maximize')")
+    assert repr(Rungs()) == "Rungs(min_resource=1, eta=3, startup=0, direction='maximize')"

@@ -300,7 +300,7 @@ class Percentile(_PeerStopper):
                 "interval": self.interval}
 
     def __repr__(self) -> str:
-        return (f"{type(self).__name__}(q={self.q}, startup={self.startup}, "
+        return (f"Percentile(q={self.q}, startup={self.startup}, "
                 f"warmup={self.warmup}, interval={self.interval}, direction={self.direction!r})")
 
 
@@ -312,6 +312,10 @@ class Median(Percentile):
     def __init__(self, startup: int = 5, warmup: int = 0, interval: int = 1,
                  direction: Direction = "maximize") -> None:
         super().__init__(50.0, startup, warmup, interval, direction)
+
+    def __repr__(self) -> str:
+        return (f"Median(startup={self.startup}, warmup={self.warmup}, "
+                f"interval={self.interval}, direction={self.direction!r})")
 
 
 class Rungs(_PeerStopper):
