@@ -109,3 +109,22 @@ def test_ground_polygons_keep_every_surface_vertex_exactly(name):
         assert (x0, y0) in verts and (x1, y1) in verts
     if name == "rough_seed4":
         assert len(shapes) < 110  # convex stretches share one polygon
+
+
+def test_a_gif_keeps_every_frame_in_the_drawings_colours(tmp_path):
+    """One palette for the whole GIF (experiment.video.write_gif): each frame read back is the
+    drawn frame up to the palette's rounding, a few levels per channel on average."""
+    from gesp_evo.experiment.video import render_rollout, write_gif
+
+    body = random_body(np.random.default_rng(4), 5)
+    drawn = render_rollout(body, "rough_seed4", frames=40, every=10, size=(96, 64))
+    write_gif(drawn, tmp_path / "w.gif", fps=10)
+    with Image.open(tmp_path / "w.gif") as im:
+        assert im.n_frames == len(drawn)
+        for k, frame in enumerate(drawn):
+            im.seek(k)
+            back = np.asarray(im.convert("RGB"), dtype=int)
+            assert np.abs(back - frame.astype(int)).max() <= 24
+            assert np.abs(back - frame.astype(int)).mean() <= 3
+    with pytest.raises(ValueError, match="at least one frame"):
+        write_gif([], tmp_path / "none.gif")

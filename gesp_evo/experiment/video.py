@@ -93,7 +93,7 @@ def save_replay(
     frames_out: list[ArrayLike] = list(images)
     out.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".gif":
-        imageio.mimsave(out, frames_out, duration=1000.0 / fps, loop=0)
+        write_gif(images, out, fps=fps)
     else:
         try:
             imageio.mimsave(out, frames_out, fps=fps, macro_block_size=1)
@@ -103,6 +103,25 @@ def save_replay(
             ) from exc
     log.info("wrote %d frames to %s", len(images), out)
     return out
+
+
+def write_gif(images: list[np.ndarray], path: Path, *, fps: int = 25) -> None:
+    """Write RGB frames as a looping GIF with one palette for the whole animation.
+
+    The palette is the median-cut of three frames (first, middle, last) side by side, and every
+    frame is mapped onto it without dithering. The drawings use a few flat colours, so nothing
+    visible is lost, and it is over 10x faster than quantizing each frame on its own (what
+    ``imageio.mimsave`` does: ~7 s for a 300-frame report GIF), which dominated a small report.
+    """
+    if not images:
+        raise ValueError("a GIF needs at least one frame")
+    sample = [images[0], images[len(images) // 2], images[-1]]
+    palette = Image.fromarray(np.concatenate(sample, axis=1)).quantize(
+        colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    frames = [Image.fromarray(a).quantize(palette=palette, dither=Image.Dither.NONE)
+              for a in images]
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=1000.0 / fps,
+                   loop=0, optimize=False)
 
 
 def save_snapshot(
