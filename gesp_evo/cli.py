@@ -58,11 +58,12 @@ def _interruptible(out: Path, run: Any) -> Any:
 
 def cmd_compare(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
+    from gesp_evo.experiment.cluster import cli_options
     from gesp_evo.experiment.suite import run_suite
 
-    out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
+    cluster, out = cli_options(args.ray, args.shared_dir, args.out, Path(args.suite))
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
-              progress=not args.quiet)
+              progress=not args.quiet, cluster=cluster)
     md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
     print(f"report: {md}")
     print(f"page:   {md.with_suffix('.html')}")
@@ -166,6 +167,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("suite")
     c.add_argument("--out", help="output directory (default runs/<suite name>)")
     c.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    c.add_argument("--ray", metavar="ADDRESS", help="run the cells as tasks on the Ray cluster at "
+                   "ADDRESS (auto, HOST:PORT), stores gathered here (docs/cluster.md)")
+    c.add_argument("--shared-dir", metavar="DIR", help="with --ray: the suite directory, on a "
+                   "filesystem every node sees; stores are written straight there")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")

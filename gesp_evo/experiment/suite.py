@@ -4,6 +4,9 @@ With ``jobs > 1`` cells run in separate spawned processes, with ``jobs=1`` in th
 uses the executor its own config names (so keep ``jobs x workers`` within the cores). A cell whose
 store says ``done`` is skipped and an interrupted one is resumed, so re-running a suite after a
 failure loses nothing.
+
+With ``cluster`` (``gesp-evo compare --ray ADDRESS``) every cell is a Ray task on a cluster and
+the stores are gathered here (``gesp_evo.experiment.cluster``); the directory ends the same.
 """
 
 from __future__ import annotations
@@ -12,17 +15,21 @@ import logging
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gesp_evo.experiment.config import expand_suite, load_suite, validate_experiment
 from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import DB_NAME, Store
 
+if TYPE_CHECKING:
+    from gesp_evo.experiment.cluster import ClusterOptions
+
 log = logging.getLogger(__name__)
 
 
-def _status(out: Path) -> str | None:
+def cell_status(out: Path) -> str | None:
+    """A cell directory's store status (``done``, ``running``, ...), None when it has none."""
     db = out / DB_NAME
     if not db.is_file():
         return None
@@ -33,10 +40,11 @@ def _status(out: Path) -> str | None:
         store.close()
 
 
-def _run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
-              progress: bool) -> tuple[str, str]:
+def run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
+             progress: bool) -> tuple[str, str]:
+    """Run, resume or skip one cell into ``out``; returns (name, one-line summary)."""
     cfg = validate_experiment(raw, name)
-    status = _status(Path(out))
+    status = cell_status(Path(out))
     if status == "done":
         return name, "skipped (done)"
     has_checkpoint = False
@@ -54,8 +62,10 @@ def _run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
 
 
 def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
-              overrides: dict[str, Any] | None = None, progress: bool = True) -> list[str]:
-    """Run all cells of the suite at ``path`` into ``out_dir/<cell>/``; returns the cell dirs."""
+              overrides: dict[str, Any] | None = None, progress: bool = True,
+              cluster: ClusterOptions | None = None) -> list[str]:
+    """Run all cells of the suite at ``path`` into ``out_dir/<cell>/``; returns the cell dirs.
+    ``cluster`` runs them as Ray tasks on that cluster instead of ``jobs`` local processes."""
     suite, base = load_suite(path)
     if overrides:
         suite = suite.model_copy(update={"set": {**suite.set, **overrides}})
@@ -64,9 +74,17 @@ def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
     if jobs < 1:
         raise UserError(f"--jobs must be >= 1, got {jobs}")
     dirs = [str(out / name) for name, *_ in cells]
+    if cluster is not None:
+        if jobs != 1:
+            raise UserError("--jobs runs cells as local processes; with --ray the cluster runs as "
+                            "many at once as its CPUs hold: drop --jobs")
+        from gesp_evo.experiment.cluster import run_on_cluster
+
+        run_on_cluster(suite.name, cells, out, cluster, progress)
+        return dirs
     if jobs == 1:
         for (name, labels, _cfg, raw), d in zip(cells, dirs, strict=True):
-            _, msg = _run_cell(name, raw, labels, d, progress)
+            _, msg = run_cell(name, raw, labels, d, progress)
             log.info("%s: %s", name, msg)
         return dirs
     from rich.progress import Progress
@@ -74,7 +92,7 @@ def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
     ctx = mp.get_context("spawn")
     with Progress(disable=not progress) as bar, ProcessPoolExecutor(jobs, mp_context=ctx) as pool:
         task = bar.add_task(f"{suite.name}: {len(cells)} runs", total=len(cells))
-        futures = [pool.submit(_run_cell, name, raw, labels, d, False)
+        futures = [pool.submit(run_cell, name, raw, labels, d, False)
                    for (name, labels, _cfg, raw), d in zip(cells, dirs, strict=True)]
         for fut in as_completed(futures):
             name, msg = fut.result()

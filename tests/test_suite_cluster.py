@@ -1,0 +1,253 @@
+"""A suite on a Ray cluster ends with the stores a local ``compare --jobs 1`` writes, bit for
+bit (every results table, minus what the clock decides), also when a node is lost mid-cell or
+the driver is killed and the same command run again; and bad input fails before any cell runs.
+
+One cluster on this machine serves the whole module: a head node without CPUs (it hosts the
+driver and its gatherer, like a cluster's login node) and two 1-CPU worker nodes, each writing
+its cells' stores under its own temporary "local disk" (``GESP_EVO_SCRATCH``), so the driver's
+stores can only have got there by shipping. The drivers run as subprocesses (they are killed, or lose a
+node under them). The node-loss test removes a node for good, so it runs last.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gesp_evo.experiment.cluster import scratch_dir
+from gesp_evo.experiment.suite import run_suite
+from tests.test_behaviour_hashes import store_digest
+
+ray_cluster_utils = pytest.importorskip("ray.cluster_utils", reason="needs the ray extra")
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _tiny_suite(path: Path, only: tuple[str, ...] | None = None) -> Path:
+    """Four cells, one per family: gym (GESP and standard), 2D, nested 2D; seconds each
+    (``only``: those of them)."""
+
+    def load(p: str) -> dict:
+        return yaml.safe_load((ROOT / p).read_text())
+
+    keys = ("task", "learner", "stopper", "reevaluate", "stopper_sync")
+    flat, nested = load("configs/modular2d/lsystem_gesp.yaml"), load(
+        "configs/nested/lsystem_gesp_two_level.yaml")
+    twod = {k: flat[k] for k in keys} | {"budget": {"steps": 25000}}
+    twod["task"].update(t_max=1200, reeval_t_max=1500)
+    twod["learner"]["population"] = 10
+    two = {k: nested[k] for k in (*keys, "nested")} | {"budget": {"steps": 15000}}
+    two["task"].update(t_max=800, reeval_t_max=800)
+    two["learner"].update({"mu": 2, "lambda": 2})
+    two["nested"].update(learner={**two["nested"]["learner"], "popsize": 4},
+                         budget={"evaluations": 8})
+    gym = {"budget": {"steps": 8000}, "reevaluate": {"final_episodes": 2}}
+    family = {"gym": gym, "gym_standard": {**gym, "stopper": {"type": "never"}},
+              "twod": twod, "nested": two}
+    suite = {"name": "tiny", "base": str(ROOT / "configs/classic/pendulum_gesp.yaml"),
+             "seeds": [0], "axes": {"family": {k: v for k, v in family.items()
+                                               if only is None or k in only}}}
+    path.write_text(yaml.safe_dump(suite, sort_keys=False))
+    return path
+
+
+class _Cluster:
+    def __init__(self, base: Path) -> None:
+        self.scratch = [base / f"node{i}" for i in range(3)]
+        env = [{"GESP_EVO_SCRATCH": str(s)} for s in self.scratch]
+        self.cluster = ray_cluster_utils.Cluster(
+            initialize_head=True, head_node_args={"num_cpus": 0, "env_vars": env[0]})
+        self.workers = {self.scratch[i]: self.cluster.add_node(num_cpus=1, env_vars=env[i])
+                        for i in (1, 2)}
+        self.cluster.wait_for_nodes()
+        self.address = self.cluster.address
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    c = _Cluster(tmp_path_factory.mktemp("nodes"))
+    yield c
+    c.cluster.shutdown()
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory) -> Path:
+    return _tiny_suite(tmp_path_factory.mktemp("suite") / "tiny.yaml")
+
+
+@pytest.fixture(scope="module")
+def local(suite, tmp_path_factory) -> Path:
+    """What ``compare --jobs 1`` writes."""
+    out = tmp_path_factory.mktemp("local") / "tiny"
+    run_suite(suite, out, jobs=1, progress=False)
+    return out
+
+
+def _layout(out: Path) -> list[str]:
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+
+
+def _assert_same_stores(out: Path, local: Path) -> None:
+    """``out`` holds the files ``local`` holds for its cells, and the same results in them."""
+    cells = sorted(p.name for p in out.iterdir())
+    assert _layout(out) == [x for x in _layout(local) if x.split(os.sep)[0] in cells]
+    for cell in cells:
+        assert store_digest(out / cell / "run.db") == store_digest(local / cell / "run.db"), cell
+
+
+_DRIVER = """
+import logging, sys
+from gesp_evo.experiment.cluster import ClusterOptions
+from gesp_evo.experiment.cluster import scratch_dir
+from gesp_evo.experiment.suite import run_suite
+logging.basicConfig(level=logging.INFO, format="%(message)s")
+run_suite(sys.argv[1], sys.argv[2], progress=False,
+          cluster=ClusterOptions(sys.argv[3], shared=sys.argv[4] == "shared"))
+"""
+
+
+def _driver(suite: Path, out: Path, address: str, mode: str = "shipped",
+            env: dict[str, str] | None = None) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", _DRIVER, str(suite), str(out), address, mode],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, **(env or {})})
+
+
+def _finish(proc: subprocess.Popen) -> str:
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err[-3000:]
+    return err
+
+
+def _meta(db: Path) -> dict:
+    conn = sqlite3.connect(db)
+    try:
+        return {k: json.loads(v) for k, v in conn.execute("SELECT key, value FROM meta")}
+    finally:
+        conn.close()
+
+
+def _checkpoint(db: Path) -> int | None:
+    try:
+        conn = sqlite3.connect(db)
+        try:
+            return conn.execute("SELECT max(generation) FROM checkpoints").fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return None
+
+
+def _wait_for(what, proc: subprocess.Popen, timeout: float = 60.0):
+    """Poll ``what()`` until it is true while the driver runs; its value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and proc.poll() is None:
+        if (got := what()):
+            return got
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError(f"the moment never came (driver exit status {proc.wait()})")
+
+
+@pytest.mark.parametrize("mode", ["shipped", "shared"])
+def test_the_driver_ends_with_the_stores_of_a_local_compare(cluster, suite, local, tmp_path,
+                                                              mode):
+    out = tmp_path / "tiny"
+    if mode == "shared":  # two cells are enough to show where the stores go
+        suite = _tiny_suite(tmp_path / "two.yaml", only=("gym", "twod"))
+    # 'auto' finds the cluster through RAY_ADDRESS, as on a SLURM node after 'ray start'
+    _finish(_driver(suite, out, "auto", mode, env={"RAY_ADDRESS": cluster.address}))
+    _assert_same_stores(out, local)
+    assert len(os.listdir(out)) == (2 if mode == "shared" else 4)
+    key = scratch_dir("node", out.resolve()).name  # this suite's folder on a node's disk
+    used = [s for s in cluster.scratch if list(s.glob(f"gesp-evo-cells/*/{key}"))]
+    if mode == "shipped":
+        assert len(used) >= 2, "the cells ran on one node only"
+    else:  # straight to the shared directory: no node wrote a local store
+        assert used == []
+
+
+def _done(out: Path) -> set[str]:
+    return {p.parent.name for p in out.glob("*/run.db") if _meta(p).get("status") == "done"}
+
+
+def test_a_killed_driver_rerun_resumes_and_skips_finished_cells(cluster, suite, local, tmp_path):
+    out = tmp_path / "tiny"
+    proc = _driver(suite, out, cluster.address)
+
+    def mid_suite() -> bool:  # one cell finished, another shipped a checkpoint and runs on
+        done = _done(out)
+        return bool(done) and any(_checkpoint(p) is not None and p.parent.name not in done
+                                  for p in out.glob("*/run.db"))
+
+    _wait_for(mid_suite, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    finished = {c: _meta(out / c / "run.db") for c in _done(out)}
+    assert 0 < len(finished) < 4
+    err = _finish(_driver(suite, out, cluster.address))
+    _assert_same_stores(out, local)
+    for cell, meta in finished.items():  # not run again: the same run's start and end
+        again = _meta(out / cell / "run.db")
+        assert (again["started"], again["finished"]) == (meta["started"], meta["finished"])
+    assert "resumed on node" in err and "after generation" in err, err[-2000:]
+
+
+@pytest.mark.parametrize("case", ["unreachable", "not_writable", "too_many_cpus"])
+def test_bad_input_is_one_line_and_exit_2_before_any_cell(cluster, suite, tmp_path, capfd, case):
+    from gesp_evo.cli import main
+
+    out = tmp_path / "out"
+    args = ["compare", str(suite), "--quiet"]
+    if case == "unreachable":
+        args += ["--ray", "127.0.0.1:9", "--out", str(out)]
+        expected = "gesp-evo: error: --ray 127.0.0.1:9: no Ray cluster answers there"
+    elif case == "not_writable":
+        (tmp_path / "file").write_text("")
+        out = tmp_path / "file" / "suite"
+        args += ["--ray", cluster.address, "--shared-dir", str(out)]
+        expected = f"gesp-evo: error: --shared-dir {out}: not writable (Not a directory)"
+    else:
+        args += ["--ray", cluster.address, "--out", str(out),
+                 "--set", "executor.type=process", "--set", "executor.workers=4"]
+        expected = (f"gesp-evo: error: gym__seed0: executor.workers = 4 asks for 4 CPUs on one "
+                    f"node, but the largest node of the Ray cluster at {cluster.address} has 1")
+    assert main(args) == 2
+    err = capfd.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert lines[-1].startswith(expected), err
+    assert sum(line.startswith("gesp-evo") for line in lines) == 1, err
+    assert not list(tmp_path.rglob("run.db"))
+
+
+def test_a_node_lost_mid_cell_is_rescheduled_from_its_last_shipped_checkpoint(
+        cluster, suite, local, tmp_path):
+    out = tmp_path / "tiny"
+    proc = _driver(suite, out, cluster.address)
+
+    def running_on_a_worker() -> Path | None:  # a long cell, shipped a checkpoint, on a worker
+        for scratch in cluster.workers:
+            for db in scratch.glob("gesp-evo-cells/*/*/*/run.db"):
+                cell = db.parent.name
+                if (cell.startswith(("twod", "nested")) and (out / cell / "run.db").is_file()
+                        and _checkpoint(out / cell / "run.db") is not None
+                        and _meta(out / cell / "run.db").get("status") != "done"):
+                    return scratch
+        return None
+
+    scratch = _wait_for(running_on_a_worker, proc)
+    cluster.cluster.remove_node(cluster.workers.pop(scratch))
+    err = _finish(proc)
+    _assert_same_stores(out, local)
+    assert "rescheduled on node" in err and "after generation" in err, err[-2000:]
