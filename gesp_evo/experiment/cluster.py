@@ -50,9 +50,10 @@ Cell = tuple[str, dict[str, str], ExperimentConfig, dict[str, Any]]
 
 @dataclass(frozen=True)
 class ClusterOptions:
-    """Where the cells run: ``address`` is a Ray address (``auto``, ``HOST:PORT``,
-    ``ray://HOST:PORT``); ``shared`` says the suite directory is on a filesystem every node
-    sees (stores are written straight there, nothing is shipped)."""
+    """Where the cells run: ``address`` is a Ray address (``auto`` or ``HOST:PORT`` of a
+    cluster this machine is a node of; a process already connected to Ray uses that connection
+    as it is); ``shared`` says the suite directory is on a filesystem every node sees (stores
+    are written straight there, nothing is shipped)."""
 
     address: str
     shared: bool = False
@@ -126,10 +127,13 @@ class _Shipper:
 
     def _watch(self) -> None:
         while not self._stop.wait(SHIP_POLL_SECONDS):
-            gen = _checkpoint_generation(self._db)
-            if gen is not None and gen != self._last:
-                self._send(snapshot(self._db))
-                self._last = gen
+            try:
+                gen = _checkpoint_generation(self._db)
+                if gen is not None and gen != self._last:
+                    self._send(snapshot(self._db))
+                    self._last = gen
+            except sqlite3.Error as exc:  # a passing lock: the next look ships it
+                log.warning("could not copy %s: %s", self._db, exc)
 
     def __exit__(self, *exc: object) -> None:
         self._stop.set()
@@ -220,10 +224,12 @@ def _import_ray() -> Any:
 
 def _reachable(address: str) -> None:
     """Fail fast (seconds, not Ray's minute of retries) when nothing listens at HOST:PORT."""
-    hostport = address.removeprefix("ray://")
-    host, _, port = hostport.rpartition(":")
+    if address.startswith("ray://"):  # the gatherer would write on the head, not here
+        raise UserError(f"--ray {address}: Ray Client addresses are not supported; run compare "
+                        "on a node of the cluster with --ray auto or --ray HOST:PORT")
+    host, _, port = address.rpartition(":")
     if not host or not port.isdigit():
-        raise UserError(f"--ray {address}: not a Ray address (auto, HOST:PORT or ray://HOST:PORT)")
+        raise UserError(f"--ray {address}: not a Ray address (auto or HOST:PORT)")
     try:
         socket.create_connection((host, int(port)), timeout=5).close()
     except OSError as exc:
