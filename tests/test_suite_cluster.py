@@ -44,7 +44,7 @@ def _tiny_suite(path: Path, only: tuple[str, ...] | None = None) -> Path:
     keys = ("task", "learner", "stopper", "reevaluate", "stopper_sync")
     flat, nested = load("configs/modular2d/lsystem_gesp.yaml"), load(
         "configs/nested/lsystem_gesp_two_level.yaml")
-    twod = {k: flat[k] for k in keys} | {"budget": {"steps": 25000}}
+    twod = {k: flat[k] for k in keys} | {"budget": {"steps": 20000}}
     twod["task"].update(t_max=1200, reeval_t_max=1500)
     twod["learner"]["population"] = 10
     two = {k: nested[k] for k in (*keys, "nested")} | {"budget": {"steps": 15000}}

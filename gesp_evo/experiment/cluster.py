@@ -154,26 +154,30 @@ class Gatherer:
         self.events: list[str] = []
         self.attempts: dict[str, int] = {}
 
-    def begin(self, cell: str, node: str, ship: bool) -> bytes | None:
-        """A cell starts on ``node``; returns the store it continues from (None: a fresh one)."""
+    def begin(self, cell: str, node: str, ship: bool) -> tuple[int, bytes | None]:
+        """A cell starts on ``node``: (its attempt number, the store it continues from, None
+        for a fresh one)."""
         self.running[cell] = node
-        self.attempts[cell] = self.attempts.get(cell, 0) + 1
+        self.attempts[cell] = attempt = self.attempts.get(cell, 0) + 1
         db = self.out / cell / DB_NAME
         gen = _checkpoint_generation(db)
-        again = self.attempts[cell] > 1
-        if again or gen is not None:
+        if attempt > 1 or gen is not None:
             where = "from the start" if gen is None else f"after generation {gen}"
-            what = "rescheduled" if again else "resumed"
+            what = "rescheduled" if attempt > 1 else "resumed"
             self.events.append(f"{cell}: {what} on node {node[:8]}, {where}")
         if not ship or not db.is_file():
-            return None
-        return snapshot(db)
+            return attempt, None
+        return attempt, snapshot(db)
 
-    def ship(self, cell: str, data: bytes) -> None:
-        place(self.out / cell / DB_NAME, data)
+    def ship(self, cell: str, attempt: int, data: bytes) -> None:
+        """Keep a snapshot, unless an attempt Ray has since replaced sent it (a node it
+        declared dead may still be running for a while)."""
+        if attempt == self.attempts[cell]:
+            place(self.out / cell / DB_NAME, data)
 
-    def end(self, cell: str) -> None:
-        self.done[cell] = self.running.pop(cell)
+    def end(self, cell: str, attempt: int) -> None:
+        if attempt == self.attempts[cell]:
+            self.done[cell] = self.running.pop(cell)
 
     def state(self) -> tuple[dict[str, str], dict[str, str], list[str]]:
         """(running cell -> node id, finished cell -> node id, every event so far)."""
@@ -197,7 +201,7 @@ def run_cell_task(name: str, raw: dict[str, Any], labels: dict[str, str], out: s
     from gesp_evo.experiment.suite import run_cell
 
     node = ray.get_runtime_context().get_node_id()
-    start = ray.get(gatherer.begin.remote(name, node, not shared))
+    attempt, start = ray.get(gatherer.begin.remote(name, node, not shared))
     if shared:
         result = run_cell(name, raw, labels, str(Path(out) / name), False)
     else:
@@ -206,10 +210,11 @@ def run_cell_task(name: str, raw: dict[str, Any], labels: dict[str, str], out: s
         local.mkdir(parents=True)
         if start is not None:
             (local / DB_NAME).write_bytes(start)
-        with _Shipper(local / DB_NAME, lambda b: ray.get(gatherer.ship.remote(name, b))):
+        with _Shipper(local / DB_NAME,
+                      lambda b: ray.get(gatherer.ship.remote(name, attempt, b))):
             result = run_cell(name, raw, labels, str(local), False)
         shutil.rmtree(local, ignore_errors=True)
-    ray.get(gatherer.end.remote(name))
+    ray.get(gatherer.end.remote(name, attempt))
     return result
 
 
