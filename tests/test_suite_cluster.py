@@ -251,3 +251,33 @@ def test_a_node_lost_mid_cell_is_rescheduled_from_its_last_shipped_checkpoint(
     err = _finish(proc)
     _assert_same_stores(out, local)
     assert "rescheduled on node" in err and "after generation" in err, err[-2000:]
+
+
+@pytest.mark.parametrize(("extra", "expected"), [
+    (["--shared-dir", "x"], "--shared-dir needs --ray ADDRESS"),
+    (["--ray", "auto", "--shared-dir", "x", "--out", "y"],
+     "--shared-dir is the suite directory: give it or --out, not both"),
+    (["--ray", "auto", "--jobs", "2"], "--jobs runs cells as local processes; with --ray"),
+    (["--ray", "ray://head:10001"], "--ray ray://head:10001: Ray Client addresses are not"),
+    (["--ray", "head"], "--ray head: not a Ray address (auto or HOST:PORT)"),
+])
+def test_flags_that_do_not_go_together(suite, tmp_path, capfd, monkeypatch, extra, expected):
+    from gesp_evo.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["compare", str(suite), "--quiet", *extra]) == 2
+    lines = capfd.readouterr().err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"gesp-evo: error: {expected}"), lines
+    assert not list(tmp_path.rglob("run.db"))
+
+
+def test_the_display_counts_cells_per_node():
+    from gesp_evo.experiment.cluster_progress import render
+
+    running = {"b": "n2" * 8, "c": "n1" * 8}
+    done = {"a": "n1" * 8}
+    names = {"n1" * 8: "10.0.0.1 n1n1n1n1", "n2" * 8: "10.0.0.2 n2n2n2n2"}
+    assert render("grid", 6, 1, running, done, names) == (
+        "grid: 2 done, 2 running, 2 queued (of 6)\n"
+        "  node 10.0.0.1 n1n1n1n1: 1 done; running: c\n"
+        "  node 10.0.0.2 n2n2n2n2: 0 done; running: b")
