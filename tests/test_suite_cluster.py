@@ -18,6 +18,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -87,10 +88,18 @@ def suite(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def local(suite, tmp_path_factory) -> Path:
-    """What ``compare --jobs 1`` writes."""
+def _local_run(suite, tmp_path_factory):
+    """``compare --jobs 1`` of the suite, in a thread while the cluster starts."""
     out = tmp_path_factory.mktemp("local") / "tiny"
-    run_suite(suite, out, jobs=1, progress=False)
+    with ThreadPoolExecutor(1) as pool:
+        yield out, pool.submit(run_suite, suite, out, jobs=1, progress=False)
+
+
+@pytest.fixture(scope="module")
+def local(_local_run) -> Path:
+    """What ``compare --jobs 1`` writes."""
+    out, running = _local_run
+    running.result()
     return out
 
 
@@ -161,8 +170,8 @@ def _wait_for(what, proc: subprocess.Popen, timeout: float = 60.0):
 
 
 @pytest.mark.parametrize("mode", ["shipped", "shared"])
-def test_the_driver_ends_with_the_stores_of_a_local_compare(cluster, suite, local, tmp_path,
-                                                              mode):
+def test_the_driver_ends_with_the_stores_of_a_local_compare(_local_run, cluster, suite, local,
+                                                              tmp_path, mode):
     out = tmp_path / "tiny"
     if mode == "shared":  # two cells are enough to show where the stores go
         suite = _tiny_suite(tmp_path / "two.yaml", only=("gym", "twod"))
