@@ -14,6 +14,7 @@ from __future__ import annotations
 __all__ = [
     "ArenaSpecError",
     "BodySpecError",
+    "ClusterError",
     "ConfigError",
     "EncodingError",
     "GespEvoError",
@@ -44,6 +45,12 @@ class StoreError(GespEvoError):
 class MissingExtraError(GespEvoError):
     """The config needs an optional dependency (an extra such as ray, mujoco or mario) that is not
     installed; the message says how to install it."""
+
+
+class ClusterError(GespEvoError):
+    """A suite cell could not be finished on a Ray cluster (its node or worker was lost more
+    often than Ray retries); the same command again resumes it from its last shipped
+    checkpoint."""
 
 
 class StopperError(GespEvoError, ValueError):

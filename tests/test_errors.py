@@ -13,7 +13,7 @@ from gesp_evo.errors import GespEvoError
 #: the kinds that were ValueErrors before the tree, so ``except ValueError`` still catches them
 VALUE_ERRORS = ["StopperError", "BodySpecError", "ArenaSpecError", "TerrainError", "EncodingError",
                 "LearnerError", "PolicyShapeError"]
-OTHERS = ["ConfigError", "StoreError", "MissingExtraError"]
+OTHERS = ["ConfigError", "StoreError", "MissingExtraError", "ClusterError"]
 
 
 @pytest.mark.parametrize("name", VALUE_ERRORS + OTHERS)

@@ -200,6 +200,8 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
         assert argv[0] == "gesp-evo", f"README command not covered by this test: {command}"
         args = argv[1:]
         sub = args[0]
+        if "--ray" in args:
+            continue  # needs a cluster: test_the_cluster_example_runs_on_a_local_cluster
         if sub in ("run", "compare"):
             target = args[1]
             assert target in SMALL, f"{command}: add a small budget for {target} to SMALL"
@@ -258,3 +260,35 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
     # the quick start's compare and every subcommand the README shows were exercised
     assert {"run", "compare", "report", "resume", "replay", "arena"} <= set(ran), ran
     assert (tmp_path / "runs" / "quickstart" / "report" / "report.md").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("ray")
+def test_the_cluster_example_runs_on_a_local_cluster(tmp_path, monkeypatch):
+    """The README's ``compare --ray auto`` command, as printed (small budgets, one seed),
+    against a 2-CPU Ray cluster started here; ``auto`` finds it through RAY_ADDRESS."""
+    from tests.requirements import require_module
+
+    require_module("ray", extra="ray")
+    from ray.cluster_utils import Cluster
+
+    from gesp_evo.cli import main
+
+    commands = [c for c in _commands() if c.startswith("gesp-evo compare") and "--ray" in c]
+    assert commands, "the README shows no cluster command"
+    shutil.copytree(ROOT / "configs", tmp_path / "configs")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("GESP_EVO_SCRATCH", str(tmp_path / "scratch"))  # the nodes' "local disk"
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 2})
+    try:
+        monkeypatch.setenv("RAY_ADDRESS", cluster.address)
+        for command in commands:
+            args = shlex.split(command)[1:]
+            _first_seed_only(tmp_path / args[1])
+            args += SMALL[args[1]] + ["--gif-frames", "40", "--quiet"]
+            assert main(args) == 0, command
+            out = tmp_path / args[args.index("--out") + 1]
+            assert (out / "report" / "report.md").is_file()
+            assert len(list(out.glob("*/run.db"))) == 9  # 3 encodings x 3 stoppers, one seed
+    finally:
+        cluster.shutdown()

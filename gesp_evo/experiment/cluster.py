@@ -31,9 +31,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.experiment.cluster_progress import watch
 from gesp_evo.experiment.config import ExperimentConfig
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.store import DB_NAME
 
 log = logging.getLogger(__name__)
@@ -223,22 +223,22 @@ def _import_ray() -> Any:
     try:
         import ray
     except ImportError:
-        raise UserError("--ray needs the ray extra: pip install 'gesp-evo[ray]'") from None
+        raise MissingExtraError("--ray needs the ray extra: pip install 'gesp-evo[ray]'") from None
     return ray
 
 
 def _reachable(address: str) -> None:
     """Fail fast (seconds, not Ray's minute of retries) when nothing listens at HOST:PORT."""
     if address.startswith("ray://"):  # the gatherer would write on the head, not here
-        raise UserError(f"--ray {address}: Ray Client addresses are not supported; run compare "
+        raise ConfigError(f"--ray {address}: Ray Client addresses are not supported; run compare "
                         "on a node of the cluster with --ray auto or --ray HOST:PORT")
     host, _, port = address.rpartition(":")
     if not host or not port.isdigit():
-        raise UserError(f"--ray {address}: not a Ray address (auto or HOST:PORT)")
+        raise ConfigError(f"--ray {address}: not a Ray address (auto or HOST:PORT)")
     try:
         socket.create_connection((host, int(port)), timeout=5).close()
     except OSError as exc:
-        raise UserError(f"--ray {address}: no Ray cluster answers there "
+        raise ConfigError(f"--ray {address}: no Ray cluster answers there "
                         f"({exc.strerror or exc})") from None
 
 
@@ -254,7 +254,7 @@ def connect(ray: Any, address: str) -> bool:
     except (ConnectionError, RuntimeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         hint = " (start one with 'ray start --head')" if address == "auto" else ""
-        raise UserError(f"--ray {address}: cannot join a Ray cluster{hint}: {first}") from None
+        raise ConfigError(f"--ray {address}: cannot join a Ray cluster{hint}: {first}") from None
     return True
 
 
@@ -265,7 +265,7 @@ def check_cpus(ray: Any, cells: Sequence[Cell], address: str) -> None:
     for name, _, cfg, _ in cells:
         need = cell_cpus(cfg)
         if need > largest:
-            raise UserError(f"{name}: executor.workers = {need} asks for {need} CPUs on one node, "
+            raise ConfigError(f"{name}: executor.workers = {need} asks for {need} CPUs on one node, "
                             f"but the largest node of the Ray cluster at {address} has "
                             f"{largest:g}")
 
@@ -278,7 +278,7 @@ def check_writable(directory: Path) -> None:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
-        raise UserError(f"--shared-dir {directory}: not writable "
+        raise ConfigError(f"--shared-dir {directory}: not writable "
                         f"({exc.strerror or exc})") from None
 
 
@@ -318,10 +318,10 @@ def cli_options(ray: str | None, shared_dir: str | None, out: str | None,
     """``compare``'s ``--ray``/``--shared-dir``/``--out`` as (cluster options, suite dir)."""
     if shared_dir is not None:
         if ray is None:
-            raise UserError("--shared-dir needs --ray ADDRESS (it names where cluster nodes "
+            raise ConfigError("--shared-dir needs --ray ADDRESS (it names where cluster nodes "
                             "write their stores)")
         if out is not None and Path(out).resolve() != Path(shared_dir).resolve():
-            raise UserError("--shared-dir is the suite directory: give it or --out, not both")
+            raise ConfigError("--shared-dir is the suite directory: give it or --out, not both")
         return ClusterOptions(ray, shared=True), Path(shared_dir)
     folder = Path(out) if out else Path("runs") / suite.stem
     return (None if ray is None else ClusterOptions(ray)), folder

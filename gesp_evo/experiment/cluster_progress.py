@@ -8,7 +8,7 @@ import logging
 from collections import Counter
 from typing import Any
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import ClusterError, GespEvoError
 
 log = logging.getLogger(__name__)
 
@@ -47,11 +47,11 @@ def _result(ray: Any, ref: Any, name: str) -> str:
         return str(ray.get(ref)[1])
     except ray.exceptions.RayTaskError as exc:
         cause = getattr(exc, "cause", None)
-        if isinstance(cause, UserError):
-            raise UserError(f"{name}: {cause}") from None
+        if isinstance(cause, GespEvoError):  # the cell's own misuse, named after the cell
+            raise type(cause)(f"{name}: {cause}") from None
         raise
     except lost:
-        raise UserError(f"{name}: its node or worker was lost {MAX_RETRIES + 1} times; the same "
+        raise ClusterError(f"{name}: its node or worker was lost {MAX_RETRIES + 1} times; the same "
                         "command again resumes it from its last shipped checkpoint") from None
 
 

@@ -76,7 +76,7 @@ def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
     dirs = [str(out / name) for name, *_ in cells]
     if cluster is not None:
         if jobs != 1:
-            raise UserError("--jobs runs cells as local processes; with --ray the cluster runs as "
+            raise ConfigError("--jobs runs cells as local processes; with --ray the cluster runs as "
                             "many at once as its CPUs hold: drop --jobs")
         from gesp_evo.experiment.cluster import run_on_cluster
 
