@@ -269,8 +269,11 @@ def test_the_cluster_example_runs_on_a_local_cluster(tmp_path, monkeypatch):
     against a 2-CPU Ray cluster started here; ``auto`` finds it through RAY_ADDRESS."""
     from tests.requirements import require_module
 
-    require_module("ray", extra="ray")
+    ray = require_module("ray", extra="ray")
     from ray.cluster_utils import Cluster
+
+    if ray.is_initialized():  # a local instance an earlier test of this worker left running
+        ray.shutdown()
 
     from gesp_evo.cli import main
 
