@@ -21,6 +21,7 @@ from gesp_evo.stopping import (
     STOPPED,
     TERMINATED,
     NeverStop,
+    Outcome,
     Stopper,
     StopperError,
 )
@@ -50,7 +51,7 @@ class Evaluation:
 
     fitness: float
     steps: int
-    outcome: str
+    outcome: Outcome
     stopped_by: str | None = None
     eligible: bool = True
     curve: np.ndarray | None = None
@@ -58,6 +59,36 @@ class Evaluation:
     wall_seconds: float = 0.0
     error: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def failed(
+        cls,
+        error: str,
+        direction: str = "maximize",
+        *,
+        steps: int = 0,
+        curve: np.ndarray | None = None,
+        wall_seconds: float = 0.0,
+        extra: dict[str, Any] | None = None,
+    ) -> Evaluation:
+        """The record of an evaluation that broke (or could not start): the worst fitness for
+        ``direction``, ineligible, ``error`` kept, so every consumer reads it like any other.
+
+        Args:
+            error: what went wrong, in one line.
+            direction: ``"maximize"`` (the worst is ``-inf``) or ``"minimize"`` (``+inf``).
+            steps: control steps simulated before it broke.
+            curve: the objective values seen until then (or an empty array, or None when the
+                caller keeps no curves).
+            wall_seconds: wall time spent.
+            extra: task-specific fields its successful records carry too.
+
+        Returns:
+            An ``Evaluation`` with ``outcome == "failed"``.
+        """
+        worst = -math.inf if direction == "maximize" else math.inf
+        return cls(worst, steps, FAILED, eligible=False, curve=curve, wall_seconds=wall_seconds,
+                   error=error, extra={} if extra is None else extra)
 
 
 def null_action(space: gym.Space[Any]) -> Any:
@@ -113,7 +144,6 @@ def rollout(
     if t_max < 1:
         raise ValueError(f"t_max must be >= 1, got {t_max}")
     stopper = stopper if stopper is not None else NeverStop()
-    worst = -math.inf if stopper.direction == "maximize" else math.inf
     start = time.perf_counter()
     values: list[float] = []  # f[1..t]; a list append is the cheapest per-step record
     keep = values.append
@@ -122,10 +152,11 @@ def rollout(
     f = math.nan
 
     def failed(error: str) -> Evaluation:
-        return Evaluation(worst, t, FAILED, eligible=False,
-                          curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
-                          wall_seconds=time.perf_counter() - start, error=error,
-                          extra={"asked": len(values)} if trace else {})
+        return Evaluation.failed(
+            error, stopper.direction, steps=t,
+            curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
+            wall_seconds=time.perf_counter() - start,
+            extra={"asked": len(values)} if trace else {})
 
     try:
         obs, info = env.reset(seed=seed)
@@ -149,7 +180,7 @@ def rollout(
         report = stopper.report
         step = env.step
         cum = 0.0
-        outcome = COMPLETED
+        outcome: Outcome = COMPLETED
         for t in range(1, t_max + 1):
             obs, reward, terminated, truncated, info = step(act(obs))
             cum += float(reward)

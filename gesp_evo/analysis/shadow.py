@@ -123,8 +123,7 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
         model = TypeAdapter(C.StopperConfig).validate_python(stopper_cfg)
     except ValidationError as exc:
         raise UserError(f"stopper {stopper_cfg!r}: {exc.errors()[0]['msg']}") from None
-    leaves = model.stoppers if isinstance(model, C.AnyOfConfig) else [model]
-    if any(isinstance(s, C.NoMovementConfig) for s in leaves):
+    if any(isinstance(s, C.NoMovementConfig) for s in model.leaves()):
         raise UserError("no_movement reads each step's info (the robot's displacement), which a "
                         "store does not keep; it cannot be replayed from f[t] curves")
     return build_stopper(model, t_max, direction)

@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, Literal, Protocol, get_args
+from typing import Any, Literal, Protocol, get_args, runtime_checkable
 
 import numpy as np
 
 from gesp_evo.encodings import genome_from_dict
-from gesp_evo.stopping.base import Direction
+from gesp_evo.stopping.base import FAILED, STOPPED, Direction, Outcome
 
 Censoring = Literal["value_at_stop", "rank_below_completed"]
 #: the policy names, read off the Literal (one list)
@@ -44,8 +44,40 @@ class Scored(Protocol):
 
     fitness: float
     steps: int
-    outcome: str
+    outcome: Outcome
     eligible: bool
+
+
+@runtime_checkable
+class AskTellLearner(Protocol):
+    """The one learner contract: what the generation loop needs (every learner here fits).
+
+    ``ask`` is idempotent until ``tell``; ``tell`` takes exactly the asked batch, in order;
+    ``done`` says the learner has nothing more to ask; ``best`` is the best eligible candidate
+    and its fitness; the state is plain data.
+    """
+
+    @property
+    def done(self) -> bool: ...
+
+    @property
+    def best(self) -> tuple[Any, float] | None: ...
+
+    def ask(self) -> list[Any]: ...
+
+    def tell(self, candidates: Sequence[Any], evaluations: Sequence[Any]) -> None: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+@runtime_checkable
+class HasLineage(Protocol):
+    """A learner that knows where each pending candidate came from (the genome learners):
+    what lets a nested run start a child body's controller from its parent's."""
+
+    def parent_of(self, index: int) -> Any | None: ...
 
 
 class Candidate(Protocol):
@@ -77,9 +109,9 @@ def rank_key(rec: Record, policy: Censoring, sign: float) -> tuple[int, float]:
     tier 2: everything else.
     """
     value = sign * rec["fitness"]
-    if rec["outcome"] == "failed" or math.isnan(value):
+    if rec["outcome"] == FAILED or math.isnan(value):
         return (0, -math.inf)
-    if rec["outcome"] == "stopped" and policy == "rank_below_completed":
+    if rec["outcome"] == STOPPED and policy == "rank_below_completed":
         return (1, value)
     return (2, value)
 
@@ -237,7 +269,7 @@ class Learner(ABC):
         return rank_key(rec, self.censoring, self.sign)
 
     def _consider_best(self, cand: Any, rec: Record) -> None:
-        if not rec["eligible"] or rec["outcome"] == "failed" or math.isnan(rec["fitness"]):
+        if not rec["eligible"] or rec["outcome"] == FAILED or math.isnan(rec["fitness"]):
             return
         if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]["fitness"]:
             self._best = (cand, rec)

@@ -23,6 +23,7 @@ import numpy as np
 
 from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ranks
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
+from gesp_evo.stopping.base import FAILED
 
 log = logging.getLogger(__name__)
 
@@ -141,7 +142,7 @@ class CMAES:
                 f"cmaes: {len(candidates)} candidates but {len(evaluations)} evaluations"
             )
         for x, ev in zip(candidates, evaluations, strict=True):
-            if ev.eligible and ev.outcome != "failed" and math.isfinite(ev.fitness):
+            if ev.eligible and ev.outcome != FAILED and math.isfinite(ev.fitness):
                 if self.best_fitness is None or self.sign * ev.fitness > self.sign * self.best_fitness:
                     self.best_fitness = float(ev.fitness)
                     self.best_candidate = np.array(x, dtype=float)

@@ -50,6 +50,7 @@ from gesp_evo.evolvers.base import (
     ranks,
     record_of,
 )
+from gesp_evo.stopping.base import FAILED
 
 
 @dataclass(frozen=True)
@@ -308,7 +309,7 @@ class NEAT:
 
     def _consider_best(self, genome: NEATGenome, ev: Any) -> None:
         rec = record_of(ev)
-        if not rec["eligible"] or rec["outcome"] == "failed" or rec["fitness"] != rec["fitness"]:
+        if not rec["eligible"] or rec["outcome"] == FAILED or rec["fitness"] != rec["fitness"]:
             return
         if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]:
             self._best = (genome, float(rec["fitness"]))

@@ -88,6 +88,7 @@ from gesp_evo.evolvers.base import Censoring, LearnerError, check_censoring, ran
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
+from gesp_evo.stopping.base import FAILED
 
 log = logging.getLogger(__name__)
 
@@ -273,13 +274,13 @@ class NIPES:
     @staticmethod
     def _descriptor(ev: Any, rec: dict[str, Any]) -> np.ndarray | None:
         d = getattr(ev, "descriptor", None)
-        if d is None or rec["outcome"] == "failed":
+        if d is None or rec["outcome"] == FAILED:
             return None
         arr = np.asarray(d, dtype=float).ravel()
         return arr if arr.size and np.isfinite(arr).all() else None
 
     def _consider_best(self, x: np.ndarray, rec: dict[str, Any]) -> None:
-        if not rec["eligible"] or rec["outcome"] == "failed" or not math.isfinite(rec["fitness"]):
+        if not rec["eligible"] or rec["outcome"] == FAILED or not math.isfinite(rec["fitness"]):
             return
         if self.best_fitness is None or self.sign * rec["fitness"] > self.sign * self.best_fitness:
             self.best_fitness = float(rec["fitness"])

@@ -8,6 +8,7 @@ Every model forbids unknown fields, so a typo is an error that names the field a
 from __future__ import annotations
 
 import copy
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -25,11 +26,19 @@ class Strict(BaseModel):
 
 
 # -- stoppers --------------------------------------------------------------------------------
-class NeverConfig(Strict):
+class _StopperModel(Strict):
+    """What every stopper config shares: its leaves, as ``Stopper.leaves`` gives a stopper's."""
+
+    def leaves(self) -> Iterator[_StopperModel]:
+        """The leaf configs in the order ``any_of`` asks them (itself, for a leaf)."""
+        yield self
+
+
+class NeverConfig(_StopperModel):
     type: Literal["never"]
 
 
-class GESPConfig(Strict):
+class GESPConfig(_StopperModel):
     type: Literal["gesp"]
     t_grace: int | None = Field(default=None, ge=0)
     grace_fraction: float | None = Field(default=None, ge=0.0, lt=1.0)
@@ -44,32 +53,36 @@ class GESPConfig(Strict):
         return self
 
 
-class ProgressRateConfig(Strict):
+class ProgressRateConfig(_StopperModel):
     type: Literal["progress_rate"]
     rate: float
     offset: float = 0.0
 
 
-class NoProgressConfig(Strict):
+class NoProgressConfig(_StopperModel):
     type: Literal["no_progress"]
     window: int = Field(gt=0)
     min_delta: float = Field(default=0.0, ge=0.0)
 
 
-class ThresholdConfig(Strict):
+class ThresholdConfig(_StopperModel):
     type: Literal["threshold"]
     bound: float
     after: int = Field(default=0, ge=0)
 
 
-class NoMovementConfig(Strict):
+class NoMovementConfig(_StopperModel):
     type: Literal["no_movement"]
     params: dict[str, Any] = Field(default_factory=dict)
 
 
-class AnyOfConfig(Strict):
+class AnyOfConfig(_StopperModel):
     type: Literal["any_of"]
     stoppers: list[LeafStopperConfig] = Field(min_length=1)
+
+    def leaves(self) -> Iterator[_StopperModel]:
+        for s in self.stoppers:
+            yield from s.leaves()
 
 
 LeafStopperConfig = Annotated[
@@ -343,17 +356,13 @@ class NestedConfig(Strict):
         if self.budget.evaluations is None:
             raise ValueError("body_stopper: two-level stopping needs budget.evaluations (the "
                              "learning curve's t_max), not budget.steps")
-        for s in _leaves(self.body_stopper):
+        for s in self.body_stopper.leaves():
             if isinstance(s, GESPConfig):
                 try:
                     resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
                 except StopperError as exc:
                     raise ValueError(f"body_stopper: {exc}") from None
         return self
-
-
-def _leaves(stopper: Any) -> list[Any]:
-    return list(stopper.stoppers) if isinstance(stopper, AnyOfConfig) else [stopper]
 
 
 #: task types whose bodies can be evolved with a learned controller
@@ -415,7 +424,7 @@ class ExperimentConfig(Strict):
 
     @model_validator(mode="after")
     def _grace_fits(self) -> ExperimentConfig:
-        for s in _leaves(self.stopper):
+        for s in self.stopper.leaves():
             if isinstance(s, GESPConfig):
                 try:
                     resolve_grace(self.task.t_max, s.t_grace, s.grace_fraction)

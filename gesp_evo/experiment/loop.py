@@ -19,10 +19,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import GESP, AnyOf, Stopper
+from gesp_evo.evolvers.base import AskTellLearner
+from gesp_evo.stopping import GESP, Stopper
+
+__all__ = ["AskTellLearner", "Generation", "drive", "gesps", "run_generation"]
 
 MakeTask = Callable[[Any, Stopper, int, int], Any]
 """``(candidate, frozen stopper, generation, index) -> task`` (plain data for an executor)."""
@@ -33,37 +36,9 @@ Watch = Callable[[int, int, Any, Evaluation], bool]
 order; True halts the loop after it."""
 
 
-@runtime_checkable
-class AskTellLearner(Protocol):
-    """What the loop needs from a learner (every learner in ``gesp_evo.evolvers`` fits).
-
-    ``ask`` is idempotent until ``tell``; ``tell`` takes exactly the asked batch, in order;
-    ``done`` says the learner has nothing more to ask; ``best`` is the best eligible candidate
-    and its fitness; the state is plain data.
-    """
-
-    @property
-    def done(self) -> bool: ...
-
-    @property
-    def best(self) -> tuple[Any, float] | None: ...
-
-    def ask(self) -> list[Any]: ...
-
-    def tell(self, candidates: Sequence[Any], evaluations: Sequence[Any]) -> None: ...
-
-    def state_dict(self) -> dict[str, Any]: ...
-
-    def load_state_dict(self, state: dict[str, Any]) -> None: ...
-
-
 def gesps(stopper: Stopper) -> list[GESP]:
-    """The GESP instances inside ``stopper`` (itself, or the children of an ``AnyOf``)."""
-    if isinstance(stopper, GESP):
-        return [stopper]
-    if isinstance(stopper, AnyOf):
-        return [g for s in stopper.stoppers for g in gesps(s)]
-    return []
+    """The GESP instances among ``stopper``'s leaves (the references a generation can move)."""
+    return [s for s in stopper.leaves() if isinstance(s, GESP)]
 
 
 @dataclass

@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, Stopper, StopperError
+from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, Outcome, Stopper, StopperError
 
 #: spawn-key roots: (0,) outer learner, (1, ...) flat evaluations, (2, ...) inner runs,
 #: (3, ...) the two-phase retraining
@@ -192,6 +192,7 @@ def learn_body(t: BodyTask) -> Evaluation:
 
     controller = None if best[0] is None else [float(v) for v in as_vector(best[0])]
     fitness = best[1]
+    outcome: Outcome
     if fired:
         outcome, stopped_by, eligible = STOPPED, fired[0].name, fired[0].eligible_when_stopped
     elif exhausted():

@@ -30,19 +30,12 @@ import numpy as np
 
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment.errors import UserError
-from gesp_evo.stopping import GESP, STOPPED, AnyOf, Stopper
-
-
-def leaves(stopper: Stopper) -> list[Stopper]:
-    """The leaf stoppers in the order ``AnyOf`` asks them."""
-    if isinstance(stopper, AnyOf):
-        return [leaf for s in stopper.stoppers for leaf in leaves(s)]
-    return [stopper]
+from gesp_evo.stopping import GESP, STOPPED, Stopper
 
 
 def check_replayable(stopper: Stopper) -> None:
     """Speculation is exact when GESP is the only leaf that learns between evaluations."""
-    for leaf in leaves(stopper):
+    for leaf in stopper.leaves():
         if not isinstance(leaf, GESP) and type(leaf).end is not Stopper.end:
             raise UserError(f"executor.speculative: stopper {leaf.name!r} learns between "
                             "evaluations; speculative runs support GESP and task stoppers")
@@ -51,7 +44,7 @@ def check_replayable(stopper: Stopper) -> None:
 def replay(ev: Evaluation, stopper: Stopper) -> Evaluation | None:
     """The record the sequential run would have written, from a speculative ``ev`` and the
     sequential ``stopper``; None when the evaluation must be re-run (it would have gone on)."""
-    order = leaves(stopper)
+    order = list(stopper.leaves())
     gesp_leaves = [(k, g) for k, g in enumerate(order) if isinstance(g, GESP)]
     if not gesp_leaves:
         return _clean(ev)

@@ -11,6 +11,7 @@ from gesp_evo.stopping.base import (
     Direction,
     FinishedEvaluation,
     NeverStop,
+    Outcome,
     Stopper,
     StopperError,
 )
@@ -31,6 +32,7 @@ __all__ = [
     "NeverStop",
     "NoMovement",
     "NoProgress",
+    "Outcome",
     "ProgressRate",
     "Stopper",
     "StopperError",

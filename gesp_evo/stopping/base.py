@@ -18,16 +18,17 @@ This module imports nothing of the rest of the project: stoppers are environment
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
-from typing import Any, Literal, Protocol, runtime_checkable
+from collections.abc import Iterator, Mapping
+from typing import Any, Final, Literal, Protocol, runtime_checkable
 
 Direction = Literal["maximize", "minimize"]
 
-#: Outcomes of an evaluation, as recorded by the rollout loop.
-COMPLETED = "completed"  # reached t_max
-TERMINATED = "terminated"  # the task (environment) ended it
-STOPPED = "stopped"  # a stopper ended it
-FAILED = "failed"  # the simulation broke (NaN, exception)
+#: The outcome of an evaluation (the one list of them; the names below are its members).
+Outcome = Literal["completed", "terminated", "stopped", "failed"]
+COMPLETED: Final = "completed"  # reached t_max
+TERMINATED: Final = "terminated"  # the task (environment) ended it
+STOPPED: Final = "stopped"  # a stopper ended it
+FAILED: Final = "failed"  # the simulation broke (NaN, exception)
 
 
 class StopperError(ValueError):
@@ -44,7 +45,7 @@ class FinishedEvaluation(Protocol):
 
     fitness: float
     steps: int
-    outcome: str
+    outcome: Outcome
     eligible: bool
     curve: Any  # sequence of f[1..steps], or None
 
@@ -92,6 +93,11 @@ class Stopper:
     def fired(self) -> Stopper:
         """The stopper whose ``report`` returned True last (itself, for a leaf)."""
         return self
+
+    def leaves(self) -> Iterator[Stopper]:
+        """The leaf stoppers inside this one, in the order they are asked (itself, for a leaf;
+        a composite yields its children's leaves)."""
+        yield self
 
     def frozen(self) -> Stopper:
         """A copy for a worker: it can ``begin``/``report`` but its ``end`` changes nothing."""

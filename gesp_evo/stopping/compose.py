@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import Any
 
 from gesp_evo.stopping.base import FinishedEvaluation, Stopper, StopperError
@@ -30,6 +30,10 @@ class AnyOf(Stopper):
     @property
     def eligible_when_stopped(self) -> bool:  # type: ignore[override]
         return self._fired.fired().eligible_when_stopped
+
+    def leaves(self) -> Iterator[Stopper]:
+        for s in self.stoppers:
+            yield from s.leaves()
 
     def begin(self) -> None:
         for s in self.stoppers:
