@@ -255,7 +255,7 @@ def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
 
 
 def test_inheritance_maps_joints_by_their_path_from_the_root():
-    from gesp_evo.encodings.controller2d import controller_space, inherit_controller
+    from gesp_evo.controllers.modular2d import controller_space, inherit_controller
     from gesp_evo.environments.modular2d.body import BodySpec, ModuleParams, Node, Oscillator
 
     m = ModuleParams()
@@ -302,7 +302,7 @@ def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
 
 
 def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import StoreError
 
     db = run(tmp_path, "a", **{"budget.generations": 1})
     conn = sqlite3.connect(db)
@@ -317,7 +317,7 @@ def test_store_schema_version_old_files_are_read_newer_ones_refused(tmp_path):
     conn.execute("INSERT INTO meta (key, value) VALUES ('schema_version', '99')")
     conn.commit()
     conn.close()
-    with pytest.raises(UserError, match="schema version 99 is newer than this gesp-evo reads"):
+    with pytest.raises(StoreError, match="schema version 99 is newer than this gesp-evo reads"):
         Store.open(db)
 
 
