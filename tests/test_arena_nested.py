@@ -307,17 +307,17 @@ def test_a_tiny_nested_arena_run_end_to_end(tmp_path):
 
 
 def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path, monkeypatch):
-    from gesp_evo.experiment import runner
+    from gesp_evo.experiment import nested
 
     made: list = []
-    real = runner.BodyTask
+    real = nested.BodyTask
 
     def spy(*args, **kwargs):
         t = real(*args, **kwargs)
         made.append(t)
         return t
 
-    monkeypatch.setattr(runner, "BodyTask", spy)
+    monkeypatch.setattr(nested, "BodyTask", spy)
     db = _run(tmp_path, ARCHIVE, "archive", **{"budget.generations": 3})
     s = Store.open(db)
     try:
@@ -516,17 +516,17 @@ def test_mu_plus_lambda_learns_the_controllers_instead_of_nipes(tmp_path):
 
 
 def test_inherit_maps_the_parent_s_controller_onto_the_child(tmp_path, monkeypatch):
-    from gesp_evo.experiment import runner
+    from gesp_evo.experiment import nested
 
     made: list = []
-    real = runner.BodyTask
+    real = nested.BodyTask
 
     def spy(*args, **kwargs):
         t = real(*args, **kwargs)
         made.append(t)
         return t
 
-    monkeypatch.setattr(runner, "BodyTask", spy)
+    monkeypatch.setattr(nested, "BodyTask", spy)
     db = _run(tmp_path, TWO_LEVEL, "inherit", **{"nested.init": "inherit",
                                                   "nested.body_stopper": None})
     s = Store.open(db)

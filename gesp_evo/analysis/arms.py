@@ -35,7 +35,7 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
     stopping; its path and visited cells drawn over the arena."""
     from gesp_evo.environments.arena.render import render_arena_png
     from gesp_evo.experiment.problems import get_problem
-    from gesp_evo.experiment.runner import REEVAL_SEED_BASE
+    from gesp_evo.experiment.seeds import REEVAL_SEED_BASE
 
     store = Store.open(run.path)
     try:

@@ -27,6 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 
 from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation
+from gesp_evo.experiment.config import ExecutorConfig
 from gesp_evo.experiment.problems import EvalTask, failed_evaluation, run_task
 
 log = logging.getLogger(__name__)
@@ -286,6 +287,11 @@ class RayExecutor:
 
     def close(self) -> None:
         pass
+
+
+def executor_from_config(cfg: ExecutorConfig) -> Executor:
+    """The executor a config's ``executor:`` section names."""
+    return make_executor(cfg.type, cfg.workers, cfg.address)
 
 
 def make_executor(kind: str, workers: int = 1, address: str | None = None) -> Executor:

@@ -17,7 +17,7 @@ one dictionary lookup per evaluation. Keys (all optional):
 ``kill_always_seeds: [seed, ...]``
     kill every time, whatever ``once_dir`` says (a task that never survives its retry).
 
-Seeds are the ones ``gesp_evo.experiment.runner.eval_seed`` gives, so a test can aim at one
+Seeds are the ones ``gesp_evo.experiment.seeds.eval_seed`` gives, so a test can aim at one
 evaluation ``(generation, index)`` of a run.
 
 The problems call ``inject(seed)`` where they build a candidate; the rest of the code treats

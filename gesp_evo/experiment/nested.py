@@ -11,9 +11,11 @@ stopper contract (``begin``/``report``/``end``). GESP there halts the learning o
 falls behind the best body's learning curve; a body so halted is ineligible (Modification 1), so
 it is never the best body and never the outer reference.
 
-Seeds: a body's inner learner draws from ``SeedSequence(seed, spawn_key=(2, g, i, 0))`` and its
-inner evaluation ``(h, j)`` from ``spawn_key=(2, g, i, 1, h, j)``, where ``g, i`` are the outer
-generation and body index: nothing depends on which worker runs the body.
+``NestedLevel`` is the outer level as the runner sees it (``gesp_evo.experiment.level``): the
+task maker (one ``BodyTask`` per body, its first controller inherited or from the archive), the
+evaluator (finished bodies staged in the store at once, so a killed run re-runs only the bodies
+that had not finished), the per-row hook and the two-phase retraining. Seeds come from
+``gesp_evo.experiment.seeds`` (``body_key``): nothing depends on which worker runs a body.
 """
 
 from __future__ import annotations
@@ -22,29 +24,33 @@ import copy
 import json
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import COMPLETED, FAILED, STOPPED, TERMINATED, Outcome, Stopper, StopperError
+from gesp_evo.evolvers.base import HasLineage
+from gesp_evo.experiment import config as C
+from gesp_evo.experiment import seeds
+from gesp_evo.experiment.problems import ControlledBody, Problem, get_problem
+from gesp_evo.experiment.registry import build_learner, build_stopper
+from gesp_evo.experiment.speculative import Speculator
+from gesp_evo.experiment.state import RunState, usable
+from gesp_evo.stopping import (
+    COMPLETED,
+    FAILED,
+    STOPPED,
+    TERMINATED,
+    NeverStop,
+    Outcome,
+    Stopper,
+    StopperError,
+)
 
-#: spawn-key roots: (0,) outer learner, (1, ...) flat evaluations, (2, ...) inner runs,
-#: (3, ...) the two-phase retraining
-INNER_ROOT = 2
-RETRAIN_ROOT = 3
-
-
-def spawn_seed(seed: int, *key: int) -> int:
-    """One 32-bit seed from the run seed and a spawn key."""
-    ss = np.random.SeedSequence(seed, spawn_key=tuple(key))
-    return int(ss.generate_state(1, dtype=np.uint32)[0])
-
-
-def spawn_rng(seed: int, *key: int) -> np.random.Generator:
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=tuple(key))))
+#: what a failed body's record carries (an empty inner run)
+_NO_INNER: dict[str, Any] = {"inner": [], "controller": None, "inner_evaluations": 0}
 
 
 @dataclass
@@ -60,18 +66,17 @@ class InnerTask:
 class BodyTask:
     """One body's whole inner run: plain data only (an executor can ship it anywhere).
 
-    ``nested`` is the ``nested`` section of the config as a dict, ``stopper`` the inner
-    evaluations' stopper (its config as a dict, or a ``Stopper`` whose fresh copy each body
-    gets), ``body_stopper`` a frozen outer stopper (or None), ``key`` the
-    spawn key of the body's seeds and ``init`` the normalised controller to start from
-    (inheritance) or None.
+    ``nested`` is the config's validated ``nested`` section, ``stopper`` the inner evaluations'
+    stopper (its config, or a ``Stopper`` whose fresh copy each body gets), ``body_stopper`` a
+    frozen outer stopper (or None), ``key`` the spawn key of the body's seeds and ``init`` the
+    normalised controller to start from (inheritance) or None.
     """
 
-    task: dict[str, Any]
+    task: Any
     direction: str
     genome: Any
-    nested: dict[str, Any]
-    stopper: dict[str, Any] | Stopper
+    nested: C.NestedConfig
+    stopper: Any
     body_stopper: Stopper | None
     seed: int
     key: tuple[int, ...]
@@ -79,14 +84,17 @@ class BodyTask:
     sync: int | None = None
 
     def run(self) -> Evaluation:
-        from gesp_evo.experiment.problems import failed_evaluation
-
         try:
             return learn_body(self)
         except StopperError:  # the run's set-up is wrong: not a fault of this body
             raise
         except Exception as exc:  # anything else a body raises makes it a failed body
-            return failed_evaluation(self, f"{type(exc).__name__}: {exc}")
+            return self.failed(f"{type(exc).__name__}: {exc}")
+
+    def failed(self, error: str, wall_seconds: float = 0.0) -> Evaluation:
+        """This body's ``failed`` record (it could not be built, or its worker died)."""
+        return Evaluation.failed(error, self.direction, curve=np.zeros(0),
+                                 wall_seconds=wall_seconds, extra=copy.deepcopy(_NO_INNER))
 
 
 def learn_body(t: BodyTask) -> Evaluation:
@@ -99,136 +107,297 @@ def learn_body(t: BodyTask) -> Evaluation:
     nothing more to ask) or ``failed`` (the body could not be built or no inner evaluation
     succeeded). ``extra`` holds the inner evaluations, the best controller and the counts.
     """
-    from gesp_evo.encodings.vector import VectorGenome, as_vector
-    from gesp_evo.experiment import config as C
-    from gesp_evo.experiment.loop import drive
-    from gesp_evo.experiment.problems import get_problem
-    from gesp_evo.experiment.registry import build_learner, build_stopper
-
     t0 = time.perf_counter()
-    sign = 1.0 if t.direction == "maximize" else -1.0
-    worst = -math.inf * sign
     problem = get_problem(t.task, t.direction)
     try:
         body = problem.decode_body(t.genome)
         space = problem.controller_space(body)
     except Exception as exc:  # a body that cannot be built is a failed body, not a crash
-        return Evaluation(worst, 0, FAILED, eligible=False, curve=np.zeros(0),
-                          wall_seconds=time.perf_counter() - t0, error=f"{type(exc).__name__}: {exc}",
-                          extra={"inner": [], "controller": None, "inner_evaluations": 0})
-    nested = C.NestedConfig.model_validate(t.nested)
-    inner_budget = nested.budget
-    n_params = space.size
-    rng = spawn_rng(t.seed, *t.key, 0)
-    sigma = nested.vector_sigma
+        return t.failed(f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
+    if space.size == 0:  # a one-module body has no joint: one evaluation of it says everything
+        return _jointless(t, problem, body, space, t0)
+    return _InnerRun(t, problem, body, space).learn(t0)
 
-    def vector_factory(r: np.random.Generator) -> VectorGenome:
-        return VectorGenome.random(r, size=n_params, sigma=sigma)
 
-    if n_params == 0:  # a one-module body has no joint: one evaluation of it says everything
-        ev = problem.evaluate_controller(body, space, np.zeros(0), None, spawn_seed(t.seed, *t.key, 1, 0, 0))
-        inner = [_inner_row(0, 0, ev)]
-        ok = ev.outcome != FAILED and ev.eligible
-        return Evaluation(ev.fitness if ok else worst, ev.steps, TERMINATED if ok else FAILED,
-                          eligible=ok, curve=np.array([ev.fitness if ok else worst]),
-                          wall_seconds=time.perf_counter() - t0,
-                          extra={"inner": inner, "controller": [], "inner_evaluations": 1})
-    init = None if t.init is None else np.asarray(t.init, dtype=float)
-    learner = build_learner(nested.learner, n_params, rng, t.direction, vector_factory, x0=init)
-    inner_stopper = (copy.deepcopy(t.stopper) if isinstance(t.stopper, Stopper) else
-                     build_stopper(_stopper_model(t.stopper), problem.t_max, t.direction))
-    need_curves = bool(_has_gesp(inner_stopper))
-    watcher = t.body_stopper
-    if watcher is not None:
-        watcher.begin()
+def _jointless(t: BodyTask, problem: Problem, body: Any, space: Any, t0: float) -> Evaluation:
+    sign = 1.0 if t.direction == "maximize" else -1.0
+    worst = -math.inf * sign
+    ev = problem.evaluate_controller(body, space, np.zeros(0), None,
+                                     seeds.inner_eval_seed(t.seed, t.key, 0, 0))
+    ok = ev.outcome != FAILED and ev.eligible
+    return Evaluation(ev.fitness if ok else worst, ev.steps, TERMINATED if ok else FAILED,
+                      eligible=ok, curve=np.array([ev.fitness if ok else worst]),
+                      wall_seconds=time.perf_counter() - t0,
+                      extra={"inner": [_inner_row(0, 0, ev)], "controller": [],
+                             "inner_evaluations": 1})
 
-    counts = {"evaluations": 0, "steps": 0}
-    best: list[Any] = [None, worst]  # candidate, fitness
-    curve: list[float] = []
-    inner_rows: list[dict[str, Any]] = []
-    fired: list[Stopper] = []
 
-    def make_task(cand: Any, frozen: Stopper, g: int, i: int) -> InnerTask:
-        return InnerTask(cand, frozen, spawn_seed(t.seed, *t.key, 1, g, i))
+class _InnerRun:
+    """One body's controller learning: the inner loop's task maker, evaluator and watcher."""
 
-    def evaluate(tasks: Sequence[InnerTask]) -> Iterator[Evaluation]:
+    def __init__(self, t: BodyTask, problem: Problem, body: Any, space: Any) -> None:
+        from gesp_evo.encodings.vector import VectorGenome
+        from gesp_evo.experiment.loop import gesps
+
+        self.t, self.problem, self.body, self.space = t, problem, body, space
+        self.sign = 1.0 if t.direction == "maximize" else -1.0
+        self.worst = -math.inf * self.sign
+        n_params, sigma = space.size, t.nested.vector_sigma
+
+        def vector_factory(r: np.random.Generator) -> VectorGenome:
+            return VectorGenome.random(r, size=n_params, sigma=sigma)
+
+        init = None if t.init is None else np.asarray(t.init, dtype=float)
+        self.learner = build_learner(t.nested.learner, n_params,
+                                     seeds.body_learner_rng(t.seed, t.key), t.direction,
+                                     vector_factory, x0=init)
+        self.stopper = (copy.deepcopy(t.stopper) if isinstance(t.stopper, Stopper) else
+                        build_stopper(t.stopper, problem.t_max, t.direction))
+        self.need_curves = bool(gesps(self.stopper))
+        self.evaluations = 0
+        self.steps = 0
+        self.best: tuple[Any, float] = (None, self.worst)
+        self.curve: list[float] = []
+        self.rows: list[dict[str, Any]] = []
+        self.fired: Stopper | None = None
+
+    def make_task(self, cand: Any, frozen: Stopper, g: int, i: int) -> InnerTask:
+        return InnerTask(cand, frozen, seeds.inner_eval_seed(self.t.seed, self.t.key, g, i))
+
+    def evaluate(self, tasks: Sequence[InnerTask]) -> Iterator[Evaluation]:
+        from gesp_evo.encodings.vector import as_vector
+
         for it in tasks:  # lazily: a halt after one evaluation leaves the rest unsimulated
             try:
-                yield problem.evaluate_controller(body, space, as_vector(it.candidate),
-                                                  it.stopper, it.seed, keep_curve=need_curves)
+                yield self.problem.evaluate_controller(self.body, self.space,
+                                                       as_vector(it.candidate), it.stopper,
+                                                       it.seed, keep_curve=self.need_curves)
             except StopperError:
                 raise
             except Exception as exc:  # a controller that cannot run is a failed evaluation
-                yield Evaluation(worst, 0, FAILED, eligible=False,
-                                 curve=np.zeros(0) if need_curves else None,
-                                 error=f"{type(exc).__name__}: {exc}")
+                yield Evaluation.failed(f"{type(exc).__name__}: {exc}", self.t.direction,
+                                        curve=np.zeros(0) if self.need_curves else None)
 
-    def watch(g: int, i: int, cand: Any, ev: Evaluation) -> bool:
-        counts["evaluations"] += 1
-        counts["steps"] += ev.steps
-        inner_rows.append(_inner_row(g, i, ev))
-        if ev.eligible and ev.outcome != FAILED and math.isfinite(ev.fitness):
-            if sign * ev.fitness > sign * best[1]:
-                best[0], best[1] = cand, float(ev.fitness)
-        curve.append(best[1])
-        if watcher is not None and watcher.report(counts["evaluations"], best[1]):
-            fired.append(watcher.fired())
+    def watch(self, g: int, i: int, cand: Any, ev: Evaluation) -> bool:
+        self.evaluations += 1
+        self.steps += ev.steps
+        self.rows.append(_inner_row(g, i, ev))
+        if usable(ev) and self.sign * ev.fitness > self.sign * self.best[1]:
+            self.best = (cand, float(ev.fitness))
+        self.curve.append(self.best[1])
+        watcher = self.t.body_stopper
+        if watcher is not None and watcher.report(self.evaluations, self.best[1]):
+            self.fired = watcher.fired()
             return True
         return False
 
-    def exhausted() -> bool:
-        return (
-            (inner_budget.evaluations is not None and counts["evaluations"] >= inner_budget.evaluations)
-            or (inner_budget.steps is not None and counts["steps"] >= inner_budget.steps)
-        )
+    def exhausted(self) -> bool:
+        b = self.t.nested.budget
+        return ((b.evaluations is not None and self.evaluations >= b.evaluations)
+                or (b.steps is not None and self.steps >= b.steps))
 
-    def remaining() -> int | None:
-        if inner_budget.evaluations is None:
-            return None
-        return inner_budget.evaluations - counts["evaluations"]
+    def remaining(self) -> int | None:
+        b = self.t.nested.budget
+        return None if b.evaluations is None else b.evaluations - self.evaluations
 
-    drive(learner, inner_stopper, make_task, evaluate, exhausted=exhausted,
-          on_generation=lambda gen: None, sync=t.sync, remaining=remaining, watch=watch)
+    def learn(self, t0: float) -> Evaluation:
+        from gesp_evo.experiment.loop import drive
 
-    controller = None if best[0] is None else [float(v) for v in as_vector(best[0])]
-    fitness = best[1]
-    outcome: Outcome
-    if fired:
-        outcome, stopped_by, eligible = STOPPED, fired[0].name, fired[0].eligible_when_stopped
-    elif exhausted():
-        outcome, stopped_by, eligible = COMPLETED, None, True
-    else:
-        outcome, stopped_by, eligible = TERMINATED, None, True
-    if controller is None:
-        outcome, eligible = FAILED, False
-    elif nested.body_fitness == "reevaluated":
-        ev = problem.evaluate_controller(body, space, np.asarray(controller), None,
-                                         spawn_seed(t.seed, *t.key, 2), keep_curve=False)
-        counts["steps"] += ev.steps
-        fitness = float(ev.fitness)
-    return Evaluation(fitness, counts["steps"], outcome, stopped_by=stopped_by, eligible=eligible,
-                      curve=np.asarray(curve, dtype=float), wall_seconds=time.perf_counter() - t0,
-                      extra={"inner": inner_rows, "controller": controller,
-                             "inner_evaluations": counts["evaluations"]})
+        if self.t.body_stopper is not None:
+            self.t.body_stopper.begin()
+        drive(self.learner, self.stopper, self.make_task, self.evaluate, exhausted=self.exhausted,
+              on_generation=lambda gen: None, sync=self.t.sync, remaining=self.remaining,
+              watch=self.watch)
+        return self.record(t0)
 
+    def record(self, t0: float) -> Evaluation:
+        """The body's evaluation record once its learning is over."""
+        from gesp_evo.encodings.vector import as_vector
 
-def _has_gesp(stopper: Stopper) -> bool:
-    from gesp_evo.experiment.loop import gesps
-
-    return bool(gesps(stopper))
-
-
-def _stopper_model(data: dict[str, Any]) -> Any:
-    from pydantic import TypeAdapter
-
-    from gesp_evo.experiment import config as C
-
-    return TypeAdapter(C.StopperConfig).validate_python(data)
+        controller = None if self.best[0] is None else [float(v) for v in as_vector(self.best[0])]
+        fitness = self.best[1]
+        outcome: Outcome
+        stopped_by, eligible = None, True
+        if self.fired is not None:
+            outcome, stopped_by = STOPPED, self.fired.name
+            eligible = self.fired.eligible_when_stopped
+        else:
+            outcome = COMPLETED if self.exhausted() else TERMINATED
+        if controller is None:
+            outcome, eligible = FAILED, False
+        elif self.t.nested.body_fitness == "reevaluated":
+            ev = self.problem.evaluate_controller(self.body, self.space, np.asarray(controller),
+                                                  None, seeds.body_reeval_seed(self.t.seed, self.t.key),
+                                                  keep_curve=False)
+            self.steps += ev.steps
+            fitness = float(ev.fitness)
+        return Evaluation(fitness, self.steps, outcome, stopped_by=stopped_by, eligible=eligible,
+                          curve=np.asarray(self.curve, dtype=float),
+                          wall_seconds=time.perf_counter() - t0,
+                          extra={"inner": self.rows, "controller": controller,
+                                 "inner_evaluations": self.evaluations})
 
 
 def _inner_row(generation: int, idx: int, ev: Evaluation) -> dict[str, Any]:
     return {"generation": generation, "idx": idx, "fitness": float(ev.fitness), "steps": int(ev.steps),
             "outcome": ev.outcome, "stopped_by": ev.stopped_by, "eligible": bool(ev.eligible)}
+
+
+class NestedLevel:
+    """The outer level of a nested run: bodies are the candidates, a body's inner run is its
+    evaluation (see the module docstring). The runner calls ``attach`` once the store and the
+    executor exist, then drives the loop with this object's parts."""
+
+    #: the store keeps every body's learning curve
+    keep_curves = True
+    #: what the progress display calls a stopped candidate
+    stopped_label = "bodies stopped"
+    #: bodies run where they are sent: nothing to speculate
+    speculator: Speculator | None = None
+
+    def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
+        assert cfg.nested is not None
+        self.cfg, self.nested = cfg, cfg.nested
+        self.sign = 1.0 if cfg.direction == "maximize" else -1.0
+        self.task = cfg.task.model_dump(by_alias=True)
+        self.problem = get_problem(self.task, cfg.direction)
+        self.learner = build_learner(cfg.learner, None, seeds.learner_rng(cfg.seed),
+                                     cfg.direction, self.problem.genome_factory)
+        body_stopper = self.nested.body_stopper
+        self.stopper: Stopper = (
+            NeverStop(cfg.direction) if body_stopper is None else
+            build_stopper(body_stopper, int(self.nested.budget.evaluations or 0), cfg.direction))
+        #: the inner evaluations' stopper: the config's, or the caller's own object
+        self.inner_stopper: Any = custom if custom is not None else cfg.stopper
+        self.sync = self.nested.body_stopper_sync
+        #: body key -> (genome, best controller): where a child body's controller starts
+        self.controllers: dict[str, tuple[Any, list[float]]] = {}
+        #: body type -> (fitness, controller): the best learned controller per body type
+        #: (``init: archive``), updated after each outer generation in submission order
+        self.archive: dict[Any, tuple[float, list[float]]] = {}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Nothing of a checkpoint is the nested level's own: it rebuilds from the store."""
+
+    def checkpoint_extra(self) -> dict[str, Any]:
+        return {}
+
+    def attach(self, store: Any, executor: Any, on_body: Callable[[Evaluation], None]) -> None:
+        """The store (staged bodies, and the controllers learned before a resume) and the
+        executor the bodies run on; ``on_body`` sees each body as it finishes."""
+        self.store, self.executor, self.on_body = store, executor, on_body
+        for row in store.bodies() if self.nested.init != "random" else []:
+            genome = self.problem.from_json({"genome": row["genome"]})
+            if self.nested.init == "inherit" and row["controller"] is not None:
+                self.controllers[_body_key(genome)] = (row["genome"], row["controller"])
+            self._to_archive(genome, row["fitness"], row["eligible"], row["outcome"],
+                             row["controller"])
+
+    def _to_archive(self, cand: Any, fitness: float, eligible: bool, outcome: str,
+                    controller: list[float] | None) -> None:
+        if (self.nested.init != "archive" or controller is None or not eligible
+                or outcome == FAILED or not math.isfinite(fitness)):
+            return
+        key = self.problem.body_type(self.problem.decode_body(cand))
+        held = self.archive.get(key)
+        if held is None or self.sign * fitness > self.sign * held[0]:
+            self.archive[key] = (float(fitness), list(controller))
+
+    def inherited(self, cand: Any, i: int) -> list[float] | None:
+        """The first controller of pending body ``i`` (None: a random one)."""
+        problem = self.problem
+        if self.nested.init == "archive":
+            try:
+                held = self.archive.get(problem.body_type(problem.decode_body(cand)))
+            except Exception:  # a body that cannot be built fails in its own task
+                return None
+            return None if held is None else list(held[1])
+        if self.nested.init != "inherit" or not isinstance(self.learner, HasLineage):
+            return None
+        parent = self.learner.parent_of(i)
+        found = None if parent is None else self.controllers.get(_body_key(parent))
+        if parent is None or found is None:
+            return None
+        start = problem.inherit_controller(problem.controller_space(problem.decode_body(parent)),
+                                           np.asarray(found[1], dtype=float),
+                                           problem.controller_space(problem.decode_body(cand)))
+        return [float(v) for v in start]
+
+    def make_task(self, cand: Any, frozen: Stopper, g: int, i: int) -> BodyTask:
+        two_level = self.nested.body_stopper is not None
+        return BodyTask(self.task, self.cfg.direction, cand, self.nested, self.inner_stopper,
+                        frozen if two_level else None, self.cfg.seed, seeds.body_key(g, i),
+                        init=self.inherited(cand, i), sync=self.cfg.stopper_sync)
+
+    def evaluate(self, tasks: Sequence[BodyTask]) -> list[Evaluation]:
+        """The bodies' records in submission order: staged ones from the store, the others
+        run (and staged the moment each finishes)."""
+        g = tasks[0].key[1]
+        staged = self.store.staged_bodies(g)
+        results: dict[int, Evaluation] = {}
+        todo = []
+        for k, t in enumerate(tasks):
+            if t.key[2] in staged:
+                results[k] = evaluation_from_json(staged[t.key[2]])
+                self.on_body(results[k])
+            else:
+                todo.append(k)
+        for j, ev in self.executor.completed([tasks[k] for k in todo]):
+            k = todo[j]
+            text = evaluation_to_json(ev)
+            self.store.stage_body(g, tasks[k].key[2], text)
+            results[k] = evaluation_from_json(text)  # one path for fresh and staged bodies
+            self.on_body(results[k])
+        return [results[k] for k in range(len(tasks))]
+
+    def row(self, i: int, cand: Any, ev: Evaluation, row: dict[str, Any]) -> None:
+        """A body's row: its genome, and what the next bodies may start from."""
+        row["body"] = {"genome": cand.to_dict()}
+        controller = ev.extra.get("controller")
+        if controller is not None:
+            self.controllers[_body_key(cand)] = (cand.to_dict(), controller)
+        self._to_archive(cand, ev.fitness, ev.eligible, ev.outcome, controller)
+
+    def stored(self, cand: Any, ev: Evaluation) -> Any:
+        """The JSON kept for a body: with its learned controller when it has one."""
+        if ev.extra.get("controller") is not None:
+            return self.problem.to_json(ControlledBody(cand, tuple(ev.extra["controller"])))
+        return self.problem.to_json(cand)
+
+    def finish(self, state: RunState) -> int:
+        """The two-phase retraining, once (a resumed run that did it does not repeat it)."""
+        if self.nested.retrain is not None and not self.store.retrain():
+            self.store.write_retrain(self._retrain())
+        return 0
+
+    def _retrain(self) -> list[dict[str, Any]]:
+        """Two-phase option: learn the best bodies again, longer and with no stopping."""
+        from gesp_evo.encodings import genome_from_dict
+
+        retrain = self.nested.retrain
+        assert retrain is not None
+        bodies = [b for b in self.store.bodies()
+                  if b["eligible"] and b["outcome"] != FAILED and math.isfinite(b["fitness"])]
+        bodies.sort(key=lambda b: (-self.sign * b["fitness"], b["evaluation_id"]))
+        chosen = bodies[: retrain.best]
+        phase2 = self.nested.model_copy(update={
+            "budget": C.InnerBudgetConfig(evaluations=retrain.evaluations),
+            "body_stopper": None, "retrain": None,
+        })
+        never = C.NeverConfig(type="never")
+        tasks = [BodyTask(self.task, self.cfg.direction, genome_from_dict(b["genome"]), phase2,
+                          never, None, self.cfg.seed, seeds.retrain_key(rank),
+                          sync=self.cfg.stopper_sync)
+                 for rank, b in enumerate(chosen)]
+        return [{"rank": rank, "evaluation_id": b["evaluation_id"], "first_fitness": b["fitness"],
+                 "fitness": ev.fitness, "steps": ev.steps,
+                 "inner_evaluations": ev.extra.get("inner_evaluations", 0),
+                 "controller": ev.extra.get("controller"), "learning_curve": ev.curve}
+                for rank, (b, ev) in enumerate(zip(chosen, self.executor.map(tasks), strict=True))]
+
+
+def _body_key(genome: Any) -> str:
+    return json.dumps(genome.to_dict(), sort_keys=True)
 
 
 # -- a body evaluation as data (staging of finished bodies, so a killed run loses none) ----------

@@ -9,7 +9,6 @@ the candidate and the stopper, never a live simulator.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -21,7 +20,7 @@ from gesp_evo.controllers.linear import MLPPolicy
 from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation, rollout
 from gesp_evo.experiment.faults import inject
-from gesp_evo.stopping import FAILED, Stopper, StopperError
+from gesp_evo.stopping import Stopper, StopperError
 
 #: the environment seed of every evaluation of a gym task with ``random_starts: false``
 FIXED_START_SEED = 0
@@ -93,6 +92,22 @@ class Problem:
         from gesp_evo.encodings import genome_from_dict
 
         return genome_from_dict(data["genome"])
+
+
+class ControlledBody:
+    """A body genome with a learned controller (a nested run's result): ``decode`` gives the
+    body driven by that controller, so replay and re-evaluation treat it like any genome."""
+
+    def __init__(self, genome: Any, controller: tuple[float, ...]) -> None:
+        self.genome = genome
+        self.controller = controller
+
+    def decode(self) -> Any:
+        """The 2D body driven by the controller (arena problems read the parts instead)."""
+        from gesp_evo.controllers.modular2d import apply_controller, body_without_controller
+
+        return apply_controller(body_without_controller(self.genome.decode()),
+                                np.asarray(self.controller, dtype=float))
 
 
 class GymProblem(Problem):
@@ -173,23 +188,20 @@ class EvalTask:
         except StopperError:  # a stopper used outside its contract is a bug of the run's set-up
             raise
         except Exception as exc:  # a candidate that cannot be built or run is a result
-            return failed_evaluation(self, f"{type(exc).__name__}: {exc}")
+            return self.failed(f"{type(exc).__name__}: {exc}")
+
+    def failed(self, error: str) -> Evaluation:
+        """This task's ``failed`` record: no step, an empty curve where one is kept, the
+        empty trace where one is asked for."""
+        return Evaluation.failed(error, self.direction,
+                                 curve=np.zeros(0) if self.keep_curve else None,
+                                 extra={"asked": 0, "descriptors": None} if self.trace else {})
 
 
 def failed_evaluation(task: Any, error: str) -> Evaluation:
-    """The ``failed`` record of a task that raised or whose worker died: the worst fitness for
-    the task's direction, no step, ineligible, ``error`` kept. Shaped as the task's own result
-    would be (an empty curve where one is kept, a body's empty inner run), so every consumer
-    reads it like any other evaluation."""
-    direction = getattr(task, "direction", "maximize")
-    worst = -math.inf if direction == "maximize" else math.inf
-    if hasattr(task, "genome"):  # a nested body
-        extra: dict[str, Any] = {"inner": [], "controller": None, "inner_evaluations": 0}
-        curve: np.ndarray | None = np.zeros(0)
-    else:
-        extra = {"asked": 0, "descriptors": None} if getattr(task, "trace", False) else {}
-        curve = np.zeros(0) if getattr(task, "keep_curve", True) else None
-    return Evaluation(worst, 0, FAILED, eligible=False, curve=curve, error=error, extra=extra)
+    """The ``failed`` record of a task that raised or whose worker died (``task.failed``):
+    shaped as the task's own result would be, so every consumer reads it like any other."""
+    return task.failed(error)
 
 
 def env_kwargs_error(kwargs: dict[str, Any], exc: BaseException) -> BaseException:

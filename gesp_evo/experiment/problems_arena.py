@@ -61,7 +61,7 @@ class ArenaProblem(Problem):
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
-        from gesp_evo.experiment.problems_modular2d import ControlledBody
+        from gesp_evo.experiment.problems import ControlledBody
 
         if isinstance(candidate, ControlledBody):  # a nested run's stored body + controller
             body = self.decode_body(candidate.genome)
@@ -118,7 +118,7 @@ class ArenaProblem(Problem):
                        keep_curve=keep_curve, trace=trace)
 
     def to_json(self, candidate: Any) -> Any:
-        from gesp_evo.experiment.problems_modular2d import ControlledBody
+        from gesp_evo.experiment.problems import ControlledBody
 
         if isinstance(candidate, ControlledBody):
             return {"genome": candidate.genome.to_dict(), "controller": list(candidate.controller)}
@@ -127,7 +127,7 @@ class ArenaProblem(Problem):
     def from_json(self, data: Any) -> Any:
         if "genome" in data and data.get("controller") is not None:
             from gesp_evo.encodings import genome_from_dict
-            from gesp_evo.experiment.problems_modular2d import ControlledBody
+            from gesp_evo.experiment.problems import ControlledBody
 
             return ControlledBody(genome_from_dict(data["genome"]),
                                   tuple(float(v) for v in data["controller"]))

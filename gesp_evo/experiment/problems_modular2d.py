@@ -15,7 +15,7 @@ from gesp_evo.encodings import GENOMES, genome_from_dict
 from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation, rollout
 from gesp_evo.experiment.faults import inject
-from gesp_evo.experiment.problems import Problem, env_kwargs_error
+from gesp_evo.experiment.problems import ControlledBody, Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
 
 
@@ -96,19 +96,3 @@ class Modular2DProblem(Problem):
             return ControlledBody(genome, tuple(float(v) for v in data["controller"]))
         return genome
 
-
-class ControlledBody:
-    """A body genome with a learned controller (a nested run's result): ``decode`` gives the
-    body driven by that controller, so replay and re-evaluation treat it like any genome."""
-
-    def __init__(self, genome: Any, controller: tuple[float, ...]) -> None:
-        self.genome = genome
-        self.controller = controller
-
-    def decode(self) -> Any:
-        import numpy as np
-
-        from gesp_evo.controllers.modular2d import apply_controller, body_without_controller
-
-        return apply_controller(body_without_controller(self.genome.decode()),
-                                np.asarray(self.controller, dtype=float))

@@ -147,7 +147,7 @@ def _decoded(data: dict) -> object:
     """The body a stored candidate drives: a genome, or a nested run's body with its learned
     controller."""
     from gesp_evo.encodings import genome_from_dict
-    from gesp_evo.experiment.problems_modular2d import ControlledBody
+    from gesp_evo.experiment.problems import ControlledBody
 
     genome = genome_from_dict(data["genome"])
     if data.get("controller") is not None:
