@@ -248,24 +248,8 @@ class Store:
                 if gid is not None:
                     gids[row["idx"]] = gid
             for row in rows:
-                body = row.get("body")
-                if body is None:
-                    continue
-                ev = row["evaluation"]
-                bid = ids[row["idx"]]
-                self.conn.execute(
-                    "INSERT INTO bodies (evaluation_id, generation, idx, inner_evaluations, genome,"
-                    " controller, learning_curve) VALUES (?, ?, ?, ?, ?, ?, ?)",
-                    (bid, generation, row["idx"], int(ev.extra.get("inner_evaluations", 0)),
-                     json.dumps(body["genome"]), json.dumps(ev.extra.get("controller")),
-                     None if ev.curve is None else np.asarray(ev.curve, dtype=np.float64).tobytes()),
-                )
-                self.conn.executemany(
-                    "INSERT INTO inner_evaluations (body_id, inner_generation, idx, fitness, steps,"
-                    " outcome, stopped_by, eligible) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                    [(bid, r["generation"], r["idx"], r["fitness"], r["steps"], r["outcome"],
-                      r["stopped_by"], int(r["eligible"])) for r in ev.extra.get("inner", [])],
-                )
+                if row.get("body") is not None:
+                    self._write_body(generation, ids[row["idx"]], row)
             self.conn.execute("DELETE FROM staged_bodies WHERE generation <= ?", (generation,))
             for b in best:
                 self.conn.execute(
@@ -294,6 +278,23 @@ class Store:
                     "INSERT OR REPLACE INTO checkpoints (generation, state) VALUES (?, ?)",
                     (generation, json.dumps(checkpoint)),
                 )
+
+    def _write_body(self, generation: int, bid: int, row: dict[str, Any]) -> None:
+        """A nested run's body row and its inner evaluations (inside ``write_generation``)."""
+        ev = row["evaluation"]
+        self.conn.execute(
+            "INSERT INTO bodies (evaluation_id, generation, idx, inner_evaluations, genome,"
+            " controller, learning_curve) VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (bid, generation, row["idx"], int(ev.extra.get("inner_evaluations", 0)),
+             json.dumps(row["body"]["genome"]), json.dumps(ev.extra.get("controller")),
+             None if ev.curve is None else np.asarray(ev.curve, dtype=np.float64).tobytes()),
+        )
+        self.conn.executemany(
+            "INSERT INTO inner_evaluations (body_id, inner_generation, idx, fitness, steps,"
+            " outcome, stopped_by, eligible) VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+            [(bid, r["generation"], r["idx"], r["fitness"], r["steps"], r["outcome"],
+              r["stopped_by"], int(r["eligible"])) for r in ev.extra.get("inner", [])],
+        )
 
     # -- reading -----------------------------------------------------------------------------
     def evaluations(self) -> dict[str, np.ndarray]:
