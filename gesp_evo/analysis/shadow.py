@@ -36,6 +36,7 @@ import numpy as np
 from gesp_evo.errors import ConfigError, MissingExtraError, StoreError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.stopping import FAILED, STOPPED, Stopper
+from gesp_evo.stopping.base import as_outcome
 
 log = logging.getLogger(__name__)
 
@@ -177,7 +178,7 @@ def replay(run: ShadowRun, stopper: Stopper, sync: int | None = -1) -> list[Deci
 
 def _one(run: ShadowRun, i: int, frozen: Stopper) -> tuple[Decision, Evaluation]:
     curve = run.curves[i]
-    outcome = str(run.outcome[i])
+    outcome = as_outcome(str(run.outcome[i]))
     n = int(run.steps[i])
     frozen.begin()
     report = frozen.report

@@ -15,7 +15,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from gesp_evo.stopping import COMPLETED, STOPPED, TERMINATED, Stopper
+from gesp_evo.stopping import COMPLETED, STOPPED, TERMINATED, Outcome, Stopper
 
 Objective = Callable[[dict[str, Any], float], float]
 
@@ -26,7 +26,7 @@ class EpisodeRecord:
 
     fitness: float
     steps: int
-    outcome: str
+    outcome: Outcome
     eligible: bool
     curve: np.ndarray
     stopped_by: str | None = None
@@ -83,7 +83,7 @@ class StopperWrapper(gym.Wrapper):
             self._close(STOPPED, eligible=fired.eligible_when_stopped, stopped_by=fired.name)
         return obs, reward, terminated, truncated, info
 
-    def _close(self, outcome: str, eligible: bool = True, stopped_by: str | None = None) -> None:
+    def _close(self, outcome: Outcome, eligible: bool = True, stopped_by: str | None = None) -> None:
         self._open = False
         if not self._curve:
             return

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Iterator, Mapping
-from typing import Any, Final, Literal, Protocol, runtime_checkable
+from typing import Any, Final, Literal, Protocol, get_args, runtime_checkable
 
 from gesp_evo.errors import StopperError
 
@@ -32,6 +32,15 @@ COMPLETED: Final = "completed"  # reached t_max
 TERMINATED: Final = "terminated"  # the task (environment) ended it
 STOPPED: Final = "stopped"  # a stopper ended it
 FAILED: Final = "failed"  # the simulation broke (NaN, exception)
+OUTCOMES: tuple[Outcome, ...] = get_args(Outcome)
+
+
+def as_outcome(value: str) -> Outcome:
+    """``value`` (e.g. read back from a store) checked to be one of the ``OUTCOMES``."""
+    for outcome in OUTCOMES:
+        if value == outcome:
+            return outcome
+    raise ValueError(f"outcome must be one of {OUTCOMES}, got {value!r}")
 
 
 @runtime_checkable
