@@ -61,7 +61,7 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
             break
     title = (f"{run.name}: best controller, f = {info['objective']:.3f} "
              f"({len(points) - 1} steps, no stopping)")
-    return render_arena_png(task.get("arena", "obstacles"), path, np.asarray(points),
+    return render_arena_png(task["arena"], path, np.asarray(points),
                             visited=np.asarray(info["descriptor"]), title=title, dpi=90)
 
 

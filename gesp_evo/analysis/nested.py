@@ -132,7 +132,7 @@ def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | 
         if task.get("type") == "arena":  # a wheeled body: a picture with its coverage grid
             from gesp_evo.experiment.replay import show_body
 
-            return show_body(task.get("arena", "obstacles"), top.path, path.with_suffix(".png"))
+            return show_body(task["arena"], top.path, path.with_suffix(".png"))
         return replay(top.path, path, frames=frames)[0]
     except Exception as exc:  # a report without a GIF beats no report
         log.warning("no GIF for %s: %s", top.path, exc)

@@ -474,7 +474,7 @@ def _tags(union: Any) -> set[str]:
 _UNION_TAGS = _tags(StopperConfig) | _tags(TaskConfig) | _tags(LearnerConfig)
 
 
-def _format_error(exc: ValidationError, source: str) -> str:
+def format_error(exc: ValidationError, source: str) -> str:
     """One line: ``file: field.path: what is wrong``. Union tags are dropped from the path."""
     errors = exc.errors()
     err = errors[0]
@@ -522,7 +522,7 @@ def validate_experiment(data: dict[str, Any], source: str) -> ExperimentConfig:
     try:
         return ExperimentConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_error(exc, source)) from None
+        raise ConfigError(format_error(exc, source)) from None
 
 
 #: Task fields that may name a file (a terrain or arena YAML) rather than a shipped name.
@@ -571,7 +571,7 @@ def load_suite(path: str | Path) -> tuple[SuiteConfig, Path]:
     try:
         suite = SuiteConfig.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_error(exc, str(path))) from None
+        raise ConfigError(format_error(exc, str(path))) from None
     base = (Path(path).parent / suite.base).resolve()
     if not base.is_file():
         raise ConfigError(f"{path}: base: experiment file not found: {base}")

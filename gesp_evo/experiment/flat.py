@@ -34,7 +34,7 @@ class FlatLevel:
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
         self.cfg = cfg
-        self.task = cfg.task.model_dump(by_alias=True)
+        self.task = cfg.task
         self.problem = get_problem(self.task, cfg.direction)
         self.learner = build_learner(cfg.learner, self.problem.n_params,
                                      seeds.learner_rng(cfg.seed), cfg.direction,

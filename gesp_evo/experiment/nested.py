@@ -72,7 +72,7 @@ class BodyTask:
     normalised controller to start from (inheritance) or None.
     """
 
-    task: Any
+    task: C.GymTask | C.Modular2DTask | C.ArenaTask
     direction: str
     genome: Any
     nested: C.NestedConfig
@@ -259,7 +259,7 @@ class NestedLevel:
         assert cfg.nested is not None
         self.cfg, self.nested = cfg, cfg.nested
         self.sign = 1.0 if cfg.direction == "maximize" else -1.0
-        self.task = cfg.task.model_dump(by_alias=True)
+        self.task = cfg.task
         self.problem = get_problem(self.task, cfg.direction)
         self.learner = build_learner(cfg.learner, None, seeds.learner_rng(cfg.seed),
                                      cfg.direction, self.problem.genome_factory)

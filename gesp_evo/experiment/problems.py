@@ -1,6 +1,6 @@
 """Problems: what a candidate is for a task, and how one is evaluated.
 
-A problem is built from the task's plain config (so a worker process can rebuild it from data),
+A problem is built from the task's validated config (so a worker process can rebuild it from data),
 keeps its simulator alive between evaluations, and turns one candidate into one ``Evaluation``
 through ``rollout``. Problems are cached per process: an executor sends only the task config,
 the candidate and the stopper, never a live simulator.
@@ -9,16 +9,19 @@ the candidate and the stopper, never a live simulator.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from pydantic import BaseModel
 
 import gesp_evo.environments  # noqa: F401  (registers the gym ids a task may name)
 from gesp_evo.controllers.linear import MLPPolicy
 from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation, rollout
+from gesp_evo.experiment import config as C
 from gesp_evo.experiment.faults import inject
 from gesp_evo.stopping import Stopper, StopperError
 
@@ -36,7 +39,8 @@ class Problem:
     #: ``rng -> genome`` for genome-based learners (None for vector candidates)
     genome_factory: Any = None
 
-    def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
+    def __init__(self, task: C.GymTask | C.Modular2DTask | C.ArenaTask,
+                 direction: str = "maximize") -> None:
         self.task = task
         self.direction = direction
 
@@ -49,18 +53,18 @@ class Problem:
     # -- nested runs: a body apart from its controller (tasks with bodies override these) --------
     def decode_body(self, genome: Any) -> Any:
         """The body a genome encodes, without its controller."""
-        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.type!r} has no body to evolve in a nested run")
 
     def controller_space(self, body: Any) -> Any:
         """The controller vector ``body`` needs (``.size``, and ``.joint_paths`` to inherit)."""
-        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.type!r} has no body to evolve in a nested run")
 
     def evaluate_controller(
         self, body: Any, space: Any, x: Any, stopper: Stopper | None, seed: int, *,
         keep_curve: bool = True, trace: bool = False,
     ) -> Evaluation:
         """One inner evaluation: ``body`` driven by the (normalised) controller ``x``."""
-        raise ConfigError(f"task.type={self.task.get('type')!r} has no body to evolve in a nested run")
+        raise ConfigError(f"task.type={self.task.type!r} has no body to evolve in a nested run")
 
     def inherit_controller(self, parent_space: Any, parent_x: np.ndarray, child_space: Any
                            ) -> np.ndarray:
@@ -73,7 +77,7 @@ class Problem:
     def body_type(self, body: Any) -> Any:
         """The key of the controller archive (``nested.init: archive``): bodies of one type
         have controllers of one shape."""
-        raise ConfigError(f"task.type={self.task.get('type')!r} has no body types for a "
+        raise ConfigError(f"task.type={self.task.type!r} has no body types for a "
                         f"controller archive")
 
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
@@ -113,14 +117,14 @@ class ControlledBody:
 class GymProblem(Problem):
     """A gymnasium task solved by a linear or MLP policy whose weights are the candidate."""
 
-    def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
+    def __init__(self, task: C.GymTask, direction: str = "maximize") -> None:
         super().__init__(task, direction)
-        self.t_max = int(task["t_max"])
+        self.t_max = task.t_max
         self.reeval_t_max = self.t_max
-        kwargs = dict(task.get("env_kwargs") or {})
+        kwargs = dict(task.env_kwargs)
         try:
             self.env = gym.make(
-                task["env_id"], max_episode_steps=self.t_max, disable_env_checker=True, **kwargs,
+                task.env_id, max_episode_steps=self.t_max, disable_env_checker=True, **kwargs,
             )
         except gym.error.DependencyNotInstalled as exc:
             raise MissingExtraError(f"task.env_id: {exc}") from None
@@ -136,20 +140,20 @@ class GymProblem(Problem):
                 self.env.step(null_action(self.env.action_space))
             except Exception as exc:
                 raise env_kwargs_error(kwargs, exc) from None
-        policy = task.get("policy") or {"type": "linear"}
+        policy = task.policy
         self.policy: Any
-        if policy.get("type") == "neat":  # candidates are NEAT genomes (gesp_evo.evolvers.neat)
+        if policy.type == "neat":  # candidates are NEAT genomes (gesp_evo.evolvers.neat)
             from gesp_evo.controllers.neat import NEATPolicy
 
             self.policy = NEATPolicy(self.env.observation_space, self.env.action_space)
             self.genome_factory = self.policy.genome_factory
         else:
-            hidden = tuple(policy.get("hidden", [16])) if policy.get("type") == "mlp" else ()
+            hidden = tuple(policy.hidden) if policy.type == "mlp" else ()
             self.policy = MLPPolicy(self.env.observation_space, self.env.action_space, hidden)
         self.n_params = self.policy.n_params
         #: False: every evaluation (and re-evaluation) starts from the one state
         #: ``FIXED_START_SEED`` gives; True: each from the state its own seed gives
-        self.random_starts = bool(task.get("random_starts", True))
+        self.random_starts = task.random_starts
 
     def evaluate(
         self, candidate: Any, stopper: Stopper | None, seed: int, *, t_max: int | None = None,
@@ -165,9 +169,9 @@ class GymProblem(Problem):
 
 @dataclass
 class EvalTask:
-    """One evaluation to run anywhere: plain data only."""
+    """One evaluation to run anywhere: plain data only (``task`` is the validated task config)."""
 
-    task: dict[str, Any]
+    task: C.GymTask | C.Modular2DTask | C.ArenaTask
     direction: str
     candidate: Any
     stopper: Stopper | None
@@ -217,16 +221,41 @@ def env_kwargs_error(kwargs: dict[str, Any], exc: BaseException) -> BaseExceptio
 _CACHE: dict[str, Problem] = {}
 
 
-def get_problem(task: dict[str, Any], direction: str = "maximize") -> Problem:
-    """The process-wide problem instance for this task config (built on first use)."""
+def get_problem(task: C.GymTask | C.Modular2DTask | C.ArenaTask | Mapping[str, Any],
+                direction: str = "maximize") -> Problem:
+    """The process-wide problem instance for this task config (built on first use).
+
+    Args:
+        task: the validated ``task`` section of an experiment config, or that section as a
+            mapping (e.g. read back from a store), validated here.
+        direction: ``"maximize"`` or ``"minimize"``.
+
+    Returns:
+        The cached problem for this task and direction (its simulator kept alive between
+        evaluations).
+
+    Raises:
+        ConfigError: the mapping is not a valid task, or its ``task.type`` is unknown.
+        MissingExtraError: the task needs an extra that is not installed.
+    """
     from gesp_evo.experiment.registry import problem_class
 
-    key = json.dumps([task, direction], sort_keys=True)
+    model = task if isinstance(task, BaseModel) else _validate_task(task)
+    key = json.dumps([model.model_dump(mode="json", by_alias=True), direction], sort_keys=True)
     problem = _CACHE.get(key)
     if problem is None:
-        problem = problem_class(task["type"])(task, direction)
+        problem = problem_class(model.type)(model, direction)
         _CACHE[key] = problem
     return problem
+
+
+def _validate_task(data: Mapping[str, Any]) -> C.GymTask | C.Modular2DTask | C.ArenaTask:
+    from pydantic import TypeAdapter, ValidationError
+
+    try:
+        return TypeAdapter(C.TaskConfig).validate_python(dict(data))
+    except ValidationError as exc:
+        raise ConfigError(C.format_error(exc, "task")) from None
 
 
 def clear_problems() -> None:

@@ -19,6 +19,7 @@ import numpy as np
 
 from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation, rollout
+from gesp_evo.experiment import config as C
 from gesp_evo.experiment.faults import inject
 from gesp_evo.experiment.problems import Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
@@ -28,19 +29,19 @@ class ArenaProblem(Problem):
     """Learn a controller for one arena (a shipped name or any arena YAML path), or, with a
     body encoding, bodies and their controllers (nested runs)."""
 
-    def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
+    def __init__(self, task: C.ArenaTask, direction: str = "maximize") -> None:
         super().__init__(task, direction)
         from gesp_evo.controllers.elman import Elman, elman_n_params
         from gesp_evo.environments.arena.env import ExploreArenaEnv
 
-        self.genome_factory = _genome_factory(task.get("genome"))
-        kwargs = dict(task.get("env_kwargs") or {})
-        steps = int(task["t_max"])
+        self.genome_factory = _genome_factory(task.genome)
+        kwargs = dict(task.env_kwargs)
+        steps = task.t_max
         try:
-            env = ExploreArenaEnv(task.get("arena", "obstacles"), **kwargs)
+            env = ExploreArenaEnv(task.arena, **kwargs)
             if env.max_steps != steps:  # the task's step count wins over the file's seconds
                 env.close()
-                env = ExploreArenaEnv(task.get("arena", "obstacles"), t_max=steps * env.dt,
+                env = ExploreArenaEnv(task.arena, t_max=steps * env.dt,
                                       **kwargs)
         except (TypeError, ValueError) as exc:
             raise env_kwargs_error(kwargs, exc) from None
@@ -48,12 +49,12 @@ class ArenaProblem(Problem):
         self.robot = env.robot_spec
         self.t_max = steps
         self.reeval_t_max = steps
-        self.recurrent = task.get("controller", "elman") == "elman"
+        self.recurrent = task.controller == "elman"
         obs_shape, act_shape = env.observation_space.shape, env.action_space.shape
         assert obs_shape is not None and act_shape is not None  # Box spaces
         n_in = int(obs_shape[0])
         n_out = int(act_shape[0])
-        self._shape = {"n_in": n_in, "n_out": n_out, "recurrent": self.recurrent}
+        self._shape: dict[str, Any] = {"n_in": n_in, "n_out": n_out, "recurrent": self.recurrent}
         self._elman = Elman
         self.n_params = elman_n_params(n_in, 8, n_out, self.recurrent)
 
@@ -134,22 +135,22 @@ class ArenaProblem(Problem):
         return super().from_json(data)
 
 
-def _genome_factory(genome: dict[str, Any] | None) -> Any:
+def _genome_factory(genome: C.GenomeConfig | None) -> Any:
     """``rng -> body genome`` for ``task.genome`` (None without one: a flat controller run).
 
     Raises:
         ConfigError: an encoding that does not make arena bodies, or bad ``params``.
     """
-    if not genome:
+    if genome is None:
         return None
     from gesp_evo.encodings import GENOMES
     from gesp_evo.encodings.base import EncodingError
 
-    cls: Any = GENOMES.get(genome.get("type", ""))
+    cls: Any = GENOMES.get(genome.type)
     if cls is None or getattr(cls, "task", None) != "arena":
-        raise ConfigError(f"task.genome.type: {genome.get('type')!r} does not encode arena bodies "
+        raise ConfigError(f"task.genome.type: {genome.type!r} does not encode arena bodies "
                         f"(arena encodings: {', '.join(arena_encodings())})")
-    params = dict(genome.get("params") or {})
+    params = dict(genome.params)
     check = getattr(cls, "check_params", None)
     try:
         if check is not None:

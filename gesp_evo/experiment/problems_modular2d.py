@@ -14,6 +14,7 @@ from typing import Any
 from gesp_evo.encodings import GENOMES, genome_from_dict
 from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation, rollout
+from gesp_evo.experiment import config as C
 from gesp_evo.experiment.faults import inject
 from gesp_evo.experiment.problems import ControlledBody, Problem, env_kwargs_error
 from gesp_evo.stopping import Stopper
@@ -22,24 +23,22 @@ from gesp_evo.stopping import Stopper
 class Modular2DProblem(Problem):
     """Evolve bodies of one encoding on one terrain."""
 
-    def __init__(self, task: dict[str, Any], direction: str = "maximize") -> None:
+    def __init__(self, task: C.Modular2DTask, direction: str = "maximize") -> None:
         super().__init__(task, direction)
         from gesp_evo.environments.modular2d.env import Modular2DEnv
 
-        self.t_max = int(task["t_max"])
-        self.reeval_t_max = int(task["reeval_t_max"])
-        genome = task.get("genome") or {"type": "lsystem"}
-        cls: Any = GENOMES.get(genome["type"])
+        self.t_max = task.t_max
+        self.reeval_t_max = task.reeval_t_max
+        cls: Any = GENOMES.get(task.genome.type)
         if cls is None:
-            raise ConfigError(f"task.genome.type: unknown encoding {genome['type']!r}")
-        params = dict(genome.get("params") or {})
+            raise ConfigError(f"task.genome.type: unknown encoding {task.genome.type!r}")
+        params = dict(task.genome.params)
         try:
             self.genome_factory = functools.partial(cls.random, **params)
         except TypeError as exc:
             raise ConfigError(f"task.genome.params: {exc}") from None
-        kwargs = dict(task.get("env_kwargs") or {})
-        self._make = functools.partial(Modular2DEnv, None, task.get("terrain", "rough_seed4"),
-                                       **kwargs)
+        kwargs = dict(task.env_kwargs)
+        self._make = functools.partial(Modular2DEnv, None, task.terrain, **kwargs)
         try:
             self.train_env = self._make(mode="train", t_max=self.t_max)
         except (TypeError, ValueError) as exc:

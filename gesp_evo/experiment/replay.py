@@ -45,6 +45,13 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
     return BodySpec.from_dict(data), None
 
 
+def _default_terrain() -> str:
+    """The 2D task's terrain when neither the command nor the source names one (the schema's)."""
+    from gesp_evo.experiment.config import Modular2DTask
+
+    return str(Modular2DTask.model_fields["terrain"].default)
+
+
 def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
            frames: int = 1000, fps: int = 25, snapshot: str | None = None) -> list[Path]:
     """Write a GIF/MP4 (and optionally a PNG snapshot) of a body's no-stopping rollout."""
@@ -53,7 +60,7 @@ def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
     if frames < 1:
         raise ConfigError(f"--frames must be >= 1, got {frames}")
     body, run_terrain = _body_from(source)
-    terrain = terrain or run_terrain or "rough_seed4"
+    terrain = terrain or run_terrain or _default_terrain()
     try:
         written = [save_replay(body, terrain, out, frames=frames, fps=fps)]
         if snapshot:
