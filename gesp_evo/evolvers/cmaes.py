@@ -72,6 +72,10 @@ class CMAES:
         x0: initial mean (zeros when None).
         censoring: ``value_at_stop`` or ``rank_below_completed``.
         direction: ``maximize`` or ``minimize``.
+
+    Raises:
+        LearnerError: an unknown censoring policy (at construction), or ``tell`` without a
+            pending ``ask`` or given other than the batch it returned.
     """
 
     def __init__(

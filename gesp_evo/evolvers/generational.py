@@ -49,6 +49,10 @@ class GenerationalEA(Learner):
         direction: ``maximize`` (default) or ``minimize``.
         initial_population: genomes to start from instead of drawing them (e.g. the reference
             population of ``gesp_evo.encodings.reference``).
+
+    Raises:
+        LearnerError: invalid parameters (at construction), ``tell`` given other than the
+            batch ``ask`` returned, or a state for another learner (``load_state_dict``).
     """
 
     name = "generational"

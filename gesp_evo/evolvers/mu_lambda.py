@@ -41,6 +41,10 @@ class MuPlusLambda(Learner):
         lambda_: offspring per generation.
         generations: offspring generations before ``done`` (None = unbounded).
         censoring, direction, initial_population: as for ``GenerationalEA``.
+
+    Raises:
+        LearnerError: invalid parameters (at construction), ``tell`` given other than the
+            batch ``ask`` returned, or a state for another learner (``load_state_dict``).
     """
 
     name = "mu_plus_lambda"

@@ -30,10 +30,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
 
 from gesp_evo.encodings.neat import (
     MutationSettings,
@@ -95,6 +94,10 @@ class NEAT:
         reset_on_extinction: a fresh population when every species went extinct.
         mutation: ``MutationSettings``.
         censoring, direction: ranking of the evaluations (``evolvers.base``).
+
+    Raises:
+        LearnerError: invalid parameters (at construction), ``tell`` given other than the
+            batch ``ask`` returned, or a state for another learner (``load_state_dict``).
     """
 
     name = "neat"
@@ -332,65 +335,3 @@ class NEAT:
             sp = Species.from_json(d)
             self.species[sp.id] = sp
         self.mutation = MutationSettings(**state["mutation"])
-
-
-# -- config ----------------------------------------------------------------------------------
-Activation = Literal["sigmoid", "relu", "tanh", "identity", "sin", "gauss"]
-
-
-def _default_activation_options() -> list[Activation]:
-    return ["sigmoid"]
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class NEATMutationConfig(_Strict):
-    """``MutationSettings`` as a config block (same names, same defaults)."""
-
-    conn_add_prob: float = Field(default=0.988, ge=0.0, le=1.0)
-    conn_delete_prob: float = Field(default=0.146, ge=0.0, le=1.0)
-    node_add_prob: float = Field(default=0.25, ge=0.0, le=1.0)
-    node_delete_prob: float = Field(default=0.1, ge=0.0, le=1.0)
-    weight_init_stdev: float = Field(default=1.0, ge=0.0)
-    weight_mutate_rate: float = Field(default=0.46, ge=0.0, le=1.0)
-    weight_mutate_power: float = Field(default=0.825, ge=0.0)
-    weight_replace_rate: float = Field(default=0.0245, ge=0.0, le=1.0)
-    weight_limit: float = Field(default=30.0, gt=0.0)
-    bias_init_stdev: float = Field(default=1.0, ge=0.0)
-    bias_mutate_rate: float = Field(default=0.0509, ge=0.0, le=1.0)
-    bias_mutate_power: float = Field(default=2.093, ge=0.0)
-    bias_replace_rate: float = Field(default=0.1, ge=0.0, le=1.0)
-    bias_limit: float = Field(default=30.0, gt=0.0)
-    enabled_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
-    activation_default: Activation = "relu"
-    activation_options: list[Activation] = Field(default_factory=_default_activation_options)
-    activation_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
-
-
-class NEATConfig(_Strict):
-    """``learner: {type: neat, ...}``; needs a gym task with ``policy: {type: neat}``. Defaults
-    are Verma's neat-python config for Mario (population 150, unconnected start, ...)."""
-
-    type: Literal["neat"]
-    population: int = Field(default=150, gt=1)
-    initial_connection: Literal["unconnected", "full"] = "unconnected"
-    compatibility_threshold: float = Field(default=3.0, gt=0.0)
-    c_disjoint: float = Field(default=2.0, ge=0.0)
-    c_weight: float = Field(default=0.5, ge=0.0)
-    elitism: int = Field(default=2, ge=0)
-    survival_threshold: float = Field(default=0.1, gt=0.0, le=1.0)
-    min_species_size: int = Field(default=2, ge=1)
-    max_stagnation: int = Field(default=15, gt=0)
-    species_elitism: int = Field(default=2, ge=0)
-    reset_on_extinction: bool = True
-    mutation: NEATMutationConfig = Field(default_factory=NEATMutationConfig)
-    censoring: Literal["value_at_stop", "rank_below_completed"] = "value_at_stop"
-
-    def build(self, n_inputs: int, n_outputs: int, rng: np.random.Generator,
-              direction: str = "maximize") -> NEAT:
-        """The learner this config describes."""
-        kw = self.model_dump(exclude={"type", "mutation"})
-        return NEAT(n_inputs, n_outputs, rng, mutation=MutationSettings(**self.mutation.model_dump()),
-                    direction=direction, **kw)

@@ -127,6 +127,10 @@ class NIPES:
         elitist_restart: restart from the best eligible candidate instead of the original rule.
         censoring: ``value_at_stop`` or ``rank_below_completed`` (``evolvers.base``).
         direction: ``maximize`` or ``minimize``.
+
+    Raises:
+        LearnerError: invalid parameters (at construction), ``tell`` given other than the
+            batch ``ask`` returned, or a state for another learner (``load_state_dict``).
     """
 
     name = "nipes"

@@ -12,11 +12,11 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from gesp_evo.errors import ConfigError
-from gesp_evo.evolvers.neat import NEATConfig
 from gesp_evo.stopping import StopperError, resolve_grace
 from gesp_evo.stopping.base import Direction
 
@@ -258,6 +258,66 @@ class NIPESConfig(Strict):
     censoring: Censoring = "value_at_stop"
 
 
+# NEAT (``gesp_evo.evolvers.neat``): neat-python's names and Verma's Mario defaults
+Activation = Literal["sigmoid", "relu", "tanh", "identity", "sin", "gauss"]
+
+
+def _default_activation_options() -> list[Activation]:
+    return ["sigmoid"]
+
+
+class NEATMutationConfig(Strict):
+    """``MutationSettings`` as a config block (same names, same defaults)."""
+
+    conn_add_prob: float = Field(default=0.988, ge=0.0, le=1.0)
+    conn_delete_prob: float = Field(default=0.146, ge=0.0, le=1.0)
+    node_add_prob: float = Field(default=0.25, ge=0.0, le=1.0)
+    node_delete_prob: float = Field(default=0.1, ge=0.0, le=1.0)
+    weight_init_stdev: float = Field(default=1.0, ge=0.0)
+    weight_mutate_rate: float = Field(default=0.46, ge=0.0, le=1.0)
+    weight_mutate_power: float = Field(default=0.825, ge=0.0)
+    weight_replace_rate: float = Field(default=0.0245, ge=0.0, le=1.0)
+    weight_limit: float = Field(default=30.0, gt=0.0)
+    bias_init_stdev: float = Field(default=1.0, ge=0.0)
+    bias_mutate_rate: float = Field(default=0.0509, ge=0.0, le=1.0)
+    bias_mutate_power: float = Field(default=2.093, ge=0.0)
+    bias_replace_rate: float = Field(default=0.1, ge=0.0, le=1.0)
+    bias_limit: float = Field(default=30.0, gt=0.0)
+    enabled_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
+    activation_default: Activation = "relu"
+    activation_options: list[Activation] = Field(default_factory=_default_activation_options)
+    activation_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
+
+
+class NEATConfig(Strict):
+    """``learner: {type: neat, ...}``; needs a gym task with ``policy: {type: neat}``. Defaults
+    are Verma's neat-python config for Mario (population 150, unconnected start, ...)."""
+
+    type: Literal["neat"]
+    population: int = Field(default=150, gt=1)
+    initial_connection: Literal["unconnected", "full"] = "unconnected"
+    compatibility_threshold: float = Field(default=3.0, gt=0.0)
+    c_disjoint: float = Field(default=2.0, ge=0.0)
+    c_weight: float = Field(default=0.5, ge=0.0)
+    elitism: int = Field(default=2, ge=0)
+    survival_threshold: float = Field(default=0.1, gt=0.0, le=1.0)
+    min_species_size: int = Field(default=2, ge=1)
+    max_stagnation: int = Field(default=15, gt=0)
+    species_elitism: int = Field(default=2, ge=0)
+    reset_on_extinction: bool = True
+    mutation: NEATMutationConfig = Field(default_factory=NEATMutationConfig)
+    censoring: Censoring = "value_at_stop"
+
+    def build(self, n_inputs: int, n_outputs: int, rng: np.random.Generator,
+              direction: str = "maximize") -> Any:
+        """The learner this config describes (``gesp_evo.evolvers.neat.NEAT``)."""
+        from gesp_evo.evolvers.neat import NEAT, MutationSettings
+
+        kw = self.model_dump(exclude={"type", "mutation"})
+        return NEAT(n_inputs, n_outputs, rng, mutation=MutationSettings(**self.mutation.model_dump()),
+                    direction=direction, **kw)
+
+
 LearnerConfig = Annotated[
     CMAESConfig | GenerationalConfig | MuLambdaConfig | NIPESConfig | NEATConfig,
     Field(discriminator="type"),
@@ -401,7 +461,7 @@ class ExperimentConfig(Strict):
     def _nested_fits(self) -> ExperimentConfig:
         if self.nested is None:
             if (self.task.type == "arena" and self.task.genome is not None
-                    and self.learner.type in ("mu_lambda", "generational")):
+                    and self.learner.type in _genome_learners()):
                 raise ValueError("learner: a flat arena run learns controller vectors (cmaes, "
                                  "nipes); evolving its bodies needs a nested: section")
             return self
@@ -417,9 +477,9 @@ class ExperimentConfig(Strict):
         if self.nested.init == "archive" and self.task.type != "arena":
             raise ValueError("nested.init: archive keys controllers by body type, which only "
                              "arena bodies have (use inherit)")
-        if self.learner.type not in ("mu_lambda", "generational"):
-            raise ValueError(f"learner: a nested run evolves body genomes with mu_lambda or "
-                             f"generational, not {self.learner.type}")
+        if self.learner.type not in _genome_learners():
+            raise ValueError(f"learner: a nested run evolves body genomes with "
+                             f"{' or '.join(_genome_learners())}, not {self.learner.type}")
         return self
 
     @model_validator(mode="after")
@@ -431,6 +491,14 @@ class ExperimentConfig(Strict):
                 except StopperError as exc:
                     raise ValueError(f"stopper: {exc}") from None
         return self
+
+
+def _genome_learners() -> tuple[str, ...]:
+    """The learners that search genomes, as the registry has them (imported late: the registry
+    builds from these models)."""
+    from gesp_evo.experiment.registry import genome_learner_types
+
+    return genome_learner_types()
 
 
 class SuiteConfig(Strict):

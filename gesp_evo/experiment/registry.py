@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
+from pydantic import BaseModel
 
 from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.experiment import config as C
@@ -61,7 +62,20 @@ def as_direction(direction: str) -> Direction:
 
 
 def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:
-    """A stopper from its config (``AnyOf`` for ``type: any_of``)."""
+    """A stopper from its config (``AnyOf`` for ``type: any_of``).
+
+    Args:
+        cfg: a validated stopper config (``gesp_evo.experiment.config.StopperConfig``).
+        t_max: the longest evaluation the stopper will watch (GESP's reference length).
+        direction: ``"maximize"`` or ``"minimize"``.
+
+    Returns:
+        A fresh ``gesp_evo.stopping.Stopper`` (an ``AnyOf`` of the leaves for ``any_of``).
+
+    Raises:
+        ConfigError: an unknown direction, or parameters the stopper rejects (e.g. a grace
+            period longer than ``t_max``), named as ``stopper: ...``.
+    """
     direction = as_direction(direction)
     try:
         if isinstance(cfg, C.AnyOfConfig):
@@ -181,23 +195,56 @@ def _neat(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: s
 
 
 #: learner config model -> builder ``(cfg, n_params, rng, direction, genome_factory, x0)``
-LEARNERS: dict[type, Callable[..., Any]] = {
-    C.CMAESConfig: _cmaes,
-    C.NIPESConfig: _nipes,
-    C.GenerationalConfig: _generational,
-    C.MuLambdaConfig: _mu_lambda,
-    C.NEATConfig: _neat,
-}
+LEARNERS: dict[type, Callable[..., Any]] = {}
+#: learners whose candidates are genomes of any registered encoding (the ones that can evolve
+#: bodies in a nested run, or co-evolve 2D bodies and oscillators in a flat one)
+GENOME_LEARNERS: tuple[type, ...] = ()
 
-#: learners whose candidates are genomes (the ones that can evolve bodies in a nested run)
-GENOME_LEARNERS: tuple[type, ...] = (C.GenerationalConfig, C.MuLambdaConfig)
+
+def register_learner(model: type, builder: Callable[..., Any], *, genomes: bool = False) -> None:
+    """Make ``learner: {type: ...}`` of ``model`` build with ``builder``; ``genomes`` says its
+    candidates are genomes of any registered encoding (it can evolve bodies)."""
+    global GENOME_LEARNERS
+    LEARNERS[model] = builder
+    if genomes:
+        GENOME_LEARNERS = (*GENOME_LEARNERS, model)
+
+
+def genome_learner_types() -> tuple[str, ...]:
+    """The ``learner.type`` names of the ``GENOME_LEARNERS`` (for the config's checks)."""
+    return tuple(get_args(m.model_fields["type"].annotation)[0]
+                 for m in GENOME_LEARNERS if issubclass(m, BaseModel))
+
+
+register_learner(C.CMAESConfig, _cmaes)
+register_learner(C.NIPESConfig, _nipes)
+register_learner(C.MuLambdaConfig, _mu_lambda, genomes=True)
+register_learner(C.GenerationalConfig, _generational, genomes=True)
+register_learner(C.NEATConfig, _neat)
 
 
 def build_learner(cfg: Any, n_params: int | None, rng: np.random.Generator, direction: str,
                   genome_factory: Any = None, *, x0: np.ndarray | None = None) -> Any:
-    """A learner from its config: vector learners get ``n_params`` (and an optional start
-    ``x0``), genome learners a ``genome_factory`` (and ``x0`` as a seeded first population when
-    they search vectors)."""
+    """A learner from its config.
+
+    Args:
+        cfg: a validated learner config (``gesp_evo.experiment.config.LearnerConfig``).
+        n_params: the length of a candidate vector (vector learners: CMA-ES, NIPES), or None
+            for a task whose candidates are genomes.
+        rng: the learner's generator (``gesp_evo.experiment.seeds``); its only randomness.
+        direction: ``"maximize"`` or ``"minimize"``.
+        genome_factory: ``rng -> genome`` for the genome learners ((mu+lambda), generational,
+            NEAT), from the problem.
+        x0: a start vector: a vector learner's mean, or a genome learner's seeded first
+            population (the start and its mutants) when it searches vectors (inheritance).
+
+    Returns:
+        A learner meeting ``gesp_evo.evolvers.base.AskTellLearner``.
+
+    Raises:
+        ConfigError: an unknown learner, or one the task cannot feed (a vector learner without
+            ``n_params``, a genome learner without a ``genome_factory``, a wrong-sized ``x0``).
+    """
     try:
         builder = LEARNERS[type(cfg)]
     except KeyError:

@@ -147,6 +147,18 @@ class Store:
     # -- lifecycle ---------------------------------------------------------------------------
     @classmethod
     def create(cls, out_dir: str | Path, meta: dict[str, Any]) -> Store:
+        """A new store ``out_dir/run.db`` (the directory is made if missing).
+
+        Args:
+            out_dir: the run's directory.
+            meta: the run's metadata (resolved config, labels, seed, ...), JSON-safe.
+
+        Returns:
+            The open store, its status ``running``.
+
+        Raises:
+            StoreError: a store already exists there.
+        """
         out = Path(out_dir)
         path = out / DB_NAME
         if path.exists():
@@ -165,6 +177,18 @@ class Store:
 
     @classmethod
     def open(cls, path: str | Path) -> Store:
+        """An existing store, by its file or its run directory (older schemas are upgraded).
+
+        Args:
+            path: ``run.db`` or the directory holding it.
+
+        Returns:
+            The open store.
+
+        Raises:
+            StoreError: no store there, not a gesp-evo store, or a newer schema than this
+                version reads.
+        """
         p = Path(path)
         if p.is_dir():
             p = p / DB_NAME
@@ -191,10 +215,16 @@ class Store:
         return cls(p, conn)
 
     def close(self) -> None:
+        """Close the database connection."""
         self.conn.close()
 
     # -- meta --------------------------------------------------------------------------------
     def set_meta(self, **items: Any) -> None:
+        """Set (or replace) metadata entries.
+
+        Args:
+            **items: keys and JSON-safe values.
+        """
         with self.conn:
             self.conn.executemany(
                 "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
@@ -202,11 +232,27 @@ class Store:
             )
 
     def meta(self) -> dict[str, Any]:
+        """Every metadata entry.
+
+        Returns:
+            Key to decoded value (the config as ``"config"``, ``"status"``, ...).
+
+        Raises:
+            StoreError: an entry is not valid JSON.
+        """
         return {k: _loads(self.path, v, f"meta {k!r}")
                 for k, v in self.conn.execute("SELECT key, value FROM meta")}
 
     # -- writing one generation --------------------------------------------------------------
     def add_genome(self, data: Any) -> int:
+        """Keep a genome's JSON.
+
+        Args:
+            data: the JSON-safe genome (``Problem.to_json``).
+
+        Returns:
+            Its row id (the evaluations' ``genome_id``).
+        """
         cur = self.conn.execute("INSERT INTO genomes (data) VALUES (?)", (json.dumps(data),))
         return int(cur.lastrowid or 0)  # always set after an INSERT
 
@@ -314,6 +360,11 @@ class Store:
         return out
 
     def curves(self) -> list[np.ndarray | None]:
+        """Every evaluation's curve in order (float32 as stored; None where none was kept).
+
+        Returns:
+            One array (or None) per evaluation row.
+        """
         return [unblob(b) for (b,) in self.conn.execute("SELECT curve FROM evaluations ORDER BY id")]
 
     def full_curves(self) -> list[np.ndarray | None]:
@@ -326,6 +377,14 @@ class Store:
                 for (b,) in rows]
 
     def best_genome(self) -> tuple[float, Any] | None:
+        """The run's best eligible genome so far.
+
+        Returns:
+            ``(fitness, genome JSON)`` of the latest best, or None before any.
+
+        Raises:
+            StoreError: the stored genome is not valid JSON.
+        """
         row = self.conn.execute(
             "SELECT b.fitness, g.data FROM best b JOIN genomes g ON g.id = b.genome_id"
             " ORDER BY b.rowid DESC LIMIT 1"
@@ -333,6 +392,14 @@ class Store:
         return None if row is None else (float(row[0]), _loads(self.path, row[1], "the best genome"))
 
     def reevaluations(self, kind: str | None = None) -> list[dict[str, Any]]:
+        """The no-stopping re-evaluations, in the order written.
+
+        Args:
+            kind: only ``"generation_best"`` or ``"final"`` ones (None: all).
+
+        Returns:
+            One dict per row: generation, kind, episode, fitness, steps, outcome.
+        """
         q = "SELECT generation, kind, episode, fitness, steps, outcome FROM reevaluations"
         args: tuple[Any, ...] = ()
         if kind is not None:
@@ -342,6 +409,11 @@ class Store:
         return [dict(zip(keys, r, strict=True)) for r in self.conn.execute(q + " ORDER BY rowid", args)]
 
     def references(self) -> list[tuple[int, float, np.ndarray]]:
+        """GESP's successive references.
+
+        Returns:
+            ``(evaluation id, final fitness, curve)`` per reference change, in order.
+        """
         return [
             (int(g), float(f), unblob(c))  # type: ignore[misc]
             for g, f, c in self.conn.execute(
@@ -350,6 +422,14 @@ class Store:
         ]
 
     def last_checkpoint(self) -> tuple[int, dict[str, Any]] | None:
+        """The newest checkpoint (what ``resume`` continues from).
+
+        Returns:
+            ``(generation, state)`` (state in ``RunState.checkpoint``'s shape), or None.
+
+        Raises:
+            StoreError: the checkpoint is not a JSON object.
+        """
         row = self.conn.execute(
             "SELECT generation, state FROM checkpoints ORDER BY generation DESC LIMIT 1"
         ).fetchone()
@@ -390,6 +470,14 @@ class Store:
                               " VALUES (?, ?, ?)", (generation, idx, data))
 
     def staged_bodies(self, generation: int) -> dict[int, str]:
+        """The bodies of ``generation`` finished before an interruption.
+
+        Args:
+            generation: the outer generation.
+
+        Returns:
+            Body index to its evaluation JSON (``nested.evaluation_to_json``).
+        """
         return dict(self.conn.execute(
             "SELECT idx, data FROM staged_bodies WHERE generation = ?", (generation,)))
 
@@ -429,6 +517,12 @@ class Store:
         return out
 
     def write_retrain(self, rows: Sequence[dict[str, Any]]) -> None:
+        """Keep the two-phase retraining's results (replacing any earlier ones).
+
+        Args:
+            rows: per retrained body: rank, evaluation_id, first_fitness, fitness, steps,
+                inner_evaluations, controller, learning_curve.
+        """
         with self.conn:
             self.conn.execute("DELETE FROM retrain")
             self.conn.executemany(
@@ -440,6 +534,12 @@ class Store:
             )
 
     def retrain(self) -> list[dict[str, Any]]:
+        """The two-phase retraining's results by rank (empty when none was run).
+
+        Returns:
+            One dict per body: rank, evaluation_id, first_fitness, fitness, steps,
+            inner_evaluations.
+        """
         keys = ("rank", "evaluation_id", "first_fitness", "fitness", "steps", "inner_evaluations")
         return [dict(zip(keys, r, strict=True)) for r in self.conn.execute(
             f"SELECT {', '.join(keys)} FROM retrain ORDER BY rank")]

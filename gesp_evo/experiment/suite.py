@@ -55,7 +55,22 @@ def _run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
 
 def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
               overrides: dict[str, Any] | None = None, progress: bool = True) -> list[str]:
-    """Run all cells of the suite at ``path`` into ``out_dir/<cell>/``; returns the cell dirs."""
+    """Run all cells of the suite at ``path`` into ``out_dir/<cell>/``.
+
+    Args:
+        path: the suite YAML (a base experiment and a grid of axes and seeds).
+        out_dir: where each cell's run directory is created.
+        jobs: cells run at once, each in its own process (1: one after the other, here).
+        overrides: ``--set``-style dotted keys applied to every cell.
+        progress: show progress (a bar per run with ``jobs=1``, a bar over the runs otherwise).
+
+    Returns:
+        The cells' run directories, in grid order.
+
+    Raises:
+        ConfigError: the suite, its base experiment or one of its cells is invalid (every cell
+            is validated before any runs), or ``jobs < 1``.
+    """
     suite, base = load_suite(path)
     if overrides:
         suite = suite.model_copy(update={"set": {**suite.set, **overrides}})
