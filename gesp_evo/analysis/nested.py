@@ -16,6 +16,7 @@ import numpy as np
 
 from gesp_evo.analysis.runs import RunData
 from gesp_evo.experiment.store import Store
+from gesp_evo.stopping import STOPPED
 
 log = logging.getLogger(__name__)
 
@@ -33,8 +34,8 @@ def _store_facts(r: RunData, budget: float) -> dict[str, Any]:
     return {
         "bodies": len(bodies),
         "inner": int(sum(b["inner_evaluations"] for b in bodies)),
-        "bodies_stopped": sum(b["outcome"] == "stopped" for b in bodies),
-        "inner_stopped": int((inner["outcome"][mine] == "stopped").sum()) if ids else 0,
+        "bodies_stopped": sum(b["outcome"] == STOPPED for b in bodies),
+        "inner_stopped": int((inner["outcome"][mine] == STOPPED).sum()) if ids else 0,
         "retrain": retrain,
     }
 
@@ -92,7 +93,7 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
             if c is None or not len(c):
                 continue
             c = np.where(np.isfinite(c), c, np.nan)
-            stopped = b["outcome"] == "stopped"
+            stopped = b["outcome"] == STOPPED
             ax.plot(np.arange(1, len(c) + 1), c, color="tab:red" if stopped else "0.45",
                     alpha=0.5 if stopped else 0.35, lw=0.9)
         ax.set_title(f"{label} (seed {run.seed}): {len(bodies)} bodies")
