@@ -15,7 +15,7 @@ import pytest
 from gesp_evo.environments.mario import ENEMY, MARIO, SOLID, tiles
 from gesp_evo.errors import MissingExtraError
 from gesp_evo.evaluation import rollout
-from gesp_evo.experiment.config import expand_suite, load_experiment, load_suite
+from gesp_evo.experiment.config import GymTask, expand_suite, load_experiment, load_suite
 from gesp_evo.experiment.problems import GymProblem
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
@@ -52,8 +52,8 @@ def test_tiles_read_the_tile_map_enemies_and_mario_from_ram():
 def test_without_the_extra_the_task_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "gymnasium_mariobros", None)  # import now fails
     with pytest.raises(MissingExtraError, match=r"pip install -e \"\.\[mario\]\""):
-        GymProblem({"type": "gym", "env_id": "gesp_evo/SuperMarioTiles-v0", "t_max": 10,
-                    "env_kwargs": {"level": "1-1"}, "policy": {"type": "neat"}})
+        GymProblem(GymTask(type="gym", env_id="gesp_evo/SuperMarioTiles-v0", t_max=10,
+                           env_kwargs={"level": "1-1"}, policy={"type": "neat"}))
 
 
 @pytest.fixture(scope="module")

@@ -397,13 +397,14 @@ def test_bad_env_kwargs_are_one_line_config_errors(world, kwargs, tmp_path, caps
 
 
 def test_random_starts_false_starts_every_evaluation_from_one_state():
+    from gesp_evo.experiment.config import GymTask
     from gesp_evo.experiment.problems import GymProblem
 
     task = {"type": "gym", "env_id": "Pendulum-v1", "t_max": 50, "policy": {"type": "linear"}}
     x = np.full(4, 0.3)
-    fixed = GymProblem({**task, "random_starts": False})
+    fixed = GymProblem(GymTask.model_validate({**task, "random_starts": False}))
     assert fixed.evaluate(x, None, 1).fitness == fixed.evaluate(x, None, 2).fitness
-    free = GymProblem({**task, "random_starts": True})
+    free = GymProblem(GymTask.model_validate({**task, "random_starts": True}))
     assert free.evaluate(x, None, 1).fitness != free.evaluate(x, None, 2).fitness
 
 

@@ -31,6 +31,7 @@ class FlatLevel:
     """One level of candidates, each evaluated once (the module docstring)."""
 
     stopped_label = "stopped"
+    bodies = False
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
         self.cfg = cfg

@@ -30,6 +30,8 @@ class Level(Protocol):
         speculator: evaluates a generation speculatively (flat, ``executor.speculative``).
         keep_curves: the store keeps every evaluation's curve.
         stopped_label: what the progress display calls the stopped candidates.
+        bodies: the candidates are bodies, each a long inner run (the display moves as each
+            finishes, reported through ``attach``'s ``on_body``).
     """
 
     problem: Problem
@@ -39,6 +41,7 @@ class Level(Protocol):
     speculator: Speculator | None
     keep_curves: bool
     stopped_label: str
+    bodies: bool
 
     def restore(self, state: dict[str, Any]) -> None:
         """Take the level's own fields back from a checkpoint (before ``attach``)."""

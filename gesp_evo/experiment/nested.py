@@ -252,6 +252,7 @@ class NestedLevel:
     keep_curves = True
     #: what the progress display calls a stopped candidate
     stopped_label = "bodies stopped"
+    bodies = True
     #: bodies run where they are sent: nothing to speculate
     speculator: Speculator | None = None
 

@@ -130,7 +130,7 @@ def run_experiment(
         executor.close()
         raise
     run = _Run(cfg, level, store, state, Progress(progress, cfg.budget, cfg.name,
-                                                  bodies=cfg.nested is not None))
+                                                  bodies=level.bodies))
     try:
         level.attach(store, executor, run.body_done)
         state.generation = drive(level.learner, level.stopper, level.make_task, level.evaluate,
