@@ -35,7 +35,7 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
     stopping; its path and visited cells drawn over the arena."""
     from gesp_evo.environments.arena.render import render_arena_png
     from gesp_evo.experiment.problems import get_problem
-    from gesp_evo.experiment.runner import REEVAL_SEED_BASE
+    from gesp_evo.experiment.seeds import REEVAL_SEED_BASE
 
     store = Store.open(run.path)
     try:
@@ -61,7 +61,7 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
             break
     title = (f"{run.name}: best controller, f = {info['objective']:.3f} "
              f"({len(points) - 1} steps, no stopping)")
-    return render_arena_png(task.get("arena", "obstacles"), path, np.asarray(points),
+    return render_arena_png(task["arena"], path, np.asarray(points),
                             visited=np.asarray(info["descriptor"]), title=title, dpi=90)
 
 

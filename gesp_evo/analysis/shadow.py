@@ -36,6 +36,7 @@ import numpy as np
 from gesp_evo.errors import ConfigError, MissingExtraError, StoreError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.stopping import FAILED, STOPPED, Stopper
+from gesp_evo.stopping.base import as_outcome
 
 log = logging.getLogger(__name__)
 
@@ -123,8 +124,7 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
         model: C.StopperConfig = TypeAdapter(C.StopperConfig).validate_python(stopper_cfg)
     except ValidationError as exc:
         raise ConfigError(f"stopper {stopper_cfg!r}: {exc.errors()[0]['msg']}") from None
-    leaves = model.stoppers if isinstance(model, C.AnyOfConfig) else [model]
-    if any(isinstance(s, C.NoMovementConfig) for s in leaves):
+    if any(isinstance(s, C.NoMovementConfig) for s in model.leaves()):
         raise ConfigError("no_movement reads each step's info (the robot's displacement), which a "
                           "store does not keep; it cannot be replayed from f[t] curves")
     return build_stopper(model, t_max, direction)
@@ -178,7 +178,7 @@ def replay(run: ShadowRun, stopper: Stopper, sync: int | None = -1) -> list[Deci
 
 def _one(run: ShadowRun, i: int, frozen: Stopper) -> tuple[Decision, Evaluation]:
     curve = run.curves[i]
-    outcome = str(run.outcome[i])
+    outcome = as_outcome(str(run.outcome[i]))
     n = int(run.steps[i])
     frozen.begin()
     report = frozen.report
