@@ -28,6 +28,7 @@ from gesp_evo.experiment.cluster import scratch_dir
 from gesp_evo.experiment.suite import run_suite
 from tests.test_behaviour_hashes import store_digest
 
+ray = pytest.importorskip("ray", reason="needs the ray extra (a dev dependency)")
 ray_cluster_utils = pytest.importorskip("ray.cluster_utils", reason="needs the ray extra")
 
 pytestmark = pytest.mark.slow
@@ -77,6 +78,8 @@ class _Cluster:
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
+    if ray.is_initialized():  # a local instance an earlier test of this worker left running
+        ray.shutdown()
     c = _Cluster(tmp_path_factory.mktemp("nodes"))
     yield c
     c.cluster.shutdown()

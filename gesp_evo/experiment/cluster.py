@@ -243,11 +243,19 @@ def _reachable(address: str) -> None:
 
 
 def connect(ray: Any, address: str) -> bool:
-    """Join the cluster at ``address``; True when this call connected (and must disconnect)."""
-    if ray.is_initialized():
-        return False
+    """Join the cluster at ``address``; True when this call connected (and must disconnect).
+
+    A process already connected to Ray (a library caller's own ``ray.init``) keeps that
+    connection, but only when it is the cluster asked for: the address is checked first either
+    way, and a connection to another instance is refused rather than silently used."""
     if address != "auto":
         _reachable(address)
+    if ray.is_initialized():
+        current = ray.get_runtime_context().gcs_address
+        if address not in ("auto", current):
+            raise ConfigError(f"--ray {address}: this process is already connected to the Ray "
+                              f"instance at {current}; disconnect it (ray.shutdown()) first")
+        return False
     try:
         ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING,
                  namespace="gesp-evo")
