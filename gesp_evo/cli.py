@@ -1,4 +1,4 @@
-"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena.
+"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena, schema.
 
 User mistakes (bad config, missing file, bad override) print one line and exit with status 2.
 """
@@ -149,9 +149,24 @@ def cmd_arena_show(args: argparse.Namespace) -> None:
     print(f"wrote {show_arena(args.file, args.out)}")
 
 
+def cmd_schema(args: argparse.Namespace) -> None:
+    import json
+
+    from gesp_evo.experiment.schema import json_schema
+
+    print(json.dumps(json_schema(args.kind), indent=2))
+
+
+def _version() -> str:
+    from gesp_evo import __version__
+
+    return f"gesp-evo {__version__}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gesp-evo", description=__doc__.splitlines()[0])
     p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run one experiment from a YAML config")
@@ -215,6 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="also draw a wheeled body: a genome JSON, a stored body (genome + "
                            "controller) or a nested arena run directory (its best body)")
     show.set_defaults(func=cmd_arena_show)
+
+    sc = sub.add_parser("schema", help="print the JSON schema of an experiment or suite file "
+                        "(for editors: the YAML language server)")
+    sc.add_argument("kind", nargs="?", choices=("experiment", "suite"), default="experiment")
+    sc.set_defaults(func=cmd_schema)
     return p
 
 

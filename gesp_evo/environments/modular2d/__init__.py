@@ -26,6 +26,7 @@ from gesp_evo.environments.modular2d.terrain import (
 
 _LAZY = {
     "Modular2DEnv": "env",
+    "COMPILED_LOOP": "env",
     "body_counts": "env",
     "default_body": "env",
     "PhysicsParams": "builder",

@@ -68,6 +68,7 @@ block solver, and the extra sweeps keep a dropped box from sliding sideways.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -116,6 +117,20 @@ try:  # the compiled servo loop (built by setup.py when a C compiler is there; o
     _COMPILED = _RAW
 except ImportError:  # pragma: no cover - installs without a compiler
     _COMPILED = False
+#: True when this install carries the compiled servo loop (``_servo.c``) and the world runs it;
+#: False when every episode runs the Python fallback (same results, about 4x slower).
+COMPILED_LOOP: bool = _COMPILED
+_FALLBACK_WARNED = False
+
+
+def _warn_fallback_once() -> None:
+    """Say once per process that the slow loop runs, and how to get the fast one."""
+    global _FALLBACK_WARNED
+    if not _FALLBACK_WARNED:
+        _FALLBACK_WARNED = True
+        logging.getLogger(__name__).warning(
+            "the 2D world runs its Python servo loop (same results, about 4x slower): install a "
+            "binary wheel of gesp-evo, or reinstall with a C compiler on PATH to build _servo.c")
 try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
     from pymunk import batch as _batch
 
@@ -365,6 +380,8 @@ class Modular2DEnv(gym.Env):
                     row = (CIRCLE, m.radius, m.radius, m.radius + p.ground_skin)
                 self._land_tab.append((body, *row, body.mass, body.moment))
         self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
+        if not _COMPILED:
+            _warn_fallback_once()
         # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
         self._vec = (self._servo is None and _BATCH
                      and len(self._jtab) >= self.VECTOR_MIN_JOINTS)
@@ -536,6 +553,11 @@ class Modular2DEnv(gym.Env):
                 body.angular_velocity = out[5]
                 self._land_events += 1
         return self._land_events - before
+
+    @property
+    def runs_compiled(self) -> bool:
+        """Whether this episode's frames run in the compiled servo loop (after ``reset``)."""
+        return getattr(self, "_servo", None) is not None
 
     @property
     def land_events(self) -> int:
