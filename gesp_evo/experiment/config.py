@@ -21,21 +21,30 @@ from gesp_evo.stopping.base import Direction
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, use_attribute_docstrings=True)
 
 
 # -- stoppers --------------------------------------------------------------------------------
 class NeverConfig(Strict):
     type: Literal["never"]
+    """Standard: never stop an evaluation early."""
 
 
 class GESPConfig(Strict):
     type: Literal["gesp"]
+    """GESP, generalized early stopping (docs/stopping.md)."""
     t_grace: int | None = Field(default=None, ge=0)
+    """Grace period in control steps: no stop before it (exactly one of this and grace_fraction)."""
     grace_fraction: float | None = Field(default=None, ge=0.0, lt=1.0)
+    """Grace period as a fraction of the task's t_max (exactly one of this and t_grace)."""
     rule: Literal["paper", "simple"] = "paper"
+    """``paper``: stop when max(f[t], f[t-g]) < min(ref[t], ref[t-g]); ``simple``: when f[t] <
+    ref[t-g], as the original code ran."""
     k: float = Field(default=0.0, ge=0.0)
+    """Modification 2: add k*t to the objective so it is monotone (0 = off)."""
     require_eligible: bool = True
+    """Modification 1: an evaluation GESP cut short never becomes the reference (False: the original
+    code's behaviour)."""
 
     @model_validator(mode="after")
     def _one_grace(self) -> GESPConfig:
@@ -46,30 +55,44 @@ class GESPConfig(Strict):
 
 class ProgressRateConfig(Strict):
     type: Literal["progress_rate"]
+    """Stop when the objective falls behind a bound moving at ``rate`` per step (the 2D world's wall
+    of death)."""
     rate: float
+    """How fast the bound moves, objective units per step."""
     offset: float = 0.0
+    """The bound's value at t = 0."""
 
 
 class NoProgressConfig(Strict):
     type: Literal["no_progress"]
+    """Stop when the best-so-far objective has not improved for ``window`` steps."""
     window: int = Field(gt=0)
+    """Steps without improvement that end the evaluation."""
     min_delta: float = Field(default=0.0, ge=0.0)
+    """An improvement must exceed this to count."""
 
 
 class ThresholdConfig(Strict):
     type: Literal["threshold"]
+    """Stop at the first step after ``after`` where the objective is worse than ``bound``."""
     bound: float
+    """The objective value an evaluation must stay at or better than."""
     after: int = Field(default=0, ge=0)
+    """Steps at the start during which the bound is not checked."""
 
 
 class NoMovementConfig(Strict):
     type: Literal["no_movement"]
+    """Stop an arena robot that has stopped moving (``gesp_evo.stopping.NoMovement``)."""
     params: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of NoMovement: after, max_moving_steps, min_displacement, key, window."""
 
 
 class AnyOfConfig(Strict):
     type: Literal["any_of"]
+    """Stop as soon as any of ``stoppers`` says stop."""
     stoppers: list[LeafStopperConfig] = Field(min_length=1)
+    """The stoppers combined (no nested any_of)."""
 
 
 LeafStopperConfig = Annotated[
@@ -97,20 +120,27 @@ AnyOfConfig.model_rebuild()
 # -- tasks -----------------------------------------------------------------------------------
 class PolicyConfig(Strict):
     type: Literal["linear", "mlp", "neat"] = "linear"
+    """The policy's form: a linear map, an MLP, or a NEAT network (with learner: neat)."""
     hidden: list[Annotated[int, Field(gt=0)]] = Field(default_factory=lambda: [16])
+    """Hidden layer widths of the MLP."""
 
 
 class GymTask(Strict):
     """A gymnasium control task with a parametric policy (classic control)."""
 
     type: Literal["gym"]
+    """A gymnasium environment by id."""
     env_id: str
+    """The gymnasium id, e.g. ``CartPole-v1`` or ``gesp_evo/SuperMarioTiles-v0``."""
     t_max: int = Field(gt=0)
+    """Control steps per evaluation at most."""
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments passed to ``gymnasium.make``."""
     policy: PolicyConfig = Field(default_factory=PolicyConfig)
-    #: True: each evaluation starts from the state its own seed gives; False: every evaluation
-    #: (and re-evaluation) from one fixed state
+    """The parametric policy the learner searches."""
     random_starts: bool = True
+    """True: each evaluation starts from the state its own seed gives; False: every evaluation (and
+    re-evaluation) from one fixed state."""
 
 
 class GenomeConfig(Strict):
@@ -118,7 +148,9 @@ class GenomeConfig(Strict):
     genome class there is all it takes for a config to name it."""
 
     type: str = "lsystem"
+    """The registered encoding: lsystem, direct, cppn (2D bodies) or wheeled (arena bodies)."""
     params: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of the encoding (e.g. wheeled: {wheels: [4, 4], sensors: [2, 2]})."""
 
     @field_validator("type")
     @classmethod
@@ -135,11 +167,17 @@ class Modular2DTask(Strict):
     """Evolve 2D modular creatures (body + oscillators) in the pymunk world."""
 
     type: Literal["modular2d"]
+    """The 2D modular-creature world (docs/modular2d.md)."""
     terrain: str = "rough_seed4"
+    """A shipped terrain name (gesp_evo/data/terrains) or a terrain YAML file."""
     t_max: int = Field(default=4800, gt=0)
+    """Frames (1/50 s control steps) per evaluation at most."""
     reeval_t_max: int = Field(default=10000, gt=0)
+    """Frames of a re-evaluation (no stopper, no kill), as the original's test mode."""
     genome: GenomeConfig = Field(default_factory=GenomeConfig)
+    """The body encoding."""
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of ``Modular2DEnv`` (e.g. iterations)."""
 
     @model_validator(mode="after")
     def _a_2d_encoding(self) -> Modular2DTask:
@@ -161,11 +199,17 @@ class ArenaTask(Strict):
     (a wheeled body encoding) the body can be evolved too, in a nested run."""
 
     type: Literal["arena"]
+    """The exploration arena on PyBullet (docs/arena.md)."""
     arena: str = "obstacles"
+    """A shipped arena name (gesp_evo/data/arenas) or an arena YAML file."""
     t_max: int = Field(default=300, gt=0)
+    """Control steps per evaluation at most."""
     controller: Literal["elman", "feedforward"] = "elman"
+    """The robot's network: Elman (recurrent, the paper's) or feedforward."""
     env_kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of the arena environment (e.g. solver_iterations)."""
     genome: GenomeConfig | None = None
+    """A wheeled body encoding, to evolve bodies in a nested run (None: the arena file's robot)."""
 
     @model_validator(mode="after")
     def _an_arena_encoding(self) -> ArenaTask:
@@ -197,23 +241,35 @@ from gesp_evo.evolvers.base import Censoring  # noqa: E402 (the one list of poli
 
 class CMAESConfig(Strict):
     type: Literal["cmaes"]
+    """CMA-ES on pycma."""
     sigma0: float = Field(default=0.5, gt=0)
+    """Initial step size."""
     popsize: int | None = Field(default=None, gt=1)
+    """Population size (None: pycma's default, 4 + 3 ln n)."""
     censoring: Censoring = "value_at_stop"
+    """What a stopped evaluation's partial fitness counts as (docs/learners.md)."""
 
 
 class GenerationalConfig(Strict):
     type: Literal["generational"]
+    """The paper's generational EA with tournament selection."""
     population: int = Field(default=100, gt=1)
+    """Individuals per generation."""
     tournament: int = Field(default=4, gt=0)
+    """Tournament size."""
     censoring: Censoring = "value_at_stop"
+    """What a stopped evaluation's partial fitness counts as (docs/learners.md)."""
 
 
 class MuLambdaConfig(Strict):
     type: Literal["mu_lambda"]
+    """A (mu + lambda) evolution strategy."""
     mu: int = Field(default=10, gt=0)
+    """Parents kept each generation."""
     lambda_: int = Field(default=40, gt=0, alias="lambda")
+    """Offspring per generation (written ``lambda`` in YAML)."""
     censoring: Censoring = "value_at_stop"
+    """What a stopped evaluation's partial fitness counts as (docs/learners.md)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
@@ -230,19 +286,33 @@ class NIPESConfig(Strict):
     (docs/nipes.md, "Parameters")."""
 
     type: Literal["nipes"]
+    """NIPES: novelty-driven increasing-population CMA-ES (docs/nipes.md)."""
     sigma0: float = Field(default=1.0, gt=0)
+    """Initial step size of each CMA-ES restart."""
     popsize: int = Field(default=10, gt=1)
+    """Initial population size."""
     x0: list[float] | None = None
+    """Initial mean (None: drawn from U[-1, 1]^n)."""
     novelty_ratio: float = Field(default=1.0, ge=0.0, le=1.0)
+    """Novelty weight at the start of every phase."""
     novelty_decrement: float = Field(default=0.05, ge=0.0, le=1.0)
+    """How much novelty_ratio falls each generation."""
     k: int = Field(default=15, gt=0)
+    """Nearest neighbours in the novelty score."""
     novelty_threshold: float = Field(default=0.9, ge=0.0)
+    """Novelty above which a descriptor always enters the archive."""
     archive_adding_prob: float = Field(default=0.4, ge=0.0, le=1.0)
+    """Probability that any other descriptor enters the archive."""
     stagnation_length: int = Field(default=20, gt=1)
+    """Window (generations) of the fitness-stagnation test that triggers a restart."""
     population_stagnation_threshold: float = Field(default=1e-5, ge=0.0)
+    """Descriptor standard deviation under which a generation counts as stagnant."""
     incr_pop: int = Field(default=2, ge=1)
+    """Lambda multiplier at each restart."""
     elitist_restart: bool = False
+    """Restart from the best eligible candidate instead of the original rule."""
     censoring: Censoring = "value_at_stop"
+    """What a stopped evaluation's partial fitness counts as (docs/learners.md)."""
 
 
 LearnerConfig = Annotated[
@@ -256,9 +326,13 @@ class BudgetConfig(Strict):
     """When a run ends: whichever limit is reached first (checked between generations)."""
 
     steps: int | None = Field(default=None, gt=0)
+    """Simulated control steps, summed over every evaluation."""
     evaluations: int | None = Field(default=None, gt=0)
+    """Evaluations (in a nested run: bodies' inner evaluations)."""
     wall_seconds: float | None = Field(default=None, gt=0)
+    """Wall-clock seconds."""
     generations: int | None = Field(default=None, gt=0)
+    """Generations of the (outer) learner."""
 
     @model_validator(mode="after")
     def _some_limit(self) -> BudgetConfig:
@@ -269,36 +343,45 @@ class BudgetConfig(Strict):
 
 class ExecutorConfig(Strict):
     type: Literal["serial", "process", "ray"] = "serial"
+    """Where evaluations run: this process, a local process pool, or Ray."""
     workers: int = Field(default=1, gt=0)
+    """Worker processes (process and ray executors)."""
     address: str | None = None
-    #: sequential (``stopper_sync: 1``) GESP on parallel workers: evaluate speculatively,
-    #: replay in order (``gesp_evo.experiment.speculative``); the store equals a serial run's
+    """The Ray cluster's address (``auto``: an existing one; None: start a local one)."""
     speculative: bool = False
-    #: speculative: evaluations dispatched and not yet replayed, at most (None: 8 per worker;
-    #: a free worker always gets the next one, this bounds how stale its stopper may be)
+    """Sequential (``stopper_sync: 1``) GESP on parallel workers: evaluate speculatively, replay in
+    order (``gesp_evo.experiment.speculative``); the store equals a serial run's."""
     window: int | None = Field(default=None, gt=0)
+    """Speculative: evaluations dispatched and not yet replayed, at most (None: 8 per worker; a free
+    worker always gets the next one, this bounds how stale its stopper may be)."""
 
 
 class OutputConfig(Strict):
     keep_curves: bool = False
+    """Store every evaluation's objective curve in the store (float32)."""
     checkpoint_every: int = Field(default=1, gt=0)
-    #: a shadow run never stops (whatever ``stopper`` says) and keeps every evaluation's whole
-    #: curve losslessly, so ``gesp-evo shadow`` can replay any stopper on it offline
+    """Generations between checkpoints (for gesp-evo resume)."""
     shadow: bool = False
+    """A shadow run never stops (whatever ``stopper`` says) and keeps every evaluation's whole curve
+    losslessly, so ``gesp-evo shadow`` can replay any stopper on it offline."""
 
 
 class ReevaluationConfig(Strict):
     """Re-evaluate without any stopper: each generation's best and/or the final best."""
 
     each_generation: bool = False
+    """Re-evaluate each generation's best."""
     final_episodes: int = Field(default=0, ge=0)
+    """Episodes of the final best's re-evaluation (0: none)."""
 
 
 class InnerBudgetConfig(Strict):
     """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``."""
 
     evaluations: int | None = Field(default=None, gt=0)
+    """Inner evaluations per body."""
     steps: int | None = Field(default=None, gt=0)
+    """Simulated steps per body."""
 
     @model_validator(mode="after")
     def _one_limit(self) -> InnerBudgetConfig:
@@ -312,7 +395,9 @@ class RetrainConfig(Strict):
     ``evaluations`` inner evaluations and no stopping at either level."""
 
     best: int = Field(default=3, gt=0)
+    """How many of the best bodies to learn again."""
     evaluations: int = Field(gt=0)
+    """Inner evaluations of each retraining."""
 
 
 class NestedConfig(Strict):
@@ -323,18 +408,25 @@ class NestedConfig(Strict):
     learning of a hopeless body (two-level stopping, off by default)."""
 
     learner: LearnerConfig
+    """The inner learner, fresh for every body: cmaes, mu_lambda, generational or nipes."""
     budget: InnerBudgetConfig
+    """Each body's inner learning budget."""
     body_stopper: StopperConfig | None = None
-    #: bodies between outer-stopper updates (None = a whole outer generation)
+    """Two-level stopping: a stopper fed each body's learning curve (None: off)."""
     body_stopper_sync: int | None = Field(default=None, gt=0)
-    #: a body's first controller: random; ``inherit`` its parent's best (mapped onto its own
-    #: controller space); ``archive`` the best controller learned so far for a body of its type
-    #: (same controller shape, e.g. wheels and sensors), frozen per outer generation
+    """Bodies between outer-stopper updates (None = a whole outer generation)."""
     init: Literal["random", "inherit", "archive"] = "random"
+    """A body's first controller: random; ``inherit`` its parent's best (mapped onto its own
+    controller space); ``archive`` the best controller learned so far for a body of its type (same
+    controller shape, e.g. wheels and sensors), frozen per outer generation."""
     body_fitness: Literal["best", "reevaluated"] = "best"
-    #: mutation step of vector genomes (inner ``mu_lambda`` / ``generational``), normalised units
+    """A body's fitness: its best eligible inner fitness, or that controller re-evaluated without
+    stopping."""
     vector_sigma: float = Field(default=0.1, gt=0)
+    """Mutation step of vector genomes (inner ``mu_lambda`` / ``generational``), normalised
+    units."""
     retrain: RetrainConfig | None = None
+    """A second phase after the outer loop (None: off)."""
 
     @model_validator(mode="after")
     def _two_level_needs_evaluations(self) -> NestedConfig:
@@ -362,21 +454,31 @@ NESTED_TASKS: tuple[str, ...] = ("modular2d", "arena")
 
 class ExperimentConfig(Strict):
     name: str = "experiment"
+    """The run's name (its default directory is runs/<name>)."""
     seed: int = Field(default=0, ge=0)
+    """The root of every random stream of the run (numpy SeedSequence)."""
     direction: Direction = "maximize"
+    """Whether the objective is maximised or minimised."""
     task: TaskConfig
+    """What is evaluated: a gym task, the 2D world or an arena."""
     learner: LearnerConfig
+    """The learner (in a nested run: the outer one, over body genomes)."""
     stopper: StopperConfig = Field(default_factory=lambda: NeverConfig(type="never"))
+    """Cuts evaluations short (in a nested run: every inner evaluation)."""
     budget: BudgetConfig
+    """When the run ends."""
     executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
+    """Where evaluations run."""
     output: OutputConfig = Field(default_factory=OutputConfig)
+    """What the store keeps."""
     reevaluate: ReevaluationConfig = Field(default_factory=ReevaluationConfig)
-    #: evaluations between stopper updates: None = once per generation (most parallel); 1 =
-    #: after every evaluation, as the original sequential experiments did. Results depend on
-    #: this number, never on the executor or its number of workers.
+    """Re-evaluations without any stopper."""
     stopper_sync: int | None = Field(default=None, gt=0)
-    #: nested morphology evolution (bodies outside, controllers learned inside); None = flat
+    """Evaluations between stopper updates: None = once per generation (most parallel); 1 = after
+    every evaluation, as the original sequential experiments did. Results depend on this number,
+    never on the executor or its number of workers."""
     nested: NestedConfig | None = None
+    """Nested morphology evolution (bodies outside, controllers learned inside); None = flat."""
 
     @model_validator(mode="after")
     def _speculation_fits(self) -> ExperimentConfig:
@@ -428,10 +530,16 @@ class SuiteConfig(Strict):
     """A grid of experiments: every combination of one variant per axis, for every seed."""
 
     name: str = "suite"
+    """The suite's name (its default directory is runs/<name>)."""
     base: str
+    """The base experiment file, relative to the suite file."""
     seeds: list[Annotated[int, Field(ge=0)]] = Field(min_length=1)
+    """Every cell of the grid runs once per seed."""
     axes: dict[str, dict[str, dict[str, Any]]] = Field(min_length=1)
+    """Named axes, each a mapping of variant label to dotted overrides ({stopper: {gesp:
+    {stopper.type: gesp, ...}}})."""
     set: dict[str, Any] = Field(default_factory=dict)
+    """Dotted overrides applied to every run."""
 
 
 # -- loading ---------------------------------------------------------------------------------
