@@ -1,8 +1,8 @@
 """Build the one compiled part: the 2D world's per-frame servo loop (optional).
 
 Everything else is in pyproject.toml. The extension is optional: without a C compiler the
-install still succeeds and the world runs its pure-Python servo loop (bit-identical, about 4x
-slower, and it says so once per process). Binary wheels must carry it: with
+install still succeeds and the world runs its pure-Python servo loop (bit-identical but
+slower, docs/benchmarks.md; it says so once per process). Binary wheels must carry it: with
 ``GESP_EVO_REQUIRE_COMPILED=1`` (cibuildwheel sets it) a failed compile fails the build.
 """
 

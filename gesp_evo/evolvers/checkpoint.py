@@ -7,7 +7,7 @@ resume``. ``load_es`` unpickles with an allow-list instead: exactly the classes 
 functions a pycma strategy made by this project holds (pycma's own classes, numpy arrays and
 Generators, our ``GeneratorRandn``). Anything else is refused with a ``UserError`` before a
 single object is built, so nothing runs. A pycma or numpy upgrade that pickles a new class
-shows up as that same clear error (and in ``tests/test_checkpoint_safety.py``), never as code
+shows up as that same clear error (and in ``tests/test_resilience.py``), never as code
 that runs silently.
 """
 

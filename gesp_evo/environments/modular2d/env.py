@@ -118,7 +118,7 @@ try:  # the compiled servo loop (built by setup.py when a C compiler is there; o
 except ImportError:  # pragma: no cover - installs without a compiler
     _COMPILED = False
 #: True when this install carries the compiled servo loop (``_servo.c``) and the world runs it;
-#: False when every episode runs the Python fallback (same results, about 4x slower).
+#: False when every episode runs the Python fallback (same results, slower: docs/benchmarks.md).
 COMPILED_LOOP: bool = _COMPILED
 _FALLBACK_WARNED = False
 
@@ -129,8 +129,9 @@ def _warn_fallback_once() -> None:
     if not _FALLBACK_WARNED:
         _FALLBACK_WARNED = True
         logging.getLogger(__name__).warning(
-            "the 2D world runs its Python servo loop (same results, about 4x slower): install a "
-            "binary wheel of gesp-evo, or reinstall with a C compiler on PATH to build _servo.c")
+            "the 2D world runs its Python servo loop (same results, several times slower): "
+            "install a binary wheel of gesp-evo, or reinstall with a C compiler on PATH")
+
 try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
     from pymunk import batch as _batch
 
