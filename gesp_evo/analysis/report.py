@@ -17,8 +17,9 @@ from __future__ import annotations
 import math
 import re
 from collections import defaultdict
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.stats import mannwhitneyu
@@ -28,6 +29,8 @@ from gesp_evo.stopping import STOPPED
 
 ALPHA = 0.01
 GRID_POINTS = 200
+#: attainment panels per row of the figure (more panels wrap onto further rows)
+PANEL_COLUMNS = 3
 
 
 @dataclass
@@ -52,6 +55,9 @@ class VariantSummary:
     #: the steps the runs count (their whole length, not cut at the panel's budget)
     speculative_steps: int = 0
     counted_steps: int = 0
+    #: per run whose first generation needed more than the budget: (evaluations, steps) of
+    #: that generation, which the row counts (the budget is checked between generations)
+    overshoot: list[tuple[int, int]] = field(default_factory=list)
 
 
 def mann_whitney(a: list[float], b: list[float]) -> float:
@@ -130,6 +136,27 @@ def _reeval_score(r: RunData, budget: float) -> float:
     return math.nan
 
 
+def first_generation(r: RunData) -> tuple[int, int]:
+    """(evaluations, simulated steps) of the run's first generation ((0, 0) before any)."""
+    if not len(r.cum_steps):
+        return 0, 0
+    n = int(np.count_nonzero(r.generation == r.generation[0])) if len(r.generation) else 1
+    return n, int(r.cum_steps[n - 1])
+
+
+def counted_evaluations(r: RunData, budget: float) -> int:
+    """Evaluations a run spent within ``budget`` steps, and at least its whole first
+    generation: the budget is checked between generations, so a first generation that needs
+    more than the budget still runs whole, and what ran is counted (the table says so)."""
+    return max(r.evaluations_within(budget), first_generation(r)[0])
+
+
+def best_counted(r: RunData, budget: float) -> float:
+    """Best eligible fitness after the run's counted evaluations (NaN before an eligible one)."""
+    n = counted_evaluations(r, budget)
+    return float(r.best_so_far()[n - 1]) if n else math.nan
+
+
 def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[VariantSummary]]:
     """The common step budget of a panel and one summary per variant."""
     budget = min(
@@ -141,18 +168,18 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
                 budget = min(budget, r.budget_steps)
     base = _baseline(variants)
     base_runs = variants[base]
-    base_evals = {r.seed: r.evaluations_within(budget) for r in base_runs}
-    base_train = [r.final_best(budget) for r in base_runs]
-    base_re = [_reeval_score(r, budget) for r in base_runs]
+    base_evals = {r.seed: counted_evaluations(r, budget) for r in base_runs}
+    base_train = [best_counted(r, budget) for r in base_runs]
+    base_re = [_reeval_score(r, max(budget, first_generation(r)[1])) for r in base_runs]
     grid = np.linspace(0, budget, GRID_POINTS)
     sign = base_runs[0].sign
     target = float(np.nanmedian(base_train)) if np.isfinite(base_train).any() else math.nan
-    base_used = [max(r.evaluations_within(budget), 1) for r in base_runs]
+    base_used = [max(counted_evaluations(r, budget), 1) for r in base_runs]
     base_spe = (sum(int(r.steps[:n].sum()) for r, n in zip(base_runs, base_used, strict=True))
                 / max(sum(base_used), 1))
     out = []
     for name, rs in variants.items():
-        evals = [r.evaluations_within(budget) for r in rs]
+        evals = [counted_evaluations(r, budget) for r in rs]
         n_used = [max(e, 1) for e in evals]
         stopped = sum(int((r.outcome[:n] == STOPPED).sum()) for r, n in zip(rs, n_used,
                                                                                strict=True))
@@ -160,8 +187,8 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
         per_seed = [e / base_evals[r.seed] for r, e in zip(rs, evals, strict=True)
                     if base_evals.get(r.seed)]
         total_base = sum(base_evals.values())
-        train = [r.final_best(budget) for r in rs]
-        re = [_reeval_score(r, budget) for r in rs]
+        train = [best_counted(r, budget) for r in rs]
+        re = [_reeval_score(r, max(budget, first_generation(r)[1])) for r in rs]
         med = _median_curve([r.best_at(grid) for r in rs])
         hit = np.nonzero(np.isfinite(med) & (sign * med >= sign * target))[0]
         reach = float(grid[hit[0]] / budget) if len(hit) and budget > 0 else math.nan
@@ -177,6 +204,7 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
             steps_ratio=spe / base_spe if base_spe else math.nan, reach=reach,
             speculative_steps=sum(r.speculative_steps for r in rs),
             counted_steps=sum(int(r.cum_steps[-1]) if len(r.cum_steps) else 0 for r in rs),
+            overshoot=[first_generation(r) for r in rs if first_generation(r)[1] > budget],
         ))
     return float(budget), out
 
@@ -205,15 +233,26 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        reach = ("never" if not math.isfinite(r.reach)
+        reach = ("n/a (over budget)" if r.overshoot and not math.isfinite(r.reach)
+                 else "never" if not math.isfinite(r.reach)
                  else f"{r.reach:.2f} ({100 * (1 - r.reach):.0f} % saved)")
+        mark = " (over budget)" if r.overshoot else ""
         lines.append(
-            f"| {r.variant} | {r.runs} | {np.median(r.evaluations):.0f} | "
+            f"| {r.variant}{mark} | {r.runs} | {np.median(r.evaluations):.0f} | "
             f"{r.ratio_total:.2f} / {r.ratio_per_seed:.2f} | {r.steps_per_eval:.0f} "
             f"({r.steps_ratio:.2f}) | {100 * r.stopped_share:.0f} % | {reach} | "
             f"{median_iqr(r.final_train)} | {_p(r.p_train)} | "
             f"{median_iqr(r.reeval)} | {_p(r.p_reeval)} |"
         )
+    over = [r for r in rows if r.overshoot]
+    if over:
+        lines += ["", f"Over the budget: the budget is checked between generations, so a run "
+                  f"whose first generation needs more than {budget:,.0f} steps ends after it, "
+                  "and its row counts that generation: " + "; ".join(
+                      f"`{r.variant}`, {len(r.overshoot)} of {r.runs} runs "
+                      f"({_median_int([n for n, _ in r.overshoot])} evaluations in "
+                      f"{_median_int([s for _, s in r.overshoot])} steps, median)"
+                      for r in over) + "."]
     spec = [r for r in rows if r.speculative_steps]
     if spec:
         lines += ["", "Speculative parallel runs simulated more than their budget counts (cut "
@@ -222,6 +261,17 @@ def markdown_table(panel: str, budget: float, rows: list[VariantSummary], base: 
                       f"({100 * r.speculative_steps / max(r.counted_steps, 1):.1f} %)"
                       for r in spec) + "."]
     return "\n".join(lines) + "\n"
+
+
+def _median_int(values: list[int]) -> str:
+    return f"{float(np.median(values)):,.0f}"
+
+
+def _wrap(text: str, inches: float) -> str:
+    """``text`` broken into lines that fit ``inches`` of figure width at 10 pt."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, max(int(inches * 11.5), 20)))
 
 
 def _steps_label(x: float, _pos: int) -> str:
@@ -247,6 +297,7 @@ def _attainment(ax, strip, variants: dict[str, list[RunData]], grid: np.ndarray,
     base = _baseline(variants)
     base_m = _curve_matrix(variants[base], grid, kind)
     others = [n for n in variants if n != base]
+    right = float(grid[-1])  # widened to show a first generation beyond the budget
     for k, (name, rs) in enumerate(variants.items()):
         m = _curve_matrix(rs, grid, kind)
         ok = np.isfinite(m).all(axis=0)
@@ -256,6 +307,14 @@ def _attainment(ax, strip, variants: dict[str, list[RunData]], grid: np.ndarray,
             med[ok] = np.median(m[:, ok], axis=0)
             q1[ok], q3[ok] = np.percentile(m[:, ok], [25, 75], axis=0)
         color = f"C{k}"
+        if kind == "steps" and not ok.any():  # every run's first generation overshot
+            firsts = [first_generation(r) for r in rs]
+            x = float(np.median([steps for _, steps in firsts]))
+            y = float(np.nanmedian([best_counted(r, 0) for r in rs]))
+            ax.plot([x], [y], "o", color=color, label=f"{name} (n={len(rs)}): first generation, "
+                    f"{x:,.0f} steps, over the budget")
+            right = max(right, x * 1.04)
+            continue
         ax.plot(grid, med, color=color, label=f"{name} (n={len(rs)})")
         ax.fill_between(grid, q1, q3, color=color, alpha=0.2, linewidth=0)
         if name != base:
@@ -266,7 +325,7 @@ def _attainment(ax, strip, variants: dict[str, list[RunData]], grid: np.ndarray,
     fmt = FuncFormatter(_steps_label) if kind != "wall" else FuncFormatter(lambda x, _p: f"{x:g}")
     for a in (ax, strip):
         a.xaxis.set_major_formatter(fmt)
-        a.set_xlim(grid[0], grid[-1])
+        a.set_xlim(grid[0], right)
     ax.tick_params(labelbottom=False)
     ax.set_ylabel(ylabel)
     ax.legend(loc="lower right", fontsize="small")
@@ -281,7 +340,14 @@ def _attainment(ax, strip, variants: dict[str, list[RunData]], grid: np.ndarray,
 
 def plot_panels(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
                 path: Path) -> None:
-    """One column per panel. Rows: best eligible training objective against simulated steps;
+    """Write :func:`attainment_figure` to ``path``."""
+    attainment_figure(panels, budgets).savefig(path, dpi=100)
+
+
+def attainment_figure(panels: dict[str, dict[str, list[RunData]]],
+                      budgets: dict[str, float]) -> Any:
+    """One block per panel (at most PANEL_COLUMNS side by side, then further rows). Rows of a
+    block: best eligible training objective against simulated steps;
     the same against evaluation wall seconds (what the compute cost in time on this machine);
     and, when the runs re-evaluated each generation's best without stopping, the best
     re-evaluated objective against steps (the fair comparison when a stopper changes what the
@@ -300,26 +366,34 @@ def plot_panels(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, 
                       "re-evaluated without stopping"))
     strip_h = 0.3 + 0.22 * max(max(len(v) for v in panels.values()) - 1, 1)
     block_h = 3.6 + strip_h
-    height = block_h * len(kinds) + 0.9 * len(kinds) + 0.6
-    fig = Figure(figsize=(5.8 * n, height))
+    cols = min(n, PANEL_COLUMNS)  # any number of panels: rows of at most PANEL_COLUMNS
+    rows = math.ceil(n / cols) * len(kinds)
+    width = max(5.8 * cols, 8.0)  # one panel still leaves its titles room
+    title = _wrap("Attainment: median and IQR over seeds; strips: p < 0.01 vs the baseline "
+                  "(two-sided Mann-Whitney, pointwise)", width)
+    top_in = 0.45 + 0.18 * title.count("\n")
+    height = block_h * rows + 0.9 * rows + top_in + 0.3
+    fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
-    outer = fig.add_gridspec(len(kinds), n, hspace=0.9 / block_h * 1.6, wspace=0.28,
-                             top=1 - 0.75 / height, bottom=0.55 / height, left=0.07, right=0.98)
-    for col, (panel, variants) in enumerate(panels.items()):
+    outer = fig.add_gridspec(rows, cols, hspace=0.9 / block_h * 1.6, wspace=0.28,
+                             top=1 - (top_in + 0.3) / height, bottom=0.55 / height,
+                             left=0.07 * 5.8 / (width / cols), right=0.98)
+    for i, (panel, variants) in enumerate(panels.items()):
+        col, first_row = i % cols, (i // cols) * len(kinds)
         budget = budgets[panel]
         wall_end = min(float(r.cum_wall[-1]) if len(r.cum_wall) else 0.0
                        for rs in variants.values() for r in rs)
         for k, (kind, xlabel, ylabel, what) in enumerate(kinds):
-            inner = outer[k, col].subgridspec(2, 1, height_ratios=[3.6, strip_h], hspace=0.06)
+            inner = outer[first_row + k, col].subgridspec(2, 1, height_ratios=[3.6, strip_h],
+                                                          hspace=0.06)
             ax = fig.add_subplot(inner[0])
             strip = fig.add_subplot(inner[1], sharex=ax)
             end = wall_end if kind == "wall" else budget
             grid = np.linspace(0, max(end, 1e-9), GRID_POINTS)
             _attainment(ax, strip, variants, grid, kind, xlabel, ylabel)
-            ax.set_title(f"{panel}: {what}", fontsize=10)
-    fig.suptitle("Attainment: median and IQR over seeds; strips: p < 0.01 vs the baseline "
-                 "(two-sided Mann-Whitney, pointwise)", fontsize=10)
-    fig.savefig(path, dpi=100)
+            ax.set_title(_wrap(f"{panel}: {what}", width / cols), fontsize=10)
+    fig.suptitle(title, fontsize=10, y=1 - 0.2 / height, va="top")
+    return fig
 
 
 def plot_boxes(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
@@ -336,8 +410,8 @@ def plot_boxes(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, f
     for col, (panel, variants) in enumerate(panels.items()):
         ax = fig.add_subplot(1, n, col + 1)
         names = list(variants)
-        data = [[v for v in (r.final_best(budgets[panel]) for r in variants[k]) if np.isfinite(v)]
-                for k in names]
+        data = [[v for v in (best_counted(r, budgets[panel]) for r in variants[k])
+                 if np.isfinite(v)] for k in names]
         ax.boxplot([d if d else [np.nan] for d in data], showmeans=True, meanline=True,
                    meanprops={"color": "red", "linestyle": "--"},
                    medianprops={"color": "black"})
