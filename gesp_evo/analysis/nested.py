@@ -21,9 +21,15 @@ log = logging.getLogger(__name__)
 
 
 def _store_facts(r: RunData, budget: float) -> dict[str, Any]:
+    """What a run's counted bodies did (those within the budget, and at least its first
+    generation, as the report's table counts them); ``frames``: the steps they took, at least
+    the budget."""
+    from gesp_evo.analysis.report import counted_evaluations
+
+    n = counted_evaluations(r, budget)
     s = Store.open(r.path)
     try:
-        bodies = [b for b in s.bodies() if b["cum_steps"] <= budget]
+        bodies = s.bodies()[:n]
         inner = s.inner_evaluations()
         retrain = s.retrain()
     finally:
@@ -31,6 +37,7 @@ def _store_facts(r: RunData, budget: float) -> dict[str, Any]:
     ids = {b["evaluation_id"] for b in bodies}
     mine = np.isin(inner["body_id"], list(ids)) if ids else np.zeros(0, dtype=bool)
     return {
+        "frames": max(budget, float(bodies[-1]["cum_steps"]) if bodies else 0.0),
         "bodies": len(bodies),
         "inner": int(sum(b["inner_evaluations"] for b in bodies)),
         "bodies_stopped": sum(b["outcome"] == "stopped" for b in bodies),
@@ -53,11 +60,10 @@ def nested_table(panel: str, variants: dict[str, list[RunData]], budget: float) 
              "| variant | runs | bodies / M frames | inner evaluations / M frames | bodies stopped "
              "(outer) | inner evaluations stopped | retrained: phase 1 -> phase 2 (best body) |",
              "|---|---|---|---|---|---|---|"]
-    per_m = 1e6 / budget if budget > 0 else 0.0
     for label, runs in variants.items():
         facts = [_store_facts(r, budget) for r in runs]
-        bodies = [f["bodies"] * per_m for f in facts]
-        inner = [f["inner"] * per_m for f in facts]
+        bodies = [f["bodies"] * 1e6 / f["frames"] if f["frames"] > 0 else 0.0 for f in facts]
+        inner = [f["inner"] * 1e6 / f["frames"] if f["frames"] > 0 else 0.0 for f in facts]
         b_stop = sum(f["bodies_stopped"] for f in facts) / max(sum(f["bodies"] for f in facts), 1)
         i_stop = sum(f["inner_stopped"] for f in facts) / max(sum(f["inner"] for f in facts), 1)
         phases = [(f["retrain"][0]["first_fitness"], f["retrain"][0]["fitness"])

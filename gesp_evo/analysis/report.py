@@ -377,7 +377,7 @@ def attainment_figure(panels: dict[str, dict[str, list[RunData]]],
     FigureCanvasAgg(fig)
     outer = fig.add_gridspec(rows, cols, hspace=0.9 / block_h * 1.6, wspace=0.28,
                              top=1 - (top_in + 0.3) / height, bottom=0.55 / height,
-                             left=0.07 * 5.8 / (width / cols), right=0.98)
+                             left=min(1.2 / width, 0.2), right=0.98)  # room for y labels
     for i, (panel, variants) in enumerate(panels.items()):
         col, first_row = i % cols, (i // cols) * len(kinds)
         budget = budgets[panel]
