@@ -50,6 +50,7 @@ nav:
       - NIPES: nipes.md
       - NEAT: neat.md
   - Reports and DataFrames: reports.md
+  - Suites on a cluster: cluster.md
   - Resume and faults: resume.md
   - Benchmarks: benchmarks.md
   - Extending: extending.md

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import ConfigError, GespEvoError, StoreError
 
 
 class _Interrupted(Exception):
@@ -58,11 +58,12 @@ def _interruptible(out: Path, run: Any) -> Any:
 
 def cmd_compare(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
+    from gesp_evo.experiment.cluster import cli_options
     from gesp_evo.experiment.suite import run_suite
 
-    out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
+    cluster, out = cli_options(args.ray, args.shared_dir, args.out, Path(args.suite))
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
-              progress=not args.quiet)
+              progress=not args.quiet, cluster=cluster)
     md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
     print(f"report: {md}")
     print(f"page:   {md.with_suffix('.html')}")
@@ -83,7 +84,7 @@ def _floats(text: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise UserError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
+        raise ConfigError(f"--tgrace expects comma-separated fractions of t_max, got {text!r}") from None
 
 
 def cmd_shadow(args: argparse.Namespace) -> None:
@@ -93,13 +94,13 @@ def cmd_shadow(args: argparse.Namespace) -> None:
 
     rules = [r.strip() for r in args.rule.split(",") if r.strip()]
     if not rules or any(r not in ("paper", "simple") for r in rules):
-        raise UserError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
+        raise ConfigError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
     stoppers = []
     for text in args.stopper or []:
         cfg = yaml.safe_load(text)
         if not isinstance(cfg, dict):
-            raise UserError(f"--stopper expects a mapping such as '{{type: progress_rate, "
-                            f"rate: 0.04}}', got {text!r}")
+            raise ConfigError(f"--stopper expects a mapping such as '{{type: progress_rate, "
+                              f"rate: 0.04}}', got {text!r}")
         stoppers.append(cfg)
     rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "shadow"
@@ -121,7 +122,7 @@ def cmd_resume(args: argparse.Namespace) -> None:
     meta = store.meta()
     store.close()
     if meta.get("status") == "done":
-        raise UserError(f"{args.dir}: this run is already finished")
+        raise StoreError(f"{args.dir}: this run is already finished")
     cfg = validate_experiment(meta["raw_config"], str(args.dir))
     out = Path(store.path).parent
     s = _interruptible(out, lambda: run_experiment(cfg, meta["raw_config"], out,
@@ -181,6 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("suite")
     c.add_argument("--out", help="output directory (default runs/<suite name>)")
     c.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    c.add_argument("--ray", metavar="ADDRESS", help="run the cells as tasks on the Ray cluster at "
+                   "ADDRESS (auto, HOST:PORT), stores gathered here (docs/cluster.md)")
+    c.add_argument("--shared-dir", metavar="DIR", help="with --ray: the suite directory, on a "
+                   "filesystem every node sees; stores are written straight there")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")
@@ -238,28 +243,13 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _user_errors() -> tuple[type[BaseException], ...]:
-    """Errors that describe bad input (a config, a body, an arena, a terrain), not a bug: the
-    CLI prints them as one line and exits with status 2 instead of a traceback."""
-    from gesp_evo.controllers.linear import PolicyShapeError
-    from gesp_evo.encodings.base import EncodingError
-    from gesp_evo.environments.arena.spec import ArenaSpecError
-    from gesp_evo.environments.modular2d.body import BodySpecError
-    from gesp_evo.environments.modular2d.terrain import TerrainError
-    from gesp_evo.evolvers.base import LearnerError
-    from gesp_evo.stopping import StopperError
-
-    return (UserError, StopperError, BodySpecError, ArenaSpecError, TerrainError, EncodingError,
-            LearnerError, PolicyShapeError)
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         args.func(args)
-    except _user_errors() as exc:
+    except GespEvoError as exc:
         print(f"gesp-evo: error: {exc}", file=sys.stderr)
         return 2
     except _Interrupted as exc:

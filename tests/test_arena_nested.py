@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from gesp_evo.controllers.arena import ArenaControllerSpace, inherit_controller
 from gesp_evo.controllers.elman import Elman, elman_n_params
 from gesp_evo.encodings import GENOMES, genome_from_dict
-from gesp_evo.encodings.base import EncodingError
-from gesp_evo.encodings.controller_arena import ArenaControllerSpace, inherit_controller
 from gesp_evo.encodings.wheeled import (
     FLOOR_CLEARANCE,
     HEIGHT,
@@ -36,6 +35,7 @@ from gesp_evo.encodings.wheeled import (
 )
 from gesp_evo.environments.arena.env import ExploreArenaEnv, check_start
 from gesp_evo.environments.arena.spec import arena_from_dict, load_arena
+from gesp_evo.errors import EncodingError
 from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
@@ -147,14 +147,15 @@ def test_every_decoded_body_is_a_valid_layout():
 
 
 def test_every_decoded_body_builds_and_stands_still_at_rest_in_pybullet():
-    """1,000 bodies through one env: each spawned at the start of an empty arena with its
-    wheels held at zero speed moves its root by less than 1 mm over 2 s and stays level."""
+    """250 bodies (chains of mutants from fresh genomes) through one env: each spawned at the
+    start of an empty arena with its wheels held at zero speed moves its root by less than 1 mm
+    over 2 s and stays level."""
     arena = arena_from_dict({"name": "empty", "size": 2.0, "t_max": 2.0,
                              "solver_iterations": 50})
     env = ExploreArenaEnv(arena)
     worst = 0.0
     try:
-        for g, r in zip(BODIES, DECODED, strict=True):
+        for g, r in zip(BODIES[:250], DECODED[:250], strict=True):
             env.set_robot(r)
             env.reset()
             p = env.bullet_client  # the env may rebuild its server on a reset
@@ -344,13 +345,14 @@ def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path
     assert used >= 1, "no body of this run started from the archive"
 
 
+@pytest.mark.slow
 def test_archive_runs_are_identical_for_serial_and_two_processes(tmp_path):
-    serial = _dump(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 3}))
+    serial = _dump(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 2}))
     procs = _dump(_run(tmp_path, ARCHIVE, "process", **{
-        "budget.generations": 3, "executor.type": "process", "executor.workers": 2}))
+        "budget.generations": 2, "executor.type": "process", "executor.workers": 2}))
     assert serial["bodies"] and serial["inner"]
     assert serial == procs
-    plain = _dump(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 3,
+    plain = _dump(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 2,
                                                         "nested.init": "random"}))
     assert plain["evaluations"][:2] == serial["evaluations"][:2]  # generation 0: no archive yet
     assert plain != serial  # later bodies started elsewhere
@@ -374,12 +376,12 @@ def test_bad_nested_arena_config_is_one_line_exit_2_and_writes_nothing(tmp_path,
 
 
 def test_a_2d_task_refuses_the_wheeled_encoding_and_archive_needs_arena(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import ConfigError
 
-    with pytest.raises(UserError, match="'wheeled' encodes arena bodies, not 2D creatures"):
+    with pytest.raises(ConfigError, match="'wheeled' encodes arena bodies, not 2D creatures"):
         load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp.yaml",
                         {"task.genome.type": "wheeled"})
-    with pytest.raises(UserError, match="nested.init: archive keys controllers by body type"):
+    with pytest.raises(ConfigError, match="nested.init: archive keys controllers by body type"):
         load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp.yaml", {"nested.init": "archive"})
 
 

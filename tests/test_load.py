@@ -78,7 +78,7 @@ def test_a_nested_run_gives_bodies_and_inner_evaluations(tmp_path):
 
 
 def test_no_store_is_a_one_line_error(tmp_path):
-    from gesp_evo.experiment.errors import UserError
+    from gesp_evo.errors import StoreError
 
-    with pytest.raises(UserError, match="no run stores"):
+    with pytest.raises(StoreError, match="no run stores"):
         load(tmp_path)

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 from gesp_evo.environments.mario import ENEMY, MARIO, SOLID, tiles
+from gesp_evo.errors import MissingExtraError
 from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import expand_suite, load_experiment, load_suite
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.problems import GymProblem
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from gesp_evo.stopping import NoProgress
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "configs" / "mario").glob("*.yaml"))
@@ -51,16 +52,14 @@ def test_tiles_read_the_tile_map_enemies_and_mario_from_ram():
 
 def test_without_the_extra_the_task_says_how_to_install_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "gymnasium_mariobros", None)  # import now fails
-    with pytest.raises(UserError, match=r"pip install -e \"\.\[mario\]\""):
+    with pytest.raises(MissingExtraError, match=r"pip install -e \"\.\[mario\]\""):
         GymProblem({"type": "gym", "env_id": "gesp_evo/SuperMarioTiles-v0", "t_max": 10,
                     "env_kwargs": {"level": "1-1"}, "policy": {"type": "neat"}})
 
 
 @pytest.fixture(scope="module")
 def mario():
-    pytest.importorskip(
-        "gymnasium_mariobros",
-        reason='the mario extra is not installed (pip install -e ".[mario]")')
+    require_module("gymnasium_mariobros", extra="mario")
     env = gym.make("gesp_evo/SuperMarioTiles-v0", level="1-1", actions="right_only",
                    disable_env_checker=True)
     yield env

@@ -4,11 +4,13 @@ Every fenced block of the README is taken up here, by language:
 
 - ``python``: executed; when a ``text`` block follows it, that is what it must print;
 - ``yaml``: an arena file (it has ``walls``/``obstacles``/``start``) is loaded and driven for a
-  few steps; an experiment config (it has ``task``) is run as printed;
+  few steps; an experiment config (it has ``task``) is run as printed, its step budget cut to
+  ``YAML_STEPS`` if larger;
 - ``bash``: every command is run in order, in a scratch directory holding a copy of
   ``configs/``, through the ``gesp-evo`` entry point (in-process). Commands whose printed budget
   takes minutes or hours get smaller budgets appended (``SMALL``: later ``--set`` values win),
-  and suites run on their first seed only; everything else (output paths, flags) is as printed.
+  suites run on their first seed only, and animations are 40 frames long (``--frames``,
+  ``--gif-frames``); everything else (output paths, flags) is as printed.
   The run that ``gesp-evo resume`` later continues is interrupted after its first generation,
   as Ctrl-C would, so the resume does real work. ``pip install`` is not re-run, and the test
   command is checked to be exactly what ``.ci/run`` runs.
@@ -34,6 +36,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
+#: The step budget of a README config run by this file (the nested example's 150 000 take half a
+#: minute; budgets are checked between generations, so this still runs a whole first one).
+YAML_STEPS = 20000
+
 #: Overrides appended to ``gesp-evo run/compare CONFIG`` so that each command takes seconds.
 _SUITE_SMALL = ["--set", "budget.steps=1", "--set", "learner.population=4",
                 "--set", "task.t_max=500", "--set", "task.reeval_t_max=100"]
@@ -49,7 +55,8 @@ SMALL: dict[str, list[str]] = {
     "configs/suites/quickstart.yaml": _SUITE_SMALL,
     "configs/suites/lsystem_stoppers.yaml": _SUITE_SMALL,
     # every task of the sweep: one generation of short episodes
-    "configs/suites/tgrace_sweep.yaml": ["--set", "budget.steps=600", "--set", "task.t_max=300"],
+    "configs/suites/tgrace_sweep.yaml": ["--set", "budget.steps=600", "--set", "task.t_max=300",
+                                         "--set", "reevaluate.each_generation=false"],
     "configs/nested/lsystem_gesp_two_level.yaml": [
         "--set", "budget.generations=2", "--set", "learner.mu=2", "--set", "learner.lambda=2",
         "--set", "nested.budget.evaluations=4", "--set", "task.t_max=600",
@@ -117,21 +124,24 @@ def _yaml_blocks() -> list[dict]:
     return [yaml.safe_load(body) for lang, body in BLOCKS if lang == "yaml"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("index", range(len(_yaml_blocks())))
 def test_yaml_examples_load_and_run(index, tmp_path, monkeypatch):
     import gymnasium as gym
 
-    import gesp_evo  # noqa: F401  (registers the envs)
+    import gesp_evo.environments  # noqa: F401  (registers the envs)
     from gesp_evo.cli import main
     from gesp_evo.environments.arena import load_arena
 
     data = _yaml_blocks()[index]
     body = [b for lang, b in BLOCKS if lang == "yaml"][index]
     monkeypatch.chdir(tmp_path)
-    if "task" in data:  # an experiment config: run it as printed
+    if "task" in data:  # an experiment config: run it as printed, at a step budget of seconds
         path = tmp_path / f"{data.get('name', 'experiment')}.yaml"
         path.write_text(body)
-        assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+        steps = data.get("budget", {}).get("steps", 0)
+        small = ["--set", f"budget.steps={YAML_STEPS}"] if steps > YAML_STEPS else []
+        assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet", *small]) == 0
         assert (tmp_path / "run" / "run.db").is_file()
     elif {"walls", "obstacles", "start"} & set(data):  # an arena file
         path = tmp_path / f"{data.get('name', 'arena')}.yaml"
@@ -190,6 +200,8 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
         assert argv[0] == "gesp-evo", f"README command not covered by this test: {command}"
         args = argv[1:]
         sub = args[0]
+        if "--ray" in args:
+            continue  # needs a cluster: test_the_cluster_example_runs_on_a_local_cluster
         if sub in ("run", "compare"):
             target = args[1]
             assert target in SMALL, f"{command}: add a small budget for {target} to SMALL"
@@ -200,6 +212,8 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
             args += ["--frames", "40"]
         elif sub not in ("report", "resume", "arena", "shadow"):
             pytest.fail(f"README command not covered by this test: {command}")
+        if sub in ("compare", "report"):
+            args += ["--gif-frames", "40"]  # the default 600-frame GIFs: ~6 s each to encode
         out = args[args.index("--out") + 1] if "--out" in args else None
         if sub == "run" and out in resumed:
             # interrupt after the first generation, as Ctrl-C would, so `resume` has work to do
@@ -246,3 +260,38 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
     # the quick start's compare and every subcommand the README shows were exercised
     assert {"run", "compare", "report", "resume", "replay", "arena"} <= set(ran), ran
     assert (tmp_path / "runs" / "quickstart" / "report" / "report.md").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("ray")
+def test_the_cluster_example_runs_on_a_local_cluster(tmp_path, monkeypatch):
+    """The README's ``compare --ray auto`` command, as printed (small budgets, one seed),
+    against a 2-CPU Ray cluster started here; ``auto`` finds it through RAY_ADDRESS."""
+    from tests.requirements import require_module
+
+    ray = require_module("ray", extra="ray")
+    from ray.cluster_utils import Cluster
+
+    if ray.is_initialized():  # a local instance an earlier test of this worker left running
+        ray.shutdown()
+
+    from gesp_evo.cli import main
+
+    commands = [c for c in _commands() if c.startswith("gesp-evo compare") and "--ray" in c]
+    assert commands, "the README shows no cluster command"
+    shutil.copytree(ROOT / "configs", tmp_path / "configs")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("GESP_EVO_SCRATCH", str(tmp_path / "scratch"))  # the nodes' "local disk"
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 2})
+    try:
+        monkeypatch.setenv("RAY_ADDRESS", cluster.address)
+        for command in commands:
+            args = shlex.split(command)[1:]
+            _first_seed_only(tmp_path / args[1])
+            args += SMALL[args[1]] + ["--gif-frames", "40", "--quiet"]
+            assert main(args) == 0, command
+            out = tmp_path / args[args.index("--out") + 1]
+            assert (out / "report" / "report.md").is_file()
+            assert len(list(out.glob("*/run.db"))) == 9  # 3 encodings x 3 stoppers, one seed
+    finally:
+        cluster.shutdown()

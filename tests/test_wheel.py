@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 EPISODE = textwrap.dedent("""
     import gymnasium as gym
     import gesp_evo
+    import gesp_evo.environments  # registers the gym ids
     from gesp_evo.environments.modular2d import COMPILED_LOOP
     print(gesp_evo.__file__)
     env = gym.make("gesp_evo/Modular2D-v0", t_max=200).unwrapped

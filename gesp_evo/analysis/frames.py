@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from gesp_evo.analysis.runs import find_stores, load_run
-from gesp_evo.experiment.errors import UserError
+from gesp_evo.errors import MissingExtraError
 from gesp_evo.experiment.store import Store
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -49,7 +49,7 @@ def _pandas() -> Any:
     try:
         import pandas
     except ImportError:
-        raise UserError('gesp_evo.analysis.load needs pandas: pip install "gesp-evo[analysis]"'
+        raise MissingExtraError('gesp_evo.analysis.load needs pandas: pip install "gesp-evo[analysis]"'
                         ) from None
     return pandas
 

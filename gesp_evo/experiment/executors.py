@@ -25,8 +25,8 @@ from concurrent.futures import CancelledError, Future, ProcessPoolExecutor, as_c
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol, runtime_checkable
 
+from gesp_evo.errors import ConfigError, MissingExtraError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.experiment.errors import UserError
 from gesp_evo.experiment.problems import EvalTask, failed_evaluation, run_task
 
 log = logging.getLogger(__name__)
@@ -236,12 +236,15 @@ class RayExecutor:
         try:
             import ray
         except ImportError:
-            raise UserError(
+            raise MissingExtraError(
                 "executor.type=ray needs the ray extra: pip install 'gesp-evo[ray]'"
             ) from None
         self._ray = ray
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"address": address} if address else {"num_cpus": workers}
+            # no address: always a fresh local instance ("local"), never a cluster that happens
+            # to run on this machine (ray.init() alone joins one, and then refuses num_cpus)
+            kwargs: dict[str, Any] = ({"address": address} if address
+                                      else {"address": "local", "num_cpus": workers})
             ray.init(log_to_driver=False, **kwargs)
         self._remote = ray.remote(max_retries=1)(run_task)  # a dead worker: one retry
         self._died = tuple(getattr(ray.exceptions, n) for n in
@@ -296,4 +299,4 @@ def make_executor(kind: str, workers: int = 1, address: str | None = None) -> Ex
         return ProcessExecutor(workers)
     if kind == "ray":
         return RayExecutor(workers, address)
-    raise UserError(f"executor.type: unknown executor {kind!r}")
+    raise ConfigError(f"executor.type: unknown executor {kind!r}")
