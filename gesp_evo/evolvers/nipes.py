@@ -89,6 +89,7 @@ from gesp_evo.evolvers.base import Censoring, check_censoring, rank_key, record_
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
+from gesp_evo.stopping.base import FAILED
 
 log = logging.getLogger(__name__)
 
@@ -126,6 +127,10 @@ class NIPES:
         elitist_restart: restart from the best eligible candidate instead of the original rule.
         censoring: ``value_at_stop`` or ``rank_below_completed`` (``evolvers.base``).
         direction: ``maximize`` or ``minimize``.
+
+    Raises:
+        LearnerError: invalid parameters (at construction), ``tell`` given other than the
+            batch ``ask`` returned, or a state for another learner (``load_state_dict``).
     """
 
     name = "nipes"
@@ -273,13 +278,13 @@ class NIPES:
     @staticmethod
     def _descriptor(ev: Any, rec: dict[str, Any]) -> np.ndarray | None:
         d = getattr(ev, "descriptor", None)
-        if d is None or rec["outcome"] == "failed":
+        if d is None or rec["outcome"] == FAILED:
             return None
         arr = np.asarray(d, dtype=float).ravel()
         return arr if arr.size and np.isfinite(arr).all() else None
 
     def _consider_best(self, x: np.ndarray, rec: dict[str, Any]) -> None:
-        if not rec["eligible"] or rec["outcome"] == "failed" or not math.isfinite(rec["fitness"]):
+        if not rec["eligible"] or rec["outcome"] == FAILED or not math.isfinite(rec["fitness"]):
             return
         if self.best_fitness is None or self.sign * rec["fitness"] > self.sign * self.best_fitness:
             self.best_fitness = float(rec["fitness"])

@@ -13,6 +13,7 @@ from gesp_evo.stopping.base import (
     Direction,
     FinishedEvaluation,
     NeverStop,
+    Outcome,
     Stopper,
 )
 from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
@@ -35,6 +36,7 @@ __all__ = [
     "NoGain",
     "NoMovement",
     "NoProgress",
+    "Outcome",
     "Percentile",
     "ProgressRate",
     "Rungs",

@@ -19,18 +19,28 @@ stoppers are environment-agnostic.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
-from typing import Any, Literal, Protocol, runtime_checkable
+from collections.abc import Iterator, Mapping
+from typing import Any, Final, Literal, Protocol, get_args, runtime_checkable
 
 from gesp_evo.errors import StopperError
 
 Direction = Literal["maximize", "minimize"]
 
-#: Outcomes of an evaluation, as recorded by the rollout loop.
-COMPLETED = "completed"  # reached t_max
-TERMINATED = "terminated"  # the task (environment) ended it
-STOPPED = "stopped"  # a stopper ended it
-FAILED = "failed"  # the simulation broke (NaN, exception)
+#: The outcome of an evaluation (the one list of them; the names below are its members).
+Outcome = Literal["completed", "terminated", "stopped", "failed"]
+COMPLETED: Final = "completed"  # reached t_max
+TERMINATED: Final = "terminated"  # the task (environment) ended it
+STOPPED: Final = "stopped"  # a stopper ended it
+FAILED: Final = "failed"  # the simulation broke (NaN, exception)
+OUTCOMES: tuple[Outcome, ...] = get_args(Outcome)
+
+
+def as_outcome(value: str) -> Outcome:
+    """``value`` (e.g. read back from a store) checked to be one of the ``OUTCOMES``."""
+    for outcome in OUTCOMES:
+        if value == outcome:
+            return outcome
+    raise ValueError(f"outcome must be one of {OUTCOMES}, got {value!r}")
 
 
 @runtime_checkable
@@ -43,7 +53,7 @@ class FinishedEvaluation(Protocol):
 
     fitness: float
     steps: int
-    outcome: str
+    outcome: Outcome
     eligible: bool
     curve: Any  # sequence of f[1..steps], or None
 
@@ -91,6 +101,11 @@ class Stopper:
     def fired(self) -> Stopper:
         """The stopper whose ``report`` returned True last (itself, for a leaf)."""
         return self
+
+    def leaves(self) -> Iterator[Stopper]:
+        """The leaf stoppers inside this one, in the order they are asked (itself, for a leaf;
+        a composite yields its children's leaves)."""
+        yield self
 
     def frozen(self) -> Stopper:
         """A copy for a worker: it can ``begin``/``report`` but its ``end`` changes nothing."""
