@@ -1,5 +1,5 @@
 """A function of the platform fits on a screen: none in ``gesp_evo/experiment/`` is longer than
-80 lines (a long one is a missing part, DESIGN.md section 2)."""
+80 lines (a long one is a missing part)."""
 
 from __future__ import annotations
 

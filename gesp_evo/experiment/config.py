@@ -340,23 +340,41 @@ class NEATMutationConfig(Strict):
     """``MutationSettings`` as a config block (same names, same defaults)."""
 
     conn_add_prob: float = Field(default=0.988, ge=0.0, le=1.0)
+    """Probability that a mutation adds a connection."""
     conn_delete_prob: float = Field(default=0.146, ge=0.0, le=1.0)
+    """Probability that a mutation deletes a connection."""
     node_add_prob: float = Field(default=0.25, ge=0.0, le=1.0)
+    """Probability that a mutation adds a node (splitting a connection)."""
     node_delete_prob: float = Field(default=0.1, ge=0.0, le=1.0)
+    """Probability that a mutation deletes a hidden node."""
     weight_init_stdev: float = Field(default=1.0, ge=0.0)
+    """Standard deviation of a new connection's weight."""
     weight_mutate_rate: float = Field(default=0.46, ge=0.0, le=1.0)
+    """Probability that a weight is perturbed."""
     weight_mutate_power: float = Field(default=0.825, ge=0.0)
+    """Standard deviation of a weight perturbation."""
     weight_replace_rate: float = Field(default=0.0245, ge=0.0, le=1.0)
+    """Probability that a weight is drawn anew."""
     weight_limit: float = Field(default=30.0, gt=0.0)
+    """Weights are clamped to [-limit, limit]."""
     bias_init_stdev: float = Field(default=1.0, ge=0.0)
+    """Standard deviation of a new node's bias."""
     bias_mutate_rate: float = Field(default=0.0509, ge=0.0, le=1.0)
+    """Probability that a bias is perturbed."""
     bias_mutate_power: float = Field(default=2.093, ge=0.0)
+    """Standard deviation of a bias perturbation."""
     bias_replace_rate: float = Field(default=0.1, ge=0.0, le=1.0)
+    """Probability that a bias is drawn anew."""
     bias_limit: float = Field(default=30.0, gt=0.0)
+    """Biases are clamped to [-limit, limit]."""
     enabled_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
+    """Probability that a connection's enabled flag flips."""
     activation_default: Activation = "relu"
+    """The activation function of a new node."""
     activation_options: list[Activation] = Field(default_factory=_default_activation_options)
+    """The activations a mutation may switch a node to."""
     activation_mutate_rate: float = Field(default=0.01, ge=0.0, le=1.0)
+    """Probability that a node's activation is switched."""
 
 
 class NEATConfig(Strict):
@@ -364,19 +382,33 @@ class NEATConfig(Strict):
     are Verma's neat-python config for Mario (population 150, unconnected start, ...)."""
 
     type: Literal["neat"]
+    """NEAT (docs/neat.md)."""
     population: int = Field(default=150, gt=1)
+    """Genomes per generation."""
     initial_connection: Literal["unconnected", "full"] = "unconnected"
+    """The first genomes: no connections, or every input connected to every output."""
     compatibility_threshold: float = Field(default=3.0, gt=0.0)
+    """Compatibility distance beyond which a genome founds a new species."""
     c_disjoint: float = Field(default=2.0, ge=0.0)
+    """Weight of disjoint and excess genes in the compatibility distance."""
     c_weight: float = Field(default=0.5, ge=0.0)
+    """Weight of matching genes' differences in the compatibility distance."""
     elitism: int = Field(default=2, ge=0)
+    """Best genomes of each species kept unchanged."""
     survival_threshold: float = Field(default=0.1, gt=0.0, le=1.0)
+    """Share of each species (its best) allowed to breed."""
     min_species_size: int = Field(default=2, ge=1)
+    """Offspring a species gets at least."""
     max_stagnation: int = Field(default=15, gt=0)
+    """Generations without improvement after which a species is dropped."""
     species_elitism: int = Field(default=2, ge=0)
+    """Best species never dropped for stagnation."""
     reset_on_extinction: bool = True
+    """Start a fresh population when every species is gone."""
     mutation: NEATMutationConfig = Field(default_factory=NEATMutationConfig)
+    """The mutation parameters (neat-python's DefaultGenome)."""
     censoring: Censoring = "value_at_stop"
+    """What a stopped evaluation's partial fitness counts as (docs/learners.md)."""
 
     def build(self, n_inputs: int, n_outputs: int, rng: np.random.Generator,
               direction: str = "maximize") -> Any:
