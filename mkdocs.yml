@@ -58,4 +58,14 @@ nav:
       - Config: reference/config.md
       - Command line: reference/cli.md
       - Editor schema: reference/schema.md
-      - API: reference/api/index.md
+      - API:
+          - reference/api/index.md
+          - gesp_evo.analysis: reference/api/analysis.md
+          - gesp_evo.experiment: reference/api/experiment.md
+          - gesp_evo.evolvers: reference/api/evolvers.md
+          - gesp_evo.controllers: reference/api/controllers.md
+          - gesp_evo.encodings: reference/api/encodings.md
+          - gesp_evo.environments: reference/api/environments.md
+          - gesp_evo.evaluation: reference/api/evaluation.md
+          - gesp_evo.stopping: reference/api/stopping.md
+          - gesp_evo.errors: reference/api/errors.md

@@ -94,9 +94,10 @@ def test_the_docs_index_links_every_page_and_the_readme_links_the_index():
 
 def test_every_page_is_in_the_site_navigation():
     nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8")
-    for page in DOC_PAGES:
-        rel = page.relative_to(ROOT / "docs").as_posix()
-        assert f": {rel}" in nav, f"{rel} is not in mkdocs.yml's nav"
+    for page in [*DOC_PAGES, *GENERATED]:
+        rel = page.relative_to((ROOT / "docs").resolve() if page in GENERATED
+                               else ROOT / "docs").as_posix()
+        assert f": {rel}" in nav or f"- {rel}" in nav, f"{rel} is not in mkdocs.yml's nav"
 
 
 #: pages where a measured figure may be quoted (the others link docs/benchmarks.md)
