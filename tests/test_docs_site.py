@@ -14,9 +14,11 @@ from pathlib import Path
 
 import pytest
 
+from tests.requirements import require_module
+
 ROOT = Path(__file__).resolve().parents[1]
-pytest.importorskip("mkdocs", reason="the docs extra (mkdocs) is not installed")
-pytest.importorskip("mkdocstrings", reason="the docs extra (mkdocstrings) is not installed")
+require_module("mkdocs", "docs")
+require_module("mkdocstrings", "docs")
 
 
 def _hooks():

@@ -10,8 +10,9 @@ import pytest
 from gesp_evo.analysis import load
 from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.suite import run_suite
+from tests.requirements import require_module
 
-pd = pytest.importorskip("pandas", reason="the analysis extra (pandas) is not installed")
+pd = require_module("pandas", "analysis")
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"budget.steps": 1, "learner.population": 3, "task.t_max": 200, "task.reeval_t_max": 50}
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.requirements import missing
+
 ROOT = Path(__file__).resolve().parents[1]
 
 #: the one-episode evaluation the installed package must run in its compiled loop
@@ -46,10 +48,8 @@ def _compiler() -> str | None:
 
 def _require_compiler() -> None:
     if _compiler() is None:
-        reason = "no C compiler on PATH: the wheel cannot build the compiled servo loop"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(f"CI=true: {reason}")
-        pytest.skip(reason)
+        missing("no C compiler on PATH: the wheel cannot build the compiled servo loop "
+                "(apt-get install gcc)")
 
 
 @pytest.mark.slow
