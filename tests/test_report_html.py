@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -114,7 +115,8 @@ def test_quickstart_suite_reports_every_encoding(quickstart):
     for enc in ("lsystem", "direct", "cppn"):
         assert f"### {enc}" in md
     for stopper in ("standard", "problem_specific", "gesp"):
-        assert f"| {stopper} | 2 |" in md
+        # two runs per arm; at this tiny budget a first generation may overshoot, and says so
+        assert re.search(rf"\| {stopper}( \(over budget\))? \| 2 \|", md), stopper
 
 
 @pytest.mark.slow
