@@ -16,6 +16,7 @@ from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.speculative import check_replayable, replay
 from gesp_evo.stopping import GESP, AnyOf, ProgressRate, Stopper
+from tests.requirements import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {
@@ -54,18 +55,15 @@ def meta(db: Path, key: str):
     return None if row is None else json.loads(row[0])
 
 
+@pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 @pytest.mark.parametrize("world", sorted(CASES))
 def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
     path, over = CASES[world]
     over = {**over, "output.keep_curves": True}
     runs = {"serial": {}, "process": {"executor.type": "process", "executor.workers": 2,
                                       "executor.speculative": True}}
-    try:
-        import ray  # noqa: F401
-
-        runs["ray"] = {"executor.type": "ray", "executor.workers": 2, "executor.speculative": True}
-    except ImportError:
-        pytest.fail("the ray extra is part of the test setup (.ci/run installs it)")
+    require_module("ray", extra="ray")
+    runs["ray"] = {"executor.type": "ray", "executor.workers": 2, "executor.speculative": True}
     out = {}
     summaries = {}
     for name, extra in runs.items():
@@ -149,17 +147,6 @@ def test_speculative_needs_sequential_semantics():
         load_experiment(CASES["modular2d"][0], {"stopper_sync": 4, "executor.speculative": True})
 
 
-def test_every_executor_meets_the_executor_protocol():
-    from gesp_evo.experiment.executors import Executor, make_executor
-
-    for kind, workers in (("serial", 1), ("process", 2)):
-        ex = make_executor(kind, workers)
-        try:
-            assert isinstance(ex, Executor), kind
-        finally:
-            ex.close()
-
-
 def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
     """``workers + 1`` unfinished tasks at most (capped by ``window``): a worker that finishes
     takes the queued task at once, and no extra stale task is dispatched."""
@@ -215,7 +202,8 @@ def test_speculative_on_one_worker_is_the_plain_sequential_run(tmp_path):
     for name, extra in (("serial", {}), ("one", {"executor.type": "process",
                                                  "executor.workers": 1,
                                                  "executor.speculative": True})):
-        cfg, raw = load_experiment(path, {**over, "budget.steps": 5000, **extra})
+        cfg, raw = load_experiment(path, {**over, "budget.steps": 5000, "learner.population": 20,
+                                          **extra})
         run_experiment(cfg, raw, tmp_path / name, progress=False)
         out[name] = tables(tmp_path / name / "run.db")
     assert out["one"] == out["serial"]

@@ -1,4 +1,4 @@
-"""Environment-agnostic stopping criteria: GESP and problem-specific stoppers.
+"""Environment-agnostic stopping criteria: GESP, problem-specific stoppers, body-level pruners.
 
 Nothing here imports a simulator or any other part of the project but its error tree
 (``gesp_evo.errors``).
@@ -16,6 +16,7 @@ from gesp_evo.stopping.base import (
     Outcome,
     Stopper,
 )
+from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
 from gesp_evo.stopping.compose import AnyOf
 from gesp_evo.stopping.gesp import GESP, resolve_grace
 from gesp_evo.stopping.no_movement import NoMovement
@@ -30,11 +31,15 @@ __all__ = [
     "AnyOf",
     "Direction",
     "FinishedEvaluation",
+    "Median",
     "NeverStop",
+    "NoGain",
     "NoMovement",
     "NoProgress",
     "Outcome",
+    "Percentile",
     "ProgressRate",
+    "Rungs",
     "Stopper",
     "StopperError",
     "Threshold",
