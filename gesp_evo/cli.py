@@ -39,9 +39,24 @@ def cmd_run(args: argparse.Namespace) -> None:
     if s.speculative_steps:
         print(f"speculative workers simulated {s.speculative_steps} steps more (cut tails and "
               "re-runs; not counted, the store is the sequential run's)")
+    if cfg.nested is not None and cfg.nested.audit is not None:
+        print(_audit_line(out, cfg.direction, s.audit_steps))
     if s.stop_reason:
         print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
     print(f"store: {out / 'run.db'}")
+
+
+def _audit_line(out: Path, direction: str, audit_steps: int) -> str:
+    """The false-stop audit's rate and regret, and its steps (outside the run's count)."""
+    from gesp_evo.analysis.audit import false_stop_rate
+    from gesp_evo.experiment.store import Store
+
+    store = Store.open(out)
+    try:
+        summary = false_stop_rate(store.audits(), direction)
+    finally:
+        store.close()
+    return f"{summary.line()}; {audit_steps} audit steps, not counted in the budget"
 
 
 def _interruptible(out: Path, run: Any) -> Any:
@@ -128,6 +143,8 @@ def cmd_resume(args: argparse.Namespace) -> None:
                                                    labels=meta.get("labels"),
                                                    progress=not args.quiet, resume=True))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} steps, best {s.best_fitness}")
+    if cfg.nested is not None and cfg.nested.audit is not None:
+        print(_audit_line(out, cfg.direction, s.audit_steps))
     if s.stop_reason:
         print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
 

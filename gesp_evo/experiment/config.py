@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -19,6 +19,7 @@ from gesp_evo.errors import ConfigError
 from gesp_evo.evolvers.neat import NEATConfig
 from gesp_evo.stopping import StopperError, resolve_grace
 from gesp_evo.stopping.base import Direction
+from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
 
 
 class Strict(BaseModel):
@@ -76,6 +77,61 @@ class NoMovementConfig(_StopperModel):
     params: dict[str, Any] = Field(default_factory=dict)
 
 
+class _BodyStopperModel(_StopperModel):
+    """A body stopper (``gesp_evo.stopping.body``): a field left out takes the class's own
+    default. The defaults live in the class signatures, not here, because the library API
+    builds these stoppers without a config and must get the same rule; a config passes on only
+    what it sets (``params``). Bounds are the classes' too: validating builds the stopper."""
+
+    if TYPE_CHECKING:  # every subclass's ``Literal`` tag
+        type: str
+
+    def params(self) -> dict[str, Any]:
+        """The parameters the config sets (``type`` and unset fields left out)."""
+        return self.model_dump(exclude={"type"}, exclude_none=True)
+
+    @model_validator(mode="after")
+    def _builds(self) -> _BodyStopperModel:
+        try:
+            body_stopper_class(self.type)(**self.params())
+        except StopperError as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
+
+class NoGainConfig(_BodyStopperModel):
+    type: Literal["no_gain"]
+    ratio: float | None = None
+    grace: int | None = None
+
+
+class PercentileConfig(_BodyStopperModel):
+    type: Literal["percentile"]
+    q: float
+    startup: int | None = None
+    warmup: int | None = None
+    interval: int | None = None
+
+
+class MedianConfig(_BodyStopperModel):
+    type: Literal["median"]
+    startup: int | None = None
+    warmup: int | None = None
+    interval: int | None = None
+
+
+class RungsConfig(_BodyStopperModel):
+    type: Literal["rungs"]
+    min_resource: int | None = None
+    eta: int | None = None
+    startup: int | None = None
+
+
+def body_stopper_class(name: str) -> Any:
+    """The class of body stopper ``type: name`` (one table: the registry builds from it)."""
+    return {"no_gain": NoGain, "percentile": Percentile, "median": Median, "rungs": Rungs}[name]
+
+
 class AnyOfConfig(_StopperModel):
     type: Literal["any_of"]
     stoppers: list[LeafStopperConfig] = Field(min_length=1)
@@ -91,7 +147,11 @@ LeafStopperConfig = Annotated[
     | ProgressRateConfig
     | NoProgressConfig
     | ThresholdConfig
-    | NoMovementConfig,
+    | NoMovementConfig
+    | NoGainConfig
+    | PercentileConfig
+    | MedianConfig
+    | RungsConfig,
     Field(discriminator="type"),
 ]
 StopperConfig = Annotated[
@@ -101,6 +161,10 @@ StopperConfig = Annotated[
     | NoProgressConfig
     | ThresholdConfig
     | NoMovementConfig
+    | NoGainConfig
+    | PercentileConfig
+    | MedianConfig
+    | RungsConfig
     | AnyOfConfig,
     Field(discriminator="type"),
 ]
@@ -308,16 +372,28 @@ class ReevaluationConfig(Strict):
 
 
 class InnerBudgetConfig(Strict):
-    """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``."""
+    """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``, or
+    ``share`` (a body may simulate at most ``share * budget.steps`` steps of the run's budget)
+    alone or with either of them: whichever limit comes first ends the body's learning."""
 
     evaluations: int | None = Field(default=None, gt=0)
     steps: int | None = Field(default=None, gt=0)
+    share: float | None = Field(default=None, gt=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _one_limit(self) -> InnerBudgetConfig:
-        if (self.evaluations is None) == (self.steps is None):
+        if self.evaluations is not None and self.steps is not None:
             raise ValueError("give exactly one of evaluations and steps")
+        if self.evaluations is None and self.steps is None and self.share is None:
+            raise ValueError("give exactly one of evaluations and steps (or share)")
         return self
+
+
+class AuditConfig(Strict):
+    """The false-stop audit: every ``every``-th body a body stopper halted (in submission
+    order) learns on, in shadow, to the end of its inner budget (docs/nested.md)."""
+
+    every: int = Field(gt=0)
 
 
 class RetrainConfig(Strict):
@@ -348,21 +424,37 @@ class NestedConfig(Strict):
     #: mutation step of vector genomes (inner ``mu_lambda`` / ``generational``), normalised units
     vector_sigma: float = Field(default=0.1, gt=0)
     retrain: RetrainConfig | None = None
+    #: the false-stop audit (needs a body_stopper); None = no audit
+    audit: AuditConfig | None = None
 
     @model_validator(mode="after")
     def _two_level_needs_evaluations(self) -> NestedConfig:
+        if self.audit is not None and self.body_stopper is None:
+            raise ValueError("audit: audits bodies a body stopper halted, so it needs a "
+                             "body_stopper")
         if self.body_stopper is None:
             return self
-        if self.budget.evaluations is None:
-            raise ValueError("body_stopper: two-level stopping needs budget.evaluations (the "
-                             "learning curve's t_max), not budget.steps")
-        for s in self.body_stopper.leaves():
-            if isinstance(s, GESPConfig):
-                try:
-                    resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
-                except StopperError as exc:
-                    raise ValueError(f"body_stopper: {exc}") from None
+        if self.budget.evaluations is None and self.budget.share is None:
+            raise ValueError("body_stopper: two-level stopping needs budget.evaluations or "
+                             "budget.share (the learning curve's t_max), not budget.steps alone")
         return self
+
+    def share_steps(self, run_steps: int | None) -> int | None:
+        """The inner steps a body may simulate under ``budget.share`` (None: no such limit)."""
+        if self.budget.share is None or run_steps is None:
+            return None
+        return max(1, int(self.budget.share * run_steps))
+
+    def curve_t_max(self, run_steps: int | None, eval_t_max: int) -> int:
+        """The t_max of a body's learning curve (t = inner evaluations) for the body stopper:
+        ``budget.evaluations`` when set, else the most inner evaluations the share allows when
+        every one runs to the task's ``t_max`` (``share_steps // t_max``, at least 1). Inner
+        evaluations a stopper cuts short can push a curve past it; the body stoppers hold
+        their last value there, GESP's reference is padded (docs/nested.md)."""
+        if self.budget.evaluations is not None:
+            return self.budget.evaluations
+        share = self.share_steps(run_steps)
+        return 0 if share is None else max(1, share // max(1, eval_t_max))
 
 
 #: task types whose bodies can be evolved with a learned controller
@@ -420,6 +512,28 @@ class ExperimentConfig(Strict):
         if self.learner.type not in ("mu_lambda", "generational"):
             raise ValueError(f"learner: a nested run evolves body genomes with mu_lambda or "
                              f"generational, not {self.learner.type}")
+        return self
+
+    @model_validator(mode="after")
+    def _body_stopping_fits(self) -> ExperimentConfig:
+        for s in self.stopper.leaves():
+            if isinstance(s, _BodyStopperModel):
+                raise ValueError(f"stopper: {s.type} is a body stopper: it watches a body's "
+                                 "learning curve (nested.body_stopper), not an evaluation")
+        nested = self.nested
+        if nested is None:
+            return self
+        if nested.budget.share is not None and self.budget.steps is None:
+            raise ValueError("nested.budget.share: a share of the run's step budget needs "
+                             "budget.steps")
+        if nested.body_stopper is not None:
+            t_max = nested.curve_t_max(self.budget.steps, self.task.t_max)
+            for s in nested.body_stopper.leaves():
+                if isinstance(s, GESPConfig):
+                    try:
+                        resolve_grace(t_max, s.t_grace, s.grace_fraction)
+                    except StopperError as exc:
+                        raise ValueError(f"nested: body_stopper: {exc}") from None
         return self
 
     @model_validator(mode="after")

@@ -31,6 +31,8 @@ class FlatLevel:
     """One level of candidates, each evaluated once (the module docstring)."""
 
     stopped_label = "stopped"
+    #: a flat run has no false-stop audit
+    audit_steps = 0
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
         self.cfg = cfg

@@ -30,6 +30,7 @@ class Level(Protocol):
         speculator: evaluates a generation speculatively (flat, ``executor.speculative``).
         keep_curves: the store keeps every evaluation's curve.
         stopped_label: what the progress display calls the stopped candidates.
+        audit_steps: steps simulated by the false-stop audit, outside the budget (nested).
     """
 
     problem: Problem
@@ -39,6 +40,7 @@ class Level(Protocol):
     speculator: Speculator | None
     keep_curves: bool
     stopped_label: str
+    audit_steps: int
 
     def restore(self, state: dict[str, Any]) -> None:
         """Take the level's own fields back from a checkpoint (before ``attach``)."""

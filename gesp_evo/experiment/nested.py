@@ -25,7 +25,7 @@ import json
 import math
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -82,6 +82,8 @@ class BodyTask:
     key: tuple[int, ...]
     init: list[float] | None = None
     sync: int | None = None
+    #: inner steps this body may simulate at most (``nested.budget.share``; None: no limit)
+    step_limit: int | None = None
 
     def run(self) -> Evaluation:
         try:
@@ -193,8 +195,10 @@ class _InnerRun:
 
     def exhausted(self) -> bool:
         b = self.t.nested.budget
+        limit = self.t.step_limit
         return ((b.evaluations is not None and self.evaluations >= b.evaluations)
-                or (b.steps is not None and self.steps >= b.steps))
+                or (b.steps is not None and self.steps >= b.steps)
+                or (limit is not None and self.steps >= limit))
 
     def remaining(self) -> int | None:
         b = self.t.nested.budget
@@ -264,9 +268,18 @@ class NestedLevel:
         self.learner = build_learner(cfg.learner, None, seeds.learner_rng(cfg.seed),
                                      cfg.direction, self.problem.genome_factory)
         body_stopper = self.nested.body_stopper
+        #: a body's inner step limit under ``nested.budget.share`` (None: none)
+        self.step_limit = self.nested.share_steps(cfg.budget.steps)
         self.stopper: Stopper = (
             NeverStop(cfg.direction) if body_stopper is None else
-            build_stopper(body_stopper, int(self.nested.budget.evaluations or 0), cfg.direction))
+            build_stopper(body_stopper, self.nested.curve_t_max(cfg.budget.steps, cfg.task.t_max),
+                          cfg.direction))
+        #: the false-stop audit: bodies halted so far (submission order), the best usable body
+        #: fitness of the batches before the current one, the audits' own steps (never counted
+        #: in the run's budget)
+        self.halted = 0
+        self.best_known: float | None = None
+        self.audit_steps = 0
         #: the inner evaluations' stopper: the config's, or the caller's own object
         self.inner_stopper: Any = custom if custom is not None else cfg.stopper
         self.sync = self.nested.body_stopper_sync
@@ -286,6 +299,11 @@ class NestedLevel:
         """The store (staged bodies, and the controllers learned before a resume) and the
         executor the bodies run on; ``on_body`` sees each body as it finishes."""
         self.store, self.executor, self.on_body = store, executor, on_body
+        if self.nested.audit is not None:  # a resumed run continues the audit's counts
+            for b in store.bodies():
+                self.halted += b["outcome"] == STOPPED
+                self._note_best(b["fitness"], b["eligible"], b["outcome"])
+            self.audit_steps = sum(a["steps"] for a in store.audits())
         for row in store.bodies() if self.nested.init != "random" else []:
             genome = self.problem.from_json({"genome": row["genome"]})
             if self.nested.init == "inherit" and row["controller"] is not None:
@@ -327,7 +345,8 @@ class NestedLevel:
         two_level = self.nested.body_stopper is not None
         return BodyTask(self.task, self.cfg.direction, cand, self.nested, self.inner_stopper,
                         frozen if two_level else None, self.cfg.seed, seeds.body_key(g, i),
-                        init=self.inherited(cand, i), sync=self.cfg.stopper_sync)
+                        init=self.inherited(cand, i), sync=self.cfg.stopper_sync,
+                        step_limit=self.step_limit)
 
     def evaluate(self, tasks: Sequence[BodyTask]) -> list[Evaluation]:
         """The bodies' records in submission order: staged ones from the store, the others
@@ -348,7 +367,43 @@ class NestedLevel:
             self.store.stage_body(g, tasks[k].key[2], text)
             results[k] = evaluation_from_json(text)  # one path for fresh and staged bodies
             self.on_body(results[k])
-        return [results[k] for k in range(len(tasks))]
+        out = [results[k] for k in range(len(tasks))]
+        if self.nested.audit is not None:
+            self._audit(tasks, out)
+        return out
+
+    # -- the false-stop audit ----------------------------------------------------------------
+    def _note_best(self, fitness: float, eligible: bool, outcome: str) -> None:
+        if (eligible and outcome != FAILED and math.isfinite(fitness)
+                and (self.best_known is None or self.sign * fitness > self.sign * self.best_known)):
+            self.best_known = float(fitness)
+
+    def _audit(self, tasks: Sequence[BodyTask], evs: Sequence[Evaluation]) -> None:
+        """Every ``audit.every``-th halted body (submission order) learns again from its seeds
+        without the body stopper, to the end of its inner budget: identical up to the halt (the
+        body stopper only ever ends the learning), then on. Its result goes to the ``audits``
+        table only; the best known is that of the batches before this one, which is all the
+        frozen body stopper knew when it halted the body."""
+        assert self.nested.audit is not None
+        every, known = self.nested.audit.every, self.best_known
+        chosen = []
+        for t, ev in zip(tasks, evs, strict=True):
+            if ev.outcome == STOPPED:
+                self.halted += 1
+                if self.halted % every == 0:
+                    chosen.append((t, ev))
+            self._note_best(ev.fitness, ev.eligible, ev.outcome)
+        if not chosen:
+            return
+        shadows = self.executor.map([replace(t, body_stopper=None) for t, _ in chosen])
+        rows = [{"generation": t.key[1], "idx": t.key[2],
+                 "halted_at": int(ev.extra.get("inner_evaluations", 0)),
+                 "halted_fitness": ev.fitness, "best_known": known, "fitness": a.fitness,
+                 "steps": a.steps, "inner_evaluations": int(a.extra.get("inner_evaluations", 0)),
+                 "outcome": a.outcome, "learning_curve": a.curve}
+                for (t, ev), a in zip(chosen, shadows, strict=True)]
+        self.store.write_audits(rows)
+        self.audit_steps += sum(int(a.steps) for a in shadows)
 
     def row(self, i: int, cand: Any, ev: Evaluation, row: dict[str, Any]) -> None:
         """A body's row: its genome, and what the next bodies may start from."""
@@ -368,6 +423,8 @@ class NestedLevel:
         """The two-phase retraining, once (a resumed run that did it does not repeat it)."""
         if self.nested.retrain is not None and not self.store.retrain():
             self.store.write_retrain(self._retrain())
+        if self.nested.audit is not None:
+            self.store.set_meta(audits=len(self.store.audits()), audit_steps=self.audit_steps)
         return 0
 
     def _retrain(self) -> list[dict[str, Any]]:

@@ -48,6 +48,9 @@ _LEAVES: dict[type, Callable[[Any, int, Direction], Stopper]] = {
     C.NoProgressConfig: lambda c, t_max, d: NoProgress(c.window, c.min_delta, direction=d),
     C.ThresholdConfig: lambda c, t_max, d: Threshold(c.bound, c.after, direction=d),
     C.NoMovementConfig: _no_movement,
+    # body stoppers: the config passes on only what it sets (the defaults are the classes')
+    **{m: (lambda c, t_max, d: C.body_stopper_class(c.type)(**c.params(), direction=d))
+       for m in (C.NoGainConfig, C.PercentileConfig, C.MedianConfig, C.RungsConfig)},
 }
 
 

@@ -54,6 +54,8 @@ class RunSummary:
     stop_reason: str | None = None
     #: speculative parallel runs: steps simulated beyond ``steps`` (cut tails, re-runs)
     speculative_steps: int = 0
+    #: nested runs with ``nested.audit``: steps the false-stop audit simulated, outside ``steps``
+    audit_steps: int = 0
 
 
 def run_label(cfg: C.ExperimentConfig) -> str:
@@ -147,7 +149,7 @@ def run_experiment(
         store.close()
     return RunSummary(Path(out_dir), state.generation, state.evaluations, state.steps,
                       state.best_fitness, state.wall(), run.stop_reason,
-                      speculative_steps=speculative_steps)
+                      speculative_steps=speculative_steps, audit_steps=level.audit_steps)
 
 
 def _open(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path, level: Level,

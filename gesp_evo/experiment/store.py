@@ -93,6 +93,13 @@ CREATE TABLE IF NOT EXISTS retrain (
 );
 """
 
+#: The false-stop audit's table, created by the first audit (``Store.write_audits``).
+_AUDITS = """CREATE TABLE IF NOT EXISTS audits (
+    generation INTEGER NOT NULL, idx INTEGER NOT NULL, halted_at INTEGER NOT NULL,
+    halted_fitness REAL, best_known REAL, fitness REAL, steps INTEGER NOT NULL,
+    inner_evaluations INTEGER NOT NULL, outcome TEXT NOT NULL, learning_curve BLOB,
+    PRIMARY KEY (generation, idx))"""
+
 #: Version of the tables above. 1: flat runs only (no ``schema_version`` in meta); 2: adds the
 #: nested tables (bodies, inner_evaluations, staged_bodies, retrain); 3: ``evaluations.error``
 #: (what a failed evaluation raised). An older file is read as it is (missing tables are
@@ -370,6 +377,8 @@ class Store:
                 self.conn.execute(f"DELETE FROM {table} WHERE generation > ?", (generation,))
             self.conn.execute("DELETE FROM reevaluations WHERE kind = 'final'")
             self.conn.execute("DELETE FROM retrain")
+            if self._has_audits():
+                self.conn.execute("DELETE FROM audits WHERE generation > ?", (generation,))
             self.conn.execute("DELETE FROM staged_bodies WHERE generation > ?", (generation + 1,))
             self.conn.execute("DELETE FROM inner_evaluations WHERE body_id NOT IN"
                               " (SELECT id FROM evaluations)")
@@ -437,6 +446,42 @@ class Store:
                   r["inner_evaluations"], json.dumps(r["controller"]), _blob(r["learning_curve"]))
                  for r in rows],
             )
+
+    # -- the false-stop audit (created on first use: a run without an audit has no such table,
+    # so its store, and a store written before audits existed, are unchanged) -----------------
+    def _has_audits(self) -> bool:
+        return self.conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table'"
+                                 " AND name = 'audits'").fetchone() is not None
+
+    def write_audits(self, rows: Sequence[dict[str, Any]]) -> None:
+        """Keep audited bodies (their own transaction, like staged bodies): body
+        ``(generation, idx)``, the ``halted_at`` t and fitness, the best body known then
+        (None: none yet), and the shadow learning's result and curve."""
+        with self.conn:
+            self.conn.execute(_AUDITS)
+            self.conn.executemany(
+                "INSERT OR REPLACE INTO audits (generation, idx, halted_at, halted_fitness,"
+                " best_known, fitness, steps, inner_evaluations, outcome, learning_curve)"
+                " VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                [(r["generation"], r["idx"], r["halted_at"], r["halted_fitness"],
+                  r["best_known"], r["fitness"], r["steps"], r["inner_evaluations"],
+                  r["outcome"], np.asarray(r["learning_curve"], dtype=np.float64).tobytes())
+                 for r in rows])
+
+    def audits(self) -> list[dict[str, Any]]:
+        """The audited bodies in submission order (none in a store without the table)."""
+        if not self._has_audits():
+            return []
+        keys = ("generation", "idx", "halted_at", "halted_fitness", "best_known", "fitness",
+                "steps", "inner_evaluations", "outcome", "learning_curve")
+        out = []
+        for r in self.conn.execute(f"SELECT {', '.join(keys)} FROM audits"
+                                   " ORDER BY generation, idx"):
+            d = dict(zip(keys, r, strict=True))
+            lc = d["learning_curve"]
+            d["learning_curve"] = None if lc is None else np.frombuffer(lc, dtype=np.float64)
+            out.append(d)
+        return out
 
     def retrain(self) -> list[dict[str, Any]]:
         keys = ("rank", "evaluation_id", "first_fitness", "fitness", "steps", "inner_evaluations")

@@ -1,0 +1,75 @@
+"""The false-stop audit of a nested run, summarised: how often a body stopper halted a body
+that, learning on, would have beaten the best body known when it was halted, and by how much.
+
+An audited body (``Store.audits``) is a halted body whose inner learning went on, in shadow, to
+the end of its inner budget. It is a *false stop* when its finished fitness is strictly better
+than ``best_known`` (the best usable body fitness the body stopper knew at the halt). Audits
+with no best known yet (a halt in the run's first batch) have nothing to be compared with and
+are left out of ``n``. The rate's 95 % interval is Wilson's score interval, which stays inside
+[0, 1] and is sensible for the few audits a run has.
+
+Regret: ``max(0, finished - best_known)`` in the objective's direction, per audited body; its
+mean over the ``n`` audits (expected loss per audited halt) and its maximum.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+#: the normal quantile of a two-sided 95 % interval
+Z95 = 1.959963984540054
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson's score interval for ``k`` successes in ``n`` trials (``(0, 1)`` when n = 0)."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@dataclass(frozen=True)
+class AuditSummary:
+    """What the audits say (see the module docstring)."""
+
+    n: int
+    false_stops: int
+    rate: float | None
+    low: float
+    high: float
+    regret_mean: float | None
+    regret_max: float | None
+
+    def line(self) -> str:
+        """One line for the run's summary."""
+        if self.n == 0:
+            return "false-stop audit: no audited body had a best body to compare with"
+        return (f"false-stop audit: {self.false_stops}/{self.n} audited halted bodies beat the "
+                f"best body known at their halt (rate {self.rate:.3g}, 95% Wilson interval "
+                f"[{self.low:.3g}, {self.high:.3g}]); regret mean {self.regret_mean:.4g}, "
+                f"max {self.regret_max:.4g}")
+
+
+def false_stop_rate(audits: Sequence[Mapping[str, Any]], direction: str = "maximize"
+                    ) -> AuditSummary:
+    """The false-stop rate and regret of ``audits`` (rows of ``Store.audits``)."""
+    sign = 1.0 if direction == "maximize" else -1.0
+    regrets = []
+    for a in audits:
+        known = a["best_known"]
+        if known is None:
+            continue
+        f = float(a["fitness"]) if a["fitness"] is not None else math.nan
+        gain = sign * (f - float(known)) if math.isfinite(f) else 0.0
+        regrets.append(max(0.0, gain))
+    n = len(regrets)
+    k = sum(r > 0 for r in regrets)
+    low, high = wilson(k, n)
+    return AuditSummary(n, k, k / n if n else None, low, high,
+                        sum(regrets) / n if n else None, max(regrets) if n else None)
