@@ -35,7 +35,8 @@ from bisect import insort
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from gesp_evo.stopping.base import FAILED, Direction, FinishedEvaluation, Stopper, StopperError
+from gesp_evo.errors import StopperError
+from gesp_evo.stopping.base import FAILED, Direction, FinishedEvaluation, Stopper
 
 _NONE = -math.inf  # the bound of a decision point no earlier body reached: nothing is below it
 _BEYOND = sys.maxsize  # "no decision point left" for the body being watched
