@@ -494,27 +494,28 @@ class NestedConfig(Strict):
                              "body_stopper")
         if self.body_stopper is None:
             return self
-        if self.budget.evaluations is None and self.budget.share is None:
-            raise ValueError("body_stopper: two-level stopping needs budget.evaluations or "
-                             "budget.share (the learning curve's t_max), not budget.steps alone")
+        for s in self.body_stopper.leaves():
+            # GESP pads its reference to the curve's t_max; the body stoppers need none (a
+            # share or a step budget has no fixed count: inner evaluations a stopper cuts short
+            # leave room for more of them)
+            if isinstance(s, GESPConfig):
+                if self.budget.evaluations is None:
+                    raise ValueError("body_stopper: two-level stopping needs budget.evaluations "
+                                     "for gesp (the learning curve's t_max); no_gain, "
+                                     "percentile, median and rungs need none")
+                try:
+                    resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
+                except StopperError as exc:
+                    raise ValueError(f"body_stopper: {exc}") from None
         return self
 
     def share_steps(self, run_steps: int | None) -> int | None:
-        """The inner steps a body may simulate under ``budget.share`` (None: no such limit)."""
+        """The inner steps a body may simulate under ``budget.share`` (None: no such limit):
+        ``share * run_steps`` rounded to the nearest step (0.0003 * 10**7 is 2999.9999... in
+        floating point and means 3000), at least 1."""
         if self.budget.share is None or run_steps is None:
             return None
-        return max(1, int(self.budget.share * run_steps))
-
-    def curve_t_max(self, run_steps: int | None, eval_t_max: int) -> int:
-        """The t_max of a body's learning curve (t = inner evaluations) for the body stopper:
-        ``budget.evaluations`` when set, else the most inner evaluations the share allows when
-        every one runs to the task's ``t_max`` (``share_steps // t_max``, at least 1). Inner
-        evaluations a stopper cuts short can push a curve past it; the body stoppers hold
-        their last value there, GESP's reference is padded (docs/nested.md)."""
-        if self.budget.evaluations is not None:
-            return self.budget.evaluations
-        share = self.share_steps(run_steps)
-        return 0 if share is None else max(1, share // max(1, eval_t_max))
+        return max(1, round(self.budget.share * run_steps))
 
 
 #: task types whose bodies can be evolved with a learned controller
@@ -586,14 +587,6 @@ class ExperimentConfig(Strict):
         if nested.budget.share is not None and self.budget.steps is None:
             raise ValueError("nested.budget.share: a share of the run's step budget needs "
                              "budget.steps")
-        if nested.body_stopper is not None:
-            t_max = nested.curve_t_max(self.budget.steps, self.task.t_max)
-            for s in nested.body_stopper.leaves():
-                if isinstance(s, GESPConfig):
-                    try:
-                        resolve_grace(t_max, s.t_grace, s.grace_fraction)
-                    except StopperError as exc:
-                        raise ValueError(f"nested: body_stopper: {exc}") from None
         return self
 
     @model_validator(mode="after")

@@ -191,7 +191,9 @@ class _InnerRun:
         if watcher is not None and watcher.report(self.evaluations, self.best[1]):
             self.fired = watcher.fired()
             return True
-        return False
+        # a share of the run's steps ends the body right after the evaluation reaching it
+        # (evaluations and steps budgets end it between inner generations)
+        return self.t.step_limit is not None and self.steps >= self.t.step_limit
 
     def exhausted(self) -> bool:
         b = self.t.nested.budget
@@ -272,8 +274,7 @@ class NestedLevel:
         self.step_limit = self.nested.share_steps(cfg.budget.steps)
         self.stopper: Stopper = (
             NeverStop(cfg.direction) if body_stopper is None else
-            build_stopper(body_stopper, self.nested.curve_t_max(cfg.budget.steps, cfg.task.t_max),
-                          cfg.direction))
+            build_stopper(body_stopper, int(self.nested.budget.evaluations or 0), cfg.direction))
         #: the false-stop audit: bodies halted so far (submission order), the best usable body
         #: fitness of the batches before the current one, the audits' own steps (never counted
         #: in the run's budget)

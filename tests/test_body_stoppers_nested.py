@@ -1,0 +1,261 @@
+"""The body stoppers (no_gain, percentile, median, rungs) in nested runs, the inner step share
+and the false-stop audit. Tiny budgets on the 2D world (about a second per run)."""
+
+from __future__ import annotations
+
+import sqlite3
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from gesp_evo.analysis.audit import false_stop_rate, wilson
+from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.nested import NestedLevel
+from gesp_evo.experiment.runner import RunSummary, run_experiment
+from gesp_evo.experiment.store import Store
+from tests.cli_checks import assert_run_refused, edited
+from tests.test_behaviour_hashes import store_digest
+
+ROOT = Path(__file__).resolve().parents[1]
+TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"
+
+#: 3 outer generations (2 bodies, then 4 and 4), 6 inner evaluations of at most 300 steps
+TINY: dict[str, Any] = {
+    "learner.mu": 2, "learner.lambda": 4, "nested.learner.popsize": 3,
+    "nested.budget": {"evaluations": 6}, "task.t_max": 300, "stopper.t_grace": 30,
+    "budget.generations": 3, "budget.steps": 10_000_000, "reevaluate.final_episodes": 0,
+}
+
+#: each new body stopper, with parameters that halt some bodies and not others at TINY
+STOPPERS: dict[str, dict[str, Any]] = {
+    "no_gain": {"type": "no_gain"},
+    "percentile": {"type": "percentile", "q": 25, "startup": 2},
+    "median": {"type": "median", "startup": 1},
+    "rungs": {"type": "rungs", "eta": 2},
+}
+
+
+def run(tmp_path: Path, name: str, raw_from: dict[str, Any] | None = None,
+        **over: Any) -> tuple[Path, RunSummary]:
+    cfg, raw = load_experiment(TWO_LEVEL, {**TINY, **over})
+    s = run_experiment(cfg, raw_from if raw_from is not None else raw, tmp_path / name,
+                       progress=False)
+    return tmp_path / name / "run.db", s
+
+
+def bodies_of(db: Path) -> list[dict[str, Any]]:
+    s = Store.open(db)
+    try:
+        return s.bodies()
+    finally:
+        s.close()
+
+
+# -- independent recomputations of each rule over the stored learning curves -----------------
+def _no_gain(curve: np.ndarray, peers: list[np.ndarray], ratio: float = 0.5,
+             grace: int = 0) -> int | None:
+    for t in range(1, len(curve) + 1):
+        s = round(ratio * t)
+        if t > grace and 1 <= s < t and curve[t - 1] <= curve[s - 1]:
+            return t
+    return None
+
+
+def _percentile(q: float, startup: int, warmup: int = 0, interval: int = 1):
+    def decide(curve: np.ndarray, peers: list[np.ndarray]) -> int | None:
+        if len(peers) < startup:
+            return None
+        t = warmup + interval
+        while t <= len(curve):
+            at = [p[t - 1] for p in peers if len(p) >= t]
+            if not at:
+                return None
+            if curve[t - 1] < np.percentile(at, q):
+                return t
+            t += interval
+        return None
+    return decide
+
+
+def _rungs(min_resource: int = 1, eta: int = 3, startup: int = 0):
+    def decide(curve: np.ndarray, peers: list[np.ndarray]) -> int | None:
+        if len(peers) < startup:
+            return None
+        k = 0
+        while (t := min_resource * eta ** k) <= len(curve):
+            at = sorted((p[t - 1] for p in peers if len(p) >= t), reverse=True)
+            if not at:
+                return None
+            if curve[t - 1] < at[max((len(at) + 1) // eta, 1) - 1]:
+                return t
+            k += 1
+        return None
+    return decide
+
+
+RULES = {"no_gain": _no_gain, "percentile": _percentile(25, 2), "median": _percentile(50, 1),
+         "rungs": _rungs(eta=2)}
+
+
+def recompute(bodies: list[dict[str, Any]], decide: Any) -> list[int | None]:
+    """The t each body should have been halted at (None: never), peers frozen per outer
+    generation: every non-failed body of the generations before."""
+    out: list[int | None] = []
+    peers: list[np.ndarray] = []
+    for g in sorted({b["generation"] for b in bodies}):
+        mine = [b for b in bodies if b["generation"] == g]
+        out += [decide(b["learning_curve"], list(peers)) for b in mine]
+        peers += [b["learning_curve"] for b in mine if b["outcome"] != "failed"]
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(STOPPERS))
+def test_body_stopper_decisions_equal_an_independent_recomputation(tmp_path, name):
+    db, _ = run(tmp_path, name, **{"nested.body_stopper": STOPPERS[name]})
+    bodies = bodies_of(db)
+    decisions = recompute(bodies, RULES[name])
+    assert any(d is not None for d in decisions) and any(d is None for d in decisions)
+    for b, d in zip(bodies, decisions, strict=True):
+        if d is None:
+            assert b["outcome"] != "stopped", (b["generation"], b["idx"])
+        else:
+            assert b["outcome"] == "stopped" and b["stopped_by"] == name, b
+            assert b["inner_evaluations"] == len(b["learning_curve"]) == d
+            assert b["eligible"] == (name == "no_gain")  # only no_gain's stops are eligible
+
+
+@pytest.mark.parametrize("name", sorted(STOPPERS))
+def test_serial_and_process_stores_are_identical_with_each_body_stopper(tmp_path, name):
+    over = {"nested.body_stopper": STOPPERS[name], "nested.audit": {"every": 1}}
+    cfg, raw = load_experiment(TWO_LEVEL, {**TINY, **over})
+    serial, _ = run(tmp_path, "serial", **over)
+    procs, _ = run(tmp_path, "process", raw_from=raw,
+                   **over, **{"executor.type": "process", "executor.workers": 2})
+    s = Store.open(serial)
+    assert s.audits(), "the audit should have audited some halted body"
+    s.close()
+    assert store_digest(serial) == store_digest(procs)
+
+
+def _results(db: Path) -> dict[str, list[tuple]]:
+    conn = sqlite3.connect(db)
+    try:
+        return {t: conn.execute(f"SELECT * FROM {t} ORDER BY rowid").fetchall()
+                for t in ("best", "reference", "inner_evaluations", "genomes")} | {
+            "evaluations": conn.execute(
+                "SELECT generation, idx, fitness, steps, cum_steps, outcome, stopped_by, eligible"
+                " FROM evaluations ORDER BY id").fetchall()}
+    finally:
+        conn.close()
+
+
+def test_the_audit_never_counts_in_the_budget_nor_changes_evolution(tmp_path):
+    over = {"nested.body_stopper": {"type": "any_of", "stoppers": [
+        {"type": "gesp", "grace_fraction": 0.34}, {"type": "median", "startup": 1}]}}
+    plain, s0 = run(tmp_path, "plain", **over)
+    db, s1 = run(tmp_path, "audit", **over, **{"nested.audit": {"every": 2}})
+    assert _results(plain) == _results(db)  # audited or not, evolution is the same run
+    st = Store.open(db)
+    audits, bodies, meta, ev = st.audits(), st.bodies(), st.meta(), st.evaluations()
+    st.close()
+    halted = [b for b in bodies if b["outcome"] == "stopped"]
+    assert len(halted) >= 2 and len(audits) == len(halted) // 2  # every 2nd halted body
+    assert [(a["generation"], a["idx"]) for a in audits] == [
+        (b["generation"], b["idx"]) for b in halted[1::2]]
+    assert s1.steps == s0.steps == int(ev["steps"].sum()) == meta["steps"]
+    assert s1.audit_steps == meta["audit_steps"] == sum(a["steps"] for a in audits) > 0
+    assert s0.audit_steps == 0 and "audit_steps" not in Store.open(plain).meta()
+    by_key = {(b["generation"], b["idx"]): b for b in bodies}
+    for a in audits:
+        b = by_key[(a["generation"], a["idx"])]
+        # re-run from the body's seeds without the body stopper: identical up to the halt
+        assert a["halted_at"] == b["inner_evaluations"]
+        assert np.array_equal(a["learning_curve"][: a["halted_at"]], b["learning_curve"])
+        assert a["inner_evaluations"] == len(a["learning_curve"]) == 6 > a["halted_at"]
+        assert a["outcome"] == "completed" and a["halted_fitness"] == b["fitness"]
+        assert a["fitness"] == a["learning_curve"][-1] >= b["fitness"]
+
+
+def test_a_halted_body_is_never_the_best_nor_a_reference(tmp_path):
+    over = {"nested.body_stopper": {"type": "any_of", "stoppers": [
+        {"type": "gesp", "grace_fraction": 0.34}, {"type": "median", "startup": 1}]},
+        "nested.audit": {"every": 1}, "budget.generations": 4}
+    db, s = run(tmp_path, "a", **over)
+    conn = sqlite3.connect(db)
+    outcome = dict(conn.execute("SELECT id, outcome FROM evaluations"))
+    best = [r[0] for r in conn.execute("SELECT evaluation_id FROM best")]
+    refs = [r[0] for r in conn.execute("SELECT evaluation_id FROM reference")]
+    conn.close()
+    assert "stopped" in outcome.values() and best and refs
+    assert all(outcome[i] != "stopped" for i in best + refs)
+    st = Store.open(db)
+    audits, bodies = st.audits(), st.bodies()
+    st.close()
+    usable = [b["fitness"] for b in bodies if b["eligible"] and b["outcome"] != "failed"]
+    assert s.best_fitness == max(usable)  # the audits' finished fitness is never the best
+    assert audits and all(b["outcome"] == "stopped" for b in bodies
+                          if (b["generation"], b["idx"]) in {(a["generation"], a["idx"])
+                                                             for a in audits})
+
+
+def test_share_alone_ends_each_body_at_its_share_of_the_run_steps(tmp_path):
+    over = {"nested.budget": {"share": 0.0003}, "budget.generations": 2,
+            "nested.body_stopper": {"type": "median", "startup": 1}}
+    cfg, _ = load_experiment(TWO_LEVEL, {**TINY, **over})
+    assert cfg.nested is not None and cfg.nested.share_steps(cfg.budget.steps) == 3000
+    assert NestedLevel(cfg).step_limit == 3000
+    db, _ = run(tmp_path, "share", **over)
+    st = Store.open(db)
+    bodies, inner = st.bodies(), st.inner_evaluations()
+    st.close()
+    completed = [b for b in bodies if b["outcome"] == "completed"]
+    assert completed and any(b["outcome"] == "stopped" for b in bodies)
+    for b in completed:  # the inner evaluation that reached the share was the last one
+        steps = inner["steps"][inner["body_id"] == b["evaluation_id"]]
+        assert steps.sum() >= 3000 > steps[:-1].sum()
+    # with evaluations too, whichever comes first: 6 evaluations end before 3000 steps here
+    db2, _ = run(tmp_path, "both", **{**over, "nested.budget": {"share": 0.0003, "evaluations": 6}})
+    assert max(b["inner_evaluations"] for b in bodies_of(db2)) == 6
+
+
+def test_false_stop_rate_and_wilson_interval():
+    lo, hi = wilson(3, 10)
+    assert (round(lo, 4), round(hi, 4)) == (0.1078, 0.6032)
+    assert wilson(0, 0) == (0.0, 1.0)
+    audits = [{"best_known": 1.0, "fitness": 1.5}, {"best_known": 1.0, "fitness": 0.5},
+              {"best_known": None, "fitness": 9.0}, {"best_known": 2.0, "fitness": 2.0}]
+    s = false_stop_rate(audits)
+    assert (s.n, s.false_stops, s.regret_max) == (3, 1, 0.5)
+    assert s.rate == pytest.approx(1 / 3) and s.regret_mean == pytest.approx(0.5 / 3)
+    m = false_stop_rate(audits, "minimize")  # lower is better: 0.5 < 1.0 is the false stop
+    assert (m.n, m.false_stops, m.regret_max) == (3, 1, 0.5)
+    assert "1/3 audited halted bodies" in s.line()
+
+
+@pytest.mark.parametrize(
+    "over, needle",
+    [
+        ({"nested.body_stopper": {"type": "percentile", "q": 0}},
+         "nested.body_stopper: q must be in (0, 100), got 0"),
+        ({"nested.body_stopper": {"type": "percentile", "q": 100}},
+         "nested.body_stopper: q must be in (0, 100), got 100"),
+        ({"nested.body_stopper": {"type": "rungs", "eta": 1}},
+         "nested.body_stopper: eta must be an integer >= 2, got 1"),
+        ({"nested.budget": {"share": 0}}, "nested.budget.share: Input should be greater than 0"),
+        ({"nested.budget": {"share": 1.5}},
+         "nested.budget.share: Input should be less than or equal to 1"),
+        ({"nested.budget": {"share": 0.1}, "budget": {"generations": 2},
+          "nested.body_stopper": {"type": "median"}},
+         "nested.budget.share: a share of the run's step budget needs budget.steps"),
+        ({"nested.body_stopper": None, "nested.audit": {"every": 2}},
+         "nested: audit: audits bodies a body stopper halted, so it needs a body_stopper"),
+        ({"nested.audit": {"every": 0}}, "nested.audit.every: Input should be greater than 0"),
+        ({"stopper": {"type": "median"}}, "stopper: median is a body stopper"),
+        ({"nested.budget": {"share": 0.1}},  # the shipped body stopper is gesp
+         "nested: body_stopper: two-level stopping needs budget.evaluations for gesp"),
+    ],
+)
+def test_bad_body_stopper_input_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):
+    assert_run_refused(edited(TWO_LEVEL, over), tmp_path, needle)
