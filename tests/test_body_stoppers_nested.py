@@ -259,3 +259,26 @@ def test_false_stop_rate_and_wilson_interval():
 )
 def test_bad_body_stopper_input_is_one_line_exit_2_and_writes_nothing(tmp_path, over, needle):
     assert_run_refused(edited(TWO_LEVEL, over), tmp_path, needle)
+
+
+@pytest.mark.parametrize("every", [1, 2])
+def test_a_resumed_run_continues_the_audit_as_the_uninterrupted_run_does(tmp_path, every):
+    over = {"nested.body_stopper": {"type": "median", "startup": 1},
+            "nested.audit": {"every": every}, "budget.generations": 4}
+    full, s_full = run(tmp_path, "full", **over)
+    run(tmp_path, "cut", **{**over, "budget.generations": 2})
+    cfg, raw = load_experiment(TWO_LEVEL, {**TINY, **over})
+    s_cut = run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
+
+    def audits(db: Path) -> list[tuple]:
+        st = Store.open(db)
+        try:
+            return [tuple(np.asarray(v).tolist() if k == "learning_curve" else v
+                          for k, v in a.items()) for a in st.audits()]
+        finally:
+            st.close()
+
+    cut = tmp_path / "cut" / "run.db"
+    assert len(audits(full)) >= 2 and audits(cut) == audits(full)
+    assert _results(cut) == _results(full)
+    assert s_cut.audit_steps == s_full.audit_steps == Store.open(cut).meta()["audit_steps"]
