@@ -31,6 +31,7 @@ class FlatLevel:
     """One level of candidates, each evaluated once (the module docstring)."""
 
     stopped_label = "stopped"
+    bodies = False
     #: a flat run has no false-stop audit
     audit_steps = 0
 
