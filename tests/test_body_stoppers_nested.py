@@ -128,7 +128,8 @@ def test_body_stopper_decisions_equal_an_independent_recomputation(tmp_path, nam
 
 @pytest.mark.parametrize("name", sorted(STOPPERS))
 def test_serial_and_process_stores_are_identical_with_each_body_stopper(tmp_path, name):
-    over = {"nested.body_stopper": STOPPERS[name], "nested.audit": {"every": 1}}
+    over = {"nested.body_stopper": STOPPERS[name], "nested.audit": {"every": 1},
+            "task.t_max": 150, "stopper.t_grace": 15}
     cfg, raw = load_experiment(TWO_LEVEL, {**TINY, **over})
     serial, _ = run(tmp_path, "serial", **over)
     procs, _ = run(tmp_path, "process", raw_from=raw,
