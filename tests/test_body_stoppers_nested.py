@@ -283,3 +283,20 @@ def test_a_resumed_run_continues_the_audit_as_the_uninterrupted_run_does(tmp_pat
     assert len(audits(full)) >= 2 and audits(cut) == audits(full)
     assert _results(cut) == _results(full)
     assert s_cut.audit_steps == s_full.audit_steps == Store.open(cut).meta()["audit_steps"]
+
+
+def test_gesp_evo_run_prints_the_false_stop_rate_of_a_nested_run_with_an_audit(tmp_path, capsys):
+    from gesp_evo.cli import main
+
+    sets = [f"{k}={v}" for k, v in TINY.items() if not isinstance(v, dict)]
+    sets += ["nested.budget={evaluations: 6}", "nested.body_stopper={type: median, startup: 1}",
+             "nested.audit={every: 1}"]
+    assert main(["run", str(TWO_LEVEL), "--out", str(tmp_path / "r"), "--quiet",
+                 *(x for s in sets for x in ("--set", s))]) == 0
+    out = capsys.readouterr().out
+    st = Store.open(tmp_path / "r")
+    audits, meta = st.audits(), st.meta()
+    st.close()
+    expected = false_stop_rate(audits).line()
+    assert audits and "audited halted bodies" in expected
+    assert f"{expected}; {meta['audit_steps']} audit steps, not counted in the budget" in out
