@@ -1,4 +1,4 @@
-"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena.
+"""The ``gesp-evo`` command line: run, compare, report, shadow, resume, replay, arena, schema.
 
 User mistakes (bad config, missing file, bad override) print one line and exit with status 2.
 """
@@ -73,11 +73,12 @@ def _interruptible(out: Path, run: Any) -> Any:
 
 def cmd_compare(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
+    from gesp_evo.experiment.cluster import cli_options
     from gesp_evo.experiment.suite import run_suite
 
-    out = Path(args.out) if args.out else Path("runs") / Path(args.suite).stem
+    cluster, out = cli_options(args.ray, args.shared_dir, args.out, Path(args.suite))
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
-              progress=not args.quiet)
+              progress=not args.quiet, cluster=cluster)
     md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
     print(f"report: {md}")
     print(f"page:   {md.with_suffix('.html')}")
@@ -166,9 +167,24 @@ def cmd_arena_show(args: argparse.Namespace) -> None:
     print(f"wrote {show_arena(args.file, args.out)}")
 
 
+def cmd_schema(args: argparse.Namespace) -> None:
+    import json
+
+    from gesp_evo.experiment.schema import json_schema
+
+    print(json.dumps(json_schema(args.kind), indent=2))
+
+
+def _version() -> str:
+    from gesp_evo import __version__
+
+    return f"gesp-evo {__version__}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="gesp-evo", description=__doc__.splitlines()[0])
     p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run one experiment from a YAML config")
@@ -183,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("suite")
     c.add_argument("--out", help="output directory (default runs/<suite name>)")
     c.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    c.add_argument("--ray", metavar="ADDRESS", help="run the cells as tasks on the Ray cluster at "
+                   "ADDRESS (auto, HOST:PORT), stores gathered here (docs/cluster.md)")
+    c.add_argument("--shared-dir", metavar="DIR", help="with --ray: the suite directory, on a "
+                   "filesystem every node sees; stores are written straight there")
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")
@@ -232,6 +252,11 @@ def build_parser() -> argparse.ArgumentParser:
                       help="also draw a wheeled body: a genome JSON, a stored body (genome + "
                            "controller) or a nested arena run directory (its best body)")
     show.set_defaults(func=cmd_arena_show)
+
+    sc = sub.add_parser("schema", help="print the JSON schema of an experiment or suite file "
+                        "(for editors: the YAML language server)")
+    sc.add_argument("kind", nargs="?", choices=("experiment", "suite"), default="experiment")
+    sc.set_defaults(func=cmd_schema)
     return p
 
 
