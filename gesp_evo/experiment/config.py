@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
 import numpy as np
 import yaml
@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from gesp_evo.errors import ConfigError
 from gesp_evo.stopping import StopperError, resolve_grace
 from gesp_evo.stopping.base import Direction
+from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
 
 
 class Strict(BaseModel):
@@ -97,6 +98,77 @@ class NoMovementConfig(_StopperModel):
     """Keyword arguments of NoMovement: after, max_moving_steps, min_displacement, key, window."""
 
 
+class _BodyStopperModel(_StopperModel):
+    """A body stopper (``gesp_evo.stopping.body``): a field left out takes the class's own
+    default. The defaults live in the class signatures, not here, because the library API
+    builds these stoppers without a config and must get the same rule; a config passes on only
+    what it sets (``params``). Bounds are the classes' too: validating builds the stopper."""
+
+    if TYPE_CHECKING:  # every subclass's ``Literal`` tag
+        type: str
+
+    def params(self) -> dict[str, Any]:
+        """The parameters the config sets (``type`` and unset fields left out)."""
+        return self.model_dump(exclude={"type"}, exclude_none=True)
+
+    @model_validator(mode="after")
+    def _builds(self) -> _BodyStopperModel:
+        try:
+            body_stopper_class(self.type)(**self.params())
+        except StopperError as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
+
+class NoGainConfig(_BodyStopperModel):
+    type: Literal["no_gain"]
+    """Stop a body whose learning curve has not risen since ``round(ratio * t)``."""
+    ratio: float | None = None
+    """Where to look back, in (0, 1) (None: NoGain's default)."""
+    grace: int | None = None
+    """No decision at t <= grace (None: NoGain's default)."""
+
+
+class PercentileConfig(_BodyStopperModel):
+    type: Literal["percentile"]
+    """Stop a body worse than the q-th percentile of the earlier bodies at t."""
+    q: float
+    """The percentile, counted from the worse side, in (0, 100)."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Percentile's default)."""
+    warmup: int | None = None
+    """Decision points start after t = warmup (None: Percentile's default)."""
+    interval: int | None = None
+    """Inner evaluations between decision points (None: Percentile's default)."""
+
+
+class MedianConfig(_BodyStopperModel):
+    type: Literal["median"]
+    """Percentile with q = 50."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Median's default)."""
+    warmup: int | None = None
+    """Decision points start after t = warmup (None: Median's default)."""
+    interval: int | None = None
+    """Inner evaluations between decision points (None: Median's default)."""
+
+
+class RungsConfig(_BodyStopperModel):
+    type: Literal["rungs"]
+    """Asynchronous successive halving at t = min_resource * eta**k."""
+    min_resource: int | None = None
+    """The first rung (None: Rungs' default)."""
+    eta: int | None = None
+    """Reduction factor, an integer >= 2 (None: Rungs' default)."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Rungs' default)."""
+
+
+def body_stopper_class(name: str) -> Any:
+    """The class of body stopper ``type: name`` (one table: the registry builds from it)."""
+    return {"no_gain": NoGain, "percentile": Percentile, "median": Median, "rungs": Rungs}[name]
+
+
 class AnyOfConfig(_StopperModel):
     type: Literal["any_of"]
     """Stop as soon as any of ``stoppers`` says stop."""
@@ -114,7 +186,11 @@ LeafStopperConfig = Annotated[
     | ProgressRateConfig
     | NoProgressConfig
     | ThresholdConfig
-    | NoMovementConfig,
+    | NoMovementConfig
+    | NoGainConfig
+    | PercentileConfig
+    | MedianConfig
+    | RungsConfig,
     Field(discriminator="type"),
 ]
 StopperConfig = Annotated[
@@ -124,6 +200,10 @@ StopperConfig = Annotated[
     | NoProgressConfig
     | ThresholdConfig
     | NoMovementConfig
+    | NoGainConfig
+    | PercentileConfig
+    | MedianConfig
+    | RungsConfig
     | AnyOfConfig,
     Field(discriminator="type"),
 ]
@@ -481,18 +561,32 @@ class ReevaluationConfig(Strict):
 
 
 class InnerBudgetConfig(Strict):
-    """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``."""
+    """A body's inner learning budget: exactly one of ``evaluations`` and ``steps``, or
+    ``share`` (a body may simulate at most ``share * budget.steps`` steps of the run's budget)
+    alone or with either of them: whichever limit comes first ends the body's learning."""
 
     evaluations: int | None = Field(default=None, gt=0)
     """Inner evaluations per body."""
     steps: int | None = Field(default=None, gt=0)
     """Simulated steps per body."""
+    share: float | None = Field(default=None, gt=0.0, le=1.0)
+    """At most ``round(share * budget.steps)`` simulated steps per body (needs budget.steps)."""
 
     @model_validator(mode="after")
     def _one_limit(self) -> InnerBudgetConfig:
-        if (self.evaluations is None) == (self.steps is None):
+        if self.evaluations is not None and self.steps is not None:
             raise ValueError("give exactly one of evaluations and steps")
+        if self.evaluations is None and self.steps is None and self.share is None:
+            raise ValueError("give exactly one of evaluations and steps (or share)")
         return self
+
+
+class AuditConfig(Strict):
+    """The false-stop audit: every ``every``-th body a body stopper halted (in submission
+    order) learns on, in shadow, to the end of its inner budget (docs/nested.md)."""
+
+    every: int = Field(gt=0)
+    """Audit every ``every``-th halted body."""
 
 
 class RetrainConfig(Strict):
@@ -532,21 +626,38 @@ class NestedConfig(Strict):
     units."""
     retrain: RetrainConfig | None = None
     """A second phase after the outer loop (None: off)."""
+    audit: AuditConfig | None = None
+    """The false-stop audit of halted bodies (needs a body_stopper; None: off)."""
 
     @model_validator(mode="after")
     def _two_level_needs_evaluations(self) -> NestedConfig:
+        if self.audit is not None and self.body_stopper is None:
+            raise ValueError("audit: audits bodies a body stopper halted, so it needs a "
+                             "body_stopper")
         if self.body_stopper is None:
             return self
-        if self.budget.evaluations is None:
-            raise ValueError("body_stopper: two-level stopping needs budget.evaluations (the "
-                             "learning curve's t_max), not budget.steps")
         for s in self.body_stopper.leaves():
+            # GESP pads its reference to the curve's t_max; the body stoppers need none (a
+            # share or a step budget has no fixed count: inner evaluations a stopper cuts short
+            # leave room for more of them)
             if isinstance(s, GESPConfig):
+                if self.budget.evaluations is None:
+                    raise ValueError("body_stopper: two-level stopping needs budget.evaluations "
+                                     "for gesp (the learning curve's t_max); no_gain, "
+                                     "percentile, median and rungs need none")
                 try:
                     resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
                 except StopperError as exc:
                     raise ValueError(f"body_stopper: {exc}") from None
         return self
+
+    def share_steps(self, run_steps: int | None) -> int | None:
+        """The inner steps a body may simulate under ``budget.share`` (None: no such limit):
+        ``share * run_steps`` rounded to the nearest step (0.0003 * 10**7 is 2999.9999... in
+        floating point and means 3000), at least 1."""
+        if self.budget.share is None or run_steps is None:
+            return None
+        return max(1, round(self.budget.share * run_steps))
 
 
 #: task types whose bodies can be evolved with a learned controller
@@ -614,6 +725,20 @@ class ExperimentConfig(Strict):
         if self.learner.type not in _genome_learners():
             raise ValueError(f"learner: a nested run evolves body genomes with "
                              f"{' or '.join(_genome_learners())}, not {self.learner.type}")
+        return self
+
+    @model_validator(mode="after")
+    def _body_stopping_fits(self) -> ExperimentConfig:
+        for s in self.stopper.leaves():
+            if isinstance(s, _BodyStopperModel):
+                raise ValueError(f"stopper: {s.type} is a body stopper: it watches a body's "
+                                 "learning curve (nested.body_stopper), not an evaluation")
+        nested = self.nested
+        if nested is None:
+            return self
+        if nested.budget.share is not None and self.budget.steps is None:
+            raise ValueError("nested.budget.share: a share of the run's step budget needs "
+                             "budget.steps")
         return self
 
     @model_validator(mode="after")

@@ -32,6 +32,8 @@ class FlatLevel:
 
     stopped_label = "stopped"
     bodies = False
+    #: a flat run has no false-stop audit
+    audit_steps = 0
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
         self.cfg = cfg

@@ -32,6 +32,7 @@ class Level(Protocol):
         stopped_label: what the progress display calls the stopped candidates.
         bodies: the candidates are bodies, each a long inner run (the display moves as each
             finishes, reported through ``attach``'s ``on_body``).
+        audit_steps: steps simulated by the false-stop audit, outside the budget (nested).
     """
 
     problem: Problem
@@ -42,6 +43,7 @@ class Level(Protocol):
     keep_curves: bool
     stopped_label: str
     bodies: bool
+    audit_steps: int
 
     def restore(self, state: dict[str, Any]) -> None:
         """Take the level's own fields back from a checkpoint (before ``attach``)."""
