@@ -29,6 +29,10 @@ def _hooks():
     return module
 
 
+#: one worker builds the site once for every test of this file (a build takes ~10-20 s)
+pytestmark = pytest.mark.xdist_group("docs_site")
+
+
 @pytest.fixture(scope="module")
 def site(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("site")

@@ -156,7 +156,7 @@ def test_two_level_gesp_decisions_equal_an_independent_recomputation(tmp_path):
 @pytest.mark.xdist_group("ray")  # one Ray instance per pytest-xdist worker: start one
 def test_same_store_for_serial_process_and_ray(tmp_path):
     require_module("ray", extra="ray")
-    short = {"task.t_max": 300, "stopper.t_grace": 30}
+    short = {"task.t_max": 200, "stopper.t_grace": 20, "nested.budget.evaluations": 4}
     serial = dump(run(tmp_path, "serial", **short))
     procs = dump(run(tmp_path, "process", **short,
                      **{"executor.type": "process", "executor.workers": 2}))

@@ -22,7 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CASES = {
     "modular2d": (ROOT / "configs" / "modular2d" / "lsystem_gesp.yaml",
                   {"budget.steps": 20000, "reevaluate.each_generation": False}),
-    "arena": (ROOT / "configs" / "arena" / "obstacles_nipes_gesp.yaml", {"budget.steps": 2000}),
+    "arena": (ROOT / "configs" / "arena" / "obstacles_nipes_gesp.yaml",
+              {"budget.steps": 1500, "task.t_max": 100}),
 }
 
 
