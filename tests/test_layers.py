@@ -54,6 +54,13 @@ def test_an_upward_import_breaks_the_contract(tmp_path):
     assert "gesp_evo.stopping.compose -> gesp_evo.experiment" in done.stdout
 
 
+def _fresh_interpreter(code: str) -> subprocess.CompletedProcess[str]:
+    """Run ``code`` in a new Python that imports this checkout's package."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True, timeout=120)
+
+
 def test_importing_the_stoppers_loads_numpy_and_the_standard_library_only():
     """Measured in a fresh interpreter, against what it had loaded before (site hooks)."""
     code = (
@@ -62,9 +69,7 @@ def test_importing_the_stoppers_loads_numpy_and_the_standard_library_only():
         "import gesp_evo.stopping\n"
         "print(json.dumps(sorted({m.split('.')[0] for m in set(sys.modules) - before})))\n"
     )
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True, timeout=120)
+    out = _fresh_interpreter(code)
     loaded = set(json.loads(out.stdout))
     assert "gesp_evo" in loaded
     assert not loaded & {"gymnasium", "pymunk", "pybullet", "scipy", "pydantic", "yaml", "PIL"}
@@ -82,9 +87,7 @@ def test_the_gym_ids_are_registered_by_the_environments_package_not_by_gesp_evo(
         "env = gym.make('gesp_evo.environments:gesp_evo/Modular2D-v0', t_max=5)\n"
         "print(type(env.unwrapped).__name__, sorted(i for i in gym.registry if i.startswith('gesp_evo/')))\n"
     )
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         check=True, timeout=120)
+    out = _fresh_interpreter(code)
     assert out.stdout.split(" ", 1) == [
         "Modular2DEnv",
         "['gesp_evo/ExploreArena-v0', 'gesp_evo/Modular2D-v0', 'gesp_evo/SuperMarioTiles-v0']\n",

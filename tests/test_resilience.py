@@ -276,7 +276,9 @@ class _Exploit:
         return (os.system, (f"touch {self.marker}",))
 
 
-def test_a_checkpoint_holding_a_malicious_pickle_is_refused_and_nothing_runs(tmp_path, capsys):
+def _run_interrupted_after_generation_0(tmp_path: Path) -> tuple[dict, Path]:
+    """A finished one-generation run whose store says it was interrupted after generation 0 of
+    2 (so ``resume`` has a checkpoint to load); returns its config and directory."""
     data = copy.deepcopy(GYM)
     data["budget"] = {"generations": 2}
     data["output"] = {"checkpoint_every": 1}
@@ -284,12 +286,17 @@ def test_a_checkpoint_holding_a_malicious_pickle_is_refused_and_nothing_runs(tmp
     out = tmp_path / "run"
     assert main(["run", str(tmp_path / "exp.json"), "--out", str(out), "--quiet",
                  "--set", "budget.generations=1"]) == 0
-    marker = tmp_path / "pwned"
     conn = sqlite3.connect(out / "run.db")
-    with conn:  # as if interrupted after generation 0 of 2
+    with conn:
         conn.execute("UPDATE meta SET value = ? WHERE key = 'status'", (json.dumps("running"),))
         conn.execute("UPDATE meta SET value = ? WHERE key = 'raw_config'", (json.dumps(data),))
     conn.close()
+    return data, out
+
+
+def test_a_checkpoint_holding_a_malicious_pickle_is_refused_and_nothing_runs(tmp_path, capsys):
+    data, out = _run_interrupted_after_generation_0(tmp_path)
+    marker = tmp_path / "pwned"
     honest = tmp_path / "honest"
     honest.mkdir()
     (honest / "run.db").write_bytes((out / "run.db").read_bytes())
@@ -314,17 +321,9 @@ def test_a_checkpoint_holding_a_malicious_pickle_is_refused_and_nothing_runs(tmp
 
 
 def test_a_checkpoint_row_that_is_not_json_is_a_one_line_store_error(tmp_path, capsys):
-    data = copy.deepcopy(GYM)
-    data["budget"] = {"generations": 2}
-    data["output"] = {"checkpoint_every": 1}
-    (tmp_path / "exp.json").write_text(json.dumps(data))
-    out = tmp_path / "run"
-    assert main(["run", str(tmp_path / "exp.json"), "--out", str(out), "--quiet",
-                 "--set", "budget.generations=1"]) == 0
+    _, out = _run_interrupted_after_generation_0(tmp_path)
     conn = sqlite3.connect(out / "run.db")
-    with conn:  # interrupted after generation 0 of 2, and its checkpoint row damaged
-        conn.execute("UPDATE meta SET value = ? WHERE key = 'status'", (json.dumps("running"),))
-        conn.execute("UPDATE meta SET value = ? WHERE key = 'raw_config'", (json.dumps(data),))
+    with conn:  # the checkpoint row damaged
         (gen,) = conn.execute("SELECT generation FROM checkpoints").fetchone()
         conn.execute("UPDATE checkpoints SET state = ? WHERE generation = ?", ("{not json", gen))
     conn.close()
