@@ -16,6 +16,7 @@ the store (rows, bests, references, checkpoints, resume) and the executor.
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from dataclasses import dataclass
@@ -199,6 +200,27 @@ class _Run:
         self.cfg, self.level, self.store, self.state, self.bar = cfg, level, store, state, bar
         self.sign = 1.0 if cfg.direction == "maximize" else -1.0
         self.stop_reason: str | None = None
+        #: re-evaluations done in this session, by (stored genome, seed); see ``reevaluated``
+        self.reevals: dict[tuple[str, int], Evaluation] = {}
+
+    def reevaluated(self, genome: Any, seed: int) -> Evaluation:
+        """The no-stopping re-evaluation of a stored genome from ``seed``, done once per genome.
+
+        Why: a generation's best is often a genome some earlier generation's best already was
+        (an unchanged elite, a mutation that changed nothing), and a re-evaluation is a pure
+        function of the genome and its seed (the determinism contract of ``Problem``), so its
+        result is reused rather than simulated again. In the quickstart's problem-specific
+        L-System runs 45 of 106 generation bests were distinct. The stored rows are the same
+        either way; a failed re-evaluation is not kept, so it is tried again.
+        """
+        key = (json.dumps(genome, sort_keys=True), seed)
+        ev = self.reevals.get(key)
+        if ev is None:
+            ev = _reevaluate(self.level.problem, self.level.problem.from_json(genome), seed,
+                             self.cfg.direction)
+            if ev.error is None:
+                self.reevals[key] = ev
+        return ev
 
     def body_done(self, ev: Evaluation) -> None:
         self.bar.body_done(ev, self.state)
@@ -234,8 +256,7 @@ class _Run:
         rows, bests, refs, best_i = self.rows(gen)
         reevals = []
         if cfg.reevaluate.each_generation and best_i is not None:
-            cand = level.problem.from_json(rows[best_i]["genome"])
-            ev = _reevaluate(level.problem, cand, REEVAL_SEED_BASE, cfg.direction)
+            ev = self.reevaluated(rows[best_i]["genome"], REEVAL_SEED_BASE)
             reevals.append({"idx": best_i, "kind": "generation_best", "episode": 0,
                             "fitness": ev.fitness, "steps": ev.steps, "outcome": ev.outcome})
         if state.note_failures(gen.evaluations):
@@ -261,9 +282,8 @@ class _Run:
         speculative_steps = self.level.finish(state)
         final_rows = []
         if cfg.reevaluate.final_episodes and (bg := store.best_genome()) is not None:
-            cand = self.level.problem.from_json(bg[1])
             for e in range(cfg.reevaluate.final_episodes):
-                ev = _reevaluate(self.level.problem, cand, REEVAL_SEED_BASE + e, cfg.direction)
+                ev = self.reevaluated(bg[1], REEVAL_SEED_BASE + e)
                 final_rows.append({"kind": "final", "episode": e, "fitness": ev.fitness,
                                    "steps": ev.steps, "outcome": ev.outcome, "genome": bg[1]})
             store.write_generation(state.generation - 1, [], reevaluations=final_rows)
