@@ -79,7 +79,8 @@ def cmd_compare(args: argparse.Namespace) -> None:
     cluster, out = cli_options(args.ray, args.shared_dir, args.out, Path(args.suite))
     run_suite(args.suite, out, jobs=args.jobs, overrides=_overrides(args.set),
               progress=not args.quiet, cluster=cluster)
-    md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames)
+    md = write_report([out], out / "report", compare=args.compare, gif_frames=args.gif_frames,
+                      jobs=args.jobs)
     print(f"report: {md}")
     print(f"page:   {md.with_suffix('.html')}")
     print(f"plot:   {md.parent / 'attainment.png'}")
@@ -89,7 +90,8 @@ def cmd_report(args: argparse.Namespace) -> None:
     from gesp_evo.analysis.report import write_report
 
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "report"
-    md = write_report(args.dirs, out, compare=args.compare, gif_frames=args.gif_frames)
+    md = write_report(args.dirs, out, compare=args.compare, gif_frames=args.gif_frames,
+                      jobs=args.jobs)
     print(md.read_text())
     print(f"report: {md}")
     print(f"page:   {md.with_suffix('.html')}")
@@ -198,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compare", help="run a suite (grid of experiments) and report")
     c.add_argument("suite")
     c.add_argument("--out", help="output directory (default runs/<suite name>)")
-    c.add_argument("--jobs", type=int, default=1, help="runs in parallel processes")
+    c.add_argument("--jobs", type=int, default=1,
+                   help="runs (then the report's pictures) in parallel processes")
     c.add_argument("--ray", metavar="ADDRESS", help="run the cells as tasks on the Ray cluster at "
                    "ADDRESS (auto, HOST:PORT), stores gathered here (docs/cluster.md)")
     c.add_argument("--shared-dir", metavar="DIR", help="with --ray: the suite directory, on a "
@@ -216,6 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--compare", default="stopper")
     rep.add_argument("--gif-frames", type=int, default=600,
                      help="simulated frames in each best creature's GIF")
+    rep.add_argument("--jobs", type=int, default=1,
+                     help="draw the arms' pictures in N parallel processes")
     rep.set_defaults(func=cmd_report)
 
     sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves")

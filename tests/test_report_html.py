@@ -231,3 +231,18 @@ def test_the_arena_report_renders_in_chromium_with_trajectories(browser, arena, 
     for arena_name in ("obstacles", "hard_race"):
         assert f"### {arena_name}" in md
     assert len(list(report.glob("best_*.png"))) == 4
+
+
+def test_pointwise_pvalues_equal_the_one_column_test_with_ties_gaps_and_small_samples():
+    """The batched computation picks, column by column, what ``mann_whitney`` would: exact
+    for small untied samples, asymptotic with ties, 1 for constant columns, NaN-runs dropped."""
+    rng = np.random.Generator(np.random.PCG64(11))
+    for n_a, n_b in ((2, 2), (3, 5), (9, 11)):
+        a = rng.integers(0, 4, size=(n_a, 40)).astype(float)  # many ties
+        b = rng.normal(1.0, 1.0, size=(n_b, 40))
+        b[:, :10] = np.round(b[:, :10])
+        a[:, 5] = b[:, 5] = 2.0  # a constant column
+        a[0, 7] = math.nan  # a run without a value at one point
+        got = pointwise_pvalues(a, b)
+        want = [mann_whitney(list(a[:, j]), list(b[:, j])) for j in range(40)]
+        np.testing.assert_array_equal(got, want)

@@ -84,7 +84,27 @@ def pointwise_pvalues(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Two-sided Mann-Whitney p-value at every column of two (runs x points) matrices."""
     if a.shape[1] != b.shape[1]:
         raise ValueError(f"different grids: {a.shape[1]} and {b.shape[1]} points")
-    return np.array([mann_whitney(list(a[:, j]), list(b[:, j])) for j in range(a.shape[1])])
+    out = np.full(a.shape[1], math.nan)
+    if a.shape[0] < 2 or b.shape[0] < 2:
+        return out
+    # One scipy call per kind of column rather than one per column (an attainment plot has
+    # hundreds): scipy picks its exact or asymptotic method once per call, from the sample
+    # sizes and whether *any* column has ties, so columns with and without ties go in separate
+    # calls and each gets the method ``mann_whitney`` would pick for it alone.
+    both = np.vstack([a, b])
+    finite = np.isfinite(both).all(axis=0)
+    ordered = np.sort(both, axis=0)
+    equal_neighbours = ordered[1:] == ordered[:-1]
+    constant = equal_neighbours.all(axis=0)
+    tied = equal_neighbours.any(axis=0)
+    for cols in (finite & ~tied, finite & tied & ~constant):
+        if cols.any():
+            out[cols] = mannwhitneyu(a[:, cols], b[:, cols], alternative="two-sided",
+                                     axis=0).pvalue
+    out[finite & constant] = 1.0
+    for j in np.flatnonzero(~finite):  # runs without a value at a point drop out there
+        out[j] = mann_whitney(list(a[:, j]), list(b[:, j]))
+    return out
 
 
 def _p(p: float) -> str:
@@ -448,35 +468,49 @@ def _config_parts(panels: dict[str, dict[str, list[RunData]]]) -> list[str]:
 
 
 def _arm_parts(panels: dict[str, dict[str, list[RunData]]], out: Path,
-               gif_frames: int) -> list[str]:
-    """The best solution of each arm of the flat panels (nested panels draw theirs)."""
+               gif_frames: int, jobs: int = 1) -> list[str]:
+    """The best solution of each arm of the flat panels (nested panels draw theirs).
+
+    Each picture replays a run's best (a 2D GIF simulates and draws hundreds of frames), and
+    the pictures are independent, so with ``jobs`` > 1 they are drawn in that many processes.
+    """
     from gesp_evo.analysis.arms import best_picture
     from gesp_evo.analysis.nested import is_nested
 
-    parts: list[str] = []
+    wanted: list[tuple[str, str, list[RunData], Path]] = []
     for panel, variants in panels.items():
         if all(is_nested(r) for rs in variants.values() for r in rs):
             continue
-        cells = []
         for name, rs in variants.items():
-            pic = best_picture(rs, out / f"best_{_slug(panel)}__{_slug(name)}", frames=gif_frames)
-            if pic is not None:
-                cells.append(f"{name}: ![best of {name}]({pic.name})")
-        if cells:
-            parts += [f"### {panel}: the best solution of each arm (no stopping)", ""]
-            for c in cells:
-                parts += [c, ""]
+            wanted.append((panel, name, rs, out / f"best_{_slug(panel)}__{_slug(name)}"))
+    if jobs > 1 and len(wanted) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(min(jobs, len(wanted))) as pool:
+            pics = list(pool.map(best_picture, [w[2] for w in wanted], [w[3] for w in wanted],
+                                 [gif_frames] * len(wanted)))
+    else:
+        pics = [best_picture(rs, stem, frames=gif_frames) for _, _, rs, stem in wanted]
+    cells: dict[str, list[str]] = {}
+    for (panel, name, _, _), pic in zip(wanted, pics, strict=True):
+        if pic is not None:
+            cells.setdefault(panel, []).append(f"{name}: ![best of {name}]({pic.name})")
+    parts: list[str] = []
+    for panel, lines in cells.items():
+        parts += [f"### {panel}: the best solution of each arm (no stopping)", ""]
+        for c in lines:
+            parts += [c, ""]
     if parts:
         parts = ["## Best solutions", ""] + parts
     return parts
 
 
 def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "stopper", *,
-                 gif_frames: int = 600, html: bool = True) -> Path:
+                 gif_frames: int = 600, html: bool = True, jobs: int = 1) -> Path:
     """Read every run under ``paths`` and write ``report.md`` (and ``report.html`` with every
     image embedded), ``attainment.png``, ``final_boxplots.png`` and the arms' pictures to
     ``out_dir``; returns the Markdown file's path. ``gif_frames``: simulated frames of each
-    2D creature's GIF."""
+    2D creature's GIF; ``jobs``: processes that draw the arms' pictures."""
     runs = load_runs(paths)
     panels = group_runs(runs, compare)
     out = Path(out_dir)
@@ -495,7 +529,7 @@ def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "s
              "![attainment](attainment.png)", "",
              "## Results at equal compute", "", *tables,
              "## Final best per variant", "", "![final best](final_boxplots.png)", ""]
-    parts += _arm_parts(panels, out, gif_frames)
+    parts += _arm_parts(panels, out, gif_frames, jobs)
     parts += _nested_parts(panels, budgets, out, gif_frames)
     parts += _config_parts(panels)
     md = out / "report.md"
