@@ -235,7 +235,7 @@ def test_report_on_a_nested_run_shows_the_nested_panels(tmp_path):
     assert len(retrain) == 1 and retrain[0]["inner_evaluations"] == 3
     assert main(["report", str(db.parent), "--out", str(tmp_path / "rep")]) == 0
     md = (tmp_path / "rep" / "report.md").read_text()
-    assert "bodies / M frames" in md and "learning curves" in md and "phase 1 -> phase 2" in md
+    assert "bodies / M steps" in md and "learning curves" in md and "phase 1 -> phase 2" in md
     assert list((tmp_path / "rep").glob("learning_curves_*.png"))
     assert list((tmp_path / "rep").glob("best_*.gif"))
     page = (tmp_path / "rep" / "report.html").read_text()  # the nested panels are on the page

@@ -509,21 +509,22 @@ def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "s
 
 def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
                   out: Path, gif_frames: int = 600) -> list[str]:
-    """For panels of nested runs: compute per body, a fan of learning curves per variant and
-    a GIF of each variant's best body."""
+    """For the nested arms of each panel (all of whose runs are nested): the body-stopper
+    panel, a fan of learning curves per arm and a GIF of each arm's best body."""
     from gesp_evo.analysis.nested import best_body_gif, is_nested, nested_table, plot_learning_fans
 
     parts: list[str] = []
     for panel, variants in panels.items():
-        if not all(is_nested(r) for rs in variants.values() for r in rs):
+        nested = {k: rs for k, rs in variants.items() if all(is_nested(r) for r in rs)}
+        if not nested:
             continue
         slug = panel.replace("/", "-").replace(" ", "_")
-        parts += ["## Nested runs", "", nested_table(panel, variants, budgets[panel])]
+        parts += [nested_table(panel, nested, budgets[panel])]
         fan = out / f"learning_curves_{slug}.png"
-        plot_learning_fans(variants, fan)
+        plot_learning_fans(nested, fan)
         parts += [f"![learning curves]({fan.name})", ""]
-        for label, runs in variants.items():
+        for label, runs in nested.items():
             gif = best_body_gif(runs, out / f"best_{slug}_{label}.gif", frames=gif_frames)
             if gif is not None:
                 parts += [f"Best body, {label}: ![best body]({gif.name})", ""]
-    return parts
+    return ["## Nested runs", "", *parts] if parts else []
