@@ -105,9 +105,13 @@ def _floats(text: str) -> list[float]:
 def cmd_shadow(args: argparse.Namespace) -> None:
     import yaml
 
-    from gesp_evo.analysis.shadow import analyse, markdown, plot
+    from gesp_evo.analysis import shadow as S
 
-    rules = [r.strip() for r in args.rule.split(",") if r.strip()]
+    if args.body_stopper:
+        _shadow_nested(args)
+        return
+    _refuse_nested_without_body_stoppers(args.dirs)
+    rules = [r.strip() for r in (args.rule or "paper,simple").split(",") if r.strip()]
     if not rules or any(r not in ("paper", "simple") for r in rules):
         raise ConfigError(f"--rule expects paper, simple or paper,simple, got {args.rule!r}")
     stoppers = []
@@ -117,12 +121,47 @@ def cmd_shadow(args: argparse.Namespace) -> None:
             raise ConfigError(f"--stopper expects a mapping such as '{{type: progress_rate, "
                               f"rate: 0.04}}', got {text!r}")
         stoppers.append(cfg)
-    rows = analyse(args.dirs, _floats(args.tgrace), rules, stoppers)
+    tgrace = S.PAPER_TGRACE if args.tgrace is None else _floats(args.tgrace)
+    rows = S.analyse(args.dirs, tgrace, rules, stoppers)
+    _write_shadow(args, S.markdown(rows), "Shadow replay", lambda path: S.plot(rows, path))
+
+
+def _refuse_nested_without_body_stoppers(dirs: list[str]) -> None:
+    """A nested run given to the flat replay: say which option replays it."""
+    from gesp_evo.analysis.runs import find_stores
+    from gesp_evo.experiment.store import Store
+
+    for path in find_stores(list(dirs)):
+        store = Store.open(path)
+        try:
+            nested = store.meta().get("nested")
+        finally:
+            store.close()
+        if nested:
+            raise ConfigError(f"{path.parent}: a nested run: name the body stoppers to replay "
+                              "with --body-stopper, e.g. '{type: no_gain, ratio: 0.5}'")
+
+
+def _shadow_nested(args: argparse.Namespace) -> None:
+    """``--body-stopper``: replay body stoppers on nested runs' complete learning curves."""
+    from gesp_evo.analysis import shadow_nested as N
+
+    for flag, value in (("--tgrace", args.tgrace), ("--rule", args.rule),
+                        ("--stopper", args.stopper)):
+        if value is not None:
+            raise ConfigError(f"{flag} replays evaluation stoppers on a flat shadow run; with "
+                              "--body-stopper (nested runs) give body stoppers only")
+    rows = N.analyse_nested(args.dirs, N.parse_body_stoppers(args.body_stopper))
+    _write_shadow(args, N.markdown(rows), "Shadow replay of body stoppers",
+                  lambda path: N.plot(rows, path))
+
+
+def _write_shadow(args: argparse.Namespace, text: str, title: str, plot: Any) -> None:
+    """Write shadow.md and shadow.png to ``--out`` (default FIRST_DIR/shadow); print them."""
     out = Path(args.out) if args.out else Path(args.dirs[0]) / "shadow"
     out.mkdir(parents=True, exist_ok=True)
-    text = markdown(rows)
-    (out / "shadow.md").write_text("# Shadow replay\n\n" + text)
-    plot(rows, out / "shadow.png")
+    (out / "shadow.md").write_text(f"# {title}\n\n" + text)
+    plot(out / "shadow.png")
     print(text)
     print(f"table: {out / 'shadow.md'}")
     print(f"plot:  {out / 'shadow.png'}")
@@ -218,13 +257,23 @@ def build_parser() -> argparse.ArgumentParser:
                      help="simulated frames in each best creature's GIF")
     rep.set_defaults(func=cmd_report)
 
-    sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves")
-    sh.add_argument("dirs", nargs="+", help="shadow run directories (output.shadow: true)")
-    sh.add_argument("--tgrace", default="0,0.05,0.2,0.5,1.0",
-                    help="GESP t_grace values as fractions of t_max (1.0 = Standard)")
-    sh.add_argument("--rule", default="paper,simple", help="GESP rules to replay")
+    sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves, or "
+                        "body stoppers on a nested run's complete learning curves")
+    sh.add_argument("dirs", nargs="+", help="shadow run directories (output.shadow: true), or "
+                    "with --body-stopper nested runs without a body stopper")
+    sh.add_argument("--tgrace", help="GESP t_grace values as fractions of t_max (1.0 = "
+                    "Standard; default 0,0.05,0.2,0.5,1.0); flat shadow runs only")
+    sh.add_argument("--rule", help="GESP rules to replay (default paper,simple); flat shadow "
+                    "runs only")
     sh.add_argument("--stopper", action="append", metavar="YAML",
-                    help="also replay this stopper config, e.g. '{type: progress_rate, rate: 0.04}'")
+                    help="also replay this stopper config, e.g. '{type: progress_rate, rate: "
+                    "0.04}'; flat shadow runs only")
+    sh.add_argument("--body-stopper", action="append", metavar="YAML",
+                    help="nested mode: replay this body stopper (a nested.body_stopper config, "
+                    "e.g. '{type: no_gain, ratio: 0.5}', a YAML list of them, or a YAML file "
+                    "holding either; repeatable) on each body's learning curve, frozen per "
+                    "nested.body_stopper_sync bodies as live; reports the bodies halted, the "
+                    "inner evaluations and steps saved, the false stops and the regret")
     sh.add_argument("--out", help="output directory (default FIRST_DIR/shadow)")
     sh.set_defaults(func=cmd_shadow)
 

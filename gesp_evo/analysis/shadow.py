@@ -70,10 +70,15 @@ class ShadowRun:
     @property
     def panel(self) -> str:
         """What the run solved (runs of one panel differ only in seed)."""
-        t = self.task
-        where = t.get("env_id") or t.get("arena") or t.get("terrain") or ""
-        genome = (t.get("genome") or {}).get("type")
-        return " / ".join(str(x) for x in (t.get("type"), where, genome) if x)
+        return panel_of(self.task)
+
+
+def panel_of(task: dict[str, Any]) -> str:
+    """A run's panel from its task config: the world, the environment or terrain, the body
+    encoding (``modular2d / rough_seed4 / lsystem``)."""
+    where = task.get("env_id") or task.get("arena") or task.get("terrain") or ""
+    genome = (task.get("genome") or {}).get("type")
+    return " / ".join(str(x) for x in (task.get("type"), where, genome) if x)
 
 
 @dataclass(frozen=True)
