@@ -24,14 +24,16 @@ Z95 = 1.959963984540054
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson's score interval for ``k`` successes in ``n`` trials (``(0, 1)`` when n = 0)."""
+    """Wilson's score interval for ``k`` successes in ``n`` trials (``(0, 1)`` when n = 0).
+    Its bound is exactly 0 at ``k = 0`` and exactly 1 at ``k = n`` (where floating point would
+    leave a rounding residue such as 2.8e-17)."""
     if n == 0:
         return 0.0, 1.0
     p = k / n
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
 
 
 @dataclass(frozen=True)

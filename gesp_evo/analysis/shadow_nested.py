@@ -396,7 +396,9 @@ def plot(rows: Sequence[NestedRow], path: str | Path) -> Path:
                 ax.plot([computed], [0.0], "o", mfc="none", color=f"C{j}",
                         label=f"{r.setting} (no comparable halt)")
                 continue
-            ax.errorbar([computed], [a.rate], yerr=[[a.rate - a.low], [a.high - a.rate]],
+            # the Wilson bounds bracket the rate up to rounding: clip what rounding gives below 0
+            err = [[max(a.rate - a.low, 0.0)], [max(a.high - a.rate, 0.0)]]
+            ax.errorbar([computed], [a.rate], yerr=err,
                         fmt="o", color=f"C{j}", capsize=3, label=r.setting)
         ax.set_xlim(-0.03, 1.03)
         ax.set_ylim(-0.03, 1.03)
