@@ -18,6 +18,9 @@ Assumption: the environment ends its episode at ``t_max`` itself (gymnasium's ``
 convention, which every world here follows), so the stopper was not asked at the last step of a
 completed or terminated evaluation, exactly as in ``gesp_evo.evaluation.rollout``. A stopper that
 reads the step ``info`` (``no_movement``) cannot be replayed: the store keeps only f[t].
+
+Nested runs have their own replay, of body stoppers on the bodies' learning curves:
+``gesp_evo.analysis.shadow_nested`` (``gesp-evo shadow --body-stopper``).
 """
 
 from __future__ import annotations

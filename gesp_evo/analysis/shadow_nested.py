@@ -25,7 +25,7 @@ Assumption, as in the flat shadow replay: the search does not change when stoppi
 on. Live, a halted body's lower or ineligible fitness changes which bodies the outer learner
 breeds next (and, with ``init: inherit``/``archive``, which controllers they start from), so
 the replay is exact only as far as the live run's bodies are the stored ones: the whole first
-chunk, and on for as long as evolution happens to agree.
+outer generation (asked before any body is learned), and on for as long as evolution agrees.
 """
 
 from __future__ import annotations
