@@ -93,13 +93,13 @@ def test_servo_loop_rejects_bad_input():
     loop_type = type(good)
     with pytest.raises(RuntimeError, match="not initialised"):
         loop_type.__new__(loop_type).frame()
-    kwargs = dict(keepalive=None, space=1, functions=[1] * 10, bodies=[1, 1], parent=[0],
+    kwargs = dict(keepalive=None, space=1, functions=[1] * 11, bodies=[1, 1], parent=[0],
                   child=[5], ref=[0.0], osc=[0], motors=[1], oscillators=[(1.0, 0.0, 0.1, 0.0)],
                   active=[0], gain=1.9, dt=0.02, limit=math.inf, slop=0.0, root=0)
     with pytest.raises(IndexError, match=r"child\[0\] = 5 out of range"):
         loop_type(**kwargs)
-    with pytest.raises(ValueError, match="functions: expected 10 items"):
-        loop_type(**{**kwargs, "child": [1], "functions": [1] * 9})
+    with pytest.raises(ValueError, match="functions: expected 11 items"):
+        loop_type(**{**kwargs, "child": [1], "functions": [1] * 10})
     ground = ([0.0, 1.0], [5.0, 5.0], [0.0], [0.0], [1.0])
     with pytest.raises(ValueError, match="shapes: expected 2 items"):  # one per body
         loop_type(**{**kwargs, "child": [1], "ground": ground, "shapes": [(0, 0.1, 0.4, 0.02,

@@ -39,6 +39,7 @@ typedef double (*get_double_fn)(void *);
 typedef Vect (*get_vect_fn)(void *);
 typedef void (*set_double_fn)(void *, double);
 typedef void (*set_vect_fn)(void *, Vect);
+typedef void (*set_int_fn)(void *, int);
 
 typedef struct {
     PyObject_HEAD
@@ -50,6 +51,7 @@ typedef struct {
     set_double_fn set_rate;
     set_vect_fn set_pos, set_vel;
     set_double_fn set_angle, set_avel;
+    set_int_fn set_iterations;
     Py_ssize_t n_bodies, n_joints, n_osc, n_active;
     void **bodies;
     double *angle;      /* per body: angle + spin*dt (the look-ahead of env.py) */
@@ -59,6 +61,11 @@ typedef struct {
     Py_ssize_t *active; /* oscillators advanced each frame */
     double *amp, *phase, *freq, *off, *state, *target;
     double gain, dt, idt, lim, capw; /* capw = (joint limit + slop) / dt */
+    /* sub-stepping: each frame is n_sub Chipmunk steps of h = dt / n_sub, the motor rates
+     * held over the frame; after each sub-step the iterations go back to base_iterations
+     * (an impact boost lasts one sub-step) and the landing pass runs with h */
+    int n_sub, base_iterations;
+    double h;
     Py_ssize_t root;
     /* the landing (TOI) pass of landing.py: ground pieces and module shapes */
     int land_on;
@@ -192,15 +199,17 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"keepalive", "space", "functions", "bodies", "parent", "child",
                              "ref", "osc", "motors", "oscillators", "active", "gain", "dt",
                              "limit", "slop", "root", "ground", "shapes", "mu", "linear_slop",
-                             NULL};
+                             "substeps", "iterations", NULL};
     PyObject *keepalive, *space, *functions, *bodies, *parent, *child, *ref, *osc, *motors;
     PyObject *oscillators, *active, *ground = Py_None, *shapes = Py_None;
     double gain, dt, lim, slop, mu = 0.0, linear_slop = 0.0;
     Py_ssize_t root;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOddddn|OOdd", kwlist, &keepalive,
+    int substeps = 1, iterations = 1;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOddddn|OOddii", kwlist, &keepalive,
                                      &space, &functions, &bodies, &parent, &child, &ref, &osc,
                                      &motors, &oscillators, &active, &gain, &dt, &lim, &slop,
-                                     &root, &ground, &shapes, &mu, &linear_slop))
+                                     &root, &ground, &shapes, &mu, &linear_slop, &substeps,
+                                     &iterations))
         return -1;
     if (self->keepalive) {
         PyErr_SetString(PyExc_RuntimeError, "ServoLoop is initialised once");
@@ -210,8 +219,12 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
         PyErr_SetString(PyExc_ValueError, "dt must be > 0");
         return -1;
     }
-    void *fns[10];
-    if (read_pointers(functions, 10, fns, "functions") < 0) return -1;
+    if (substeps < 1 || iterations < 1) {
+        PyErr_SetString(PyExc_ValueError, "substeps and iterations must be >= 1");
+        return -1;
+    }
+    void *fns[11];
+    if (read_pointers(functions, 11, fns, "functions") < 0) return -1;
     self->step = (step_fn)fns[0];
     self->get_angle = (get_double_fn)fns[1];
     self->get_avel = (get_double_fn)fns[2];
@@ -222,6 +235,7 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     self->set_angle = (set_double_fn)fns[7];
     self->set_vel = (set_vect_fn)fns[8];
     self->set_avel = (set_double_fn)fns[9];
+    self->set_iterations = (set_int_fn)fns[10];
     self->space = as_pointer(space);
     if (!self->space) {
         if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "space is NULL");
@@ -330,6 +344,9 @@ static int servo_init(ServoLoop *self, PyObject *args, PyObject *kwds) {
     self->idt = 1.0 / dt;
     self->lim = lim;
     self->capw = (lim + slop) * self->idt;
+    self->n_sub = substeps;
+    self->h = dt / (double)substeps;
+    self->base_iterations = iterations;
     self->root = root;
     reset_oscillators(self);
     Py_INCREF(keepalive);
@@ -358,11 +375,11 @@ static void advance(ServoLoop *self) {
 /* The P-servo with Box2D's joint-limit behaviour (see env.py, "Joint limits"), for targets
  * indexed by osc[j]. */
 static void drive(ServoLoop *self, const double *targets) {
-    const double dt = self->dt, idt = self->idt, lim = self->lim, capw = self->capw;
+    const double ahead = self->h, idt = self->idt, lim = self->lim, capw = self->capw;
     const double gain = self->gain;
     for (Py_ssize_t b = 0; b < self->n_bodies; b++) {
         void *h = self->bodies[b];
-        self->angle[b] = self->get_angle(h) + self->get_avel(h) * dt;
+        self->angle[b] = self->get_angle(h) + self->get_avel(h) * ahead;
     }
     for (Py_ssize_t j = 0; j < self->n_joints; j++) {
         double a = self->angle[self->child[j]] - self->angle[self->parent[j]] - self->ref[j];
@@ -380,20 +397,34 @@ static void drive(ServoLoop *self, const double *targets) {
     }
 }
 
-static void physics_step(ServoLoop *self) {
+static void timed_step(ServoLoop *self) {
     if (self->timing) {
         double t0 = now_seconds();
-        self->step(self->space, self->dt);
+        self->step(self->space, self->h);
         self->step_seconds += now_seconds() - t0;
         self->step_calls++;
     } else {
-        self->step(self->space, self->dt);
+        self->step(self->space, self->h);
     }
+}
+
+static void land_pass(ServoLoop *self);
+
+/* One frame of physics: n_sub steps of h, each followed by the landing pass; -1 when a
+ * collision callback raised */
+static int physics_step(ServoLoop *self) {
+    for (int s = 0; s < self->n_sub; s++) {
+        timed_step(self);
+        if (PyErr_Occurred()) return -1;
+        if (self->n_sub > 1) self->set_iterations(self->space, self->base_iterations);
+        land_pass(self);
+    }
+    return 0;
 }
 
 static double root_x(ServoLoop *self) {
     void *h = self->bodies[self->root];
-    return self->get_pos(h).x + self->get_vel(h).x * self->dt;
+    return self->get_pos(h).x + self->get_vel(h).x * self->h;
 }
 
 /* targets from a Python sequence into the oscillator target slots (closed loop: osc[j] = j) */
@@ -456,7 +487,7 @@ static double module_overlap(ServoLoop *self, Py_ssize_t b, double x, double y, 
 
 static void land_body(ServoLoop *self, Py_ssize_t b) {
     void *h = self->bodies[b];
-    const double dt = self->dt, slop = self->slop, target = 3.0 * slop, hx = self->hx[b];
+    const double dt = self->h, slop = self->slop, target = 3.0 * slop, hx = self->hx[b];
     const double hy = self->hy[b], rad = self->rad[b];
     Vect p = self->get_pos(h), v = self->get_vel(h);
     double a = self->get_angle(h), w = self->get_avel(h);
@@ -612,9 +643,7 @@ static PyObject *servo_frame(ServoLoop *self, PyObject *Py_UNUSED(ignored)) {
     if (check_ready(self) < 0) return NULL;
     advance(self);
     drive(self, self->target);
-    physics_step(self);
-    if (PyErr_Occurred()) return NULL; /* a collision callback may have failed */
-    land_pass(self);
+    if (physics_step(self) < 0) return NULL; /* a collision callback may have failed */
     return PyFloat_FromDouble(root_x(self));
 }
 
@@ -627,9 +656,7 @@ static PyObject *servo_drive_with(ServoLoop *self, PyObject *targets) {
 static PyObject *servo_frame_with(ServoLoop *self, PyObject *targets) {
     if (check_ready(self) < 0 || load_targets(self, targets) < 0) return NULL;
     drive(self, self->target);
-    physics_step(self);
-    if (PyErr_Occurred()) return NULL;
-    land_pass(self);
+    if (physics_step(self) < 0) return NULL;
     return PyFloat_FromDouble(root_x(self));
 }
 

@@ -122,8 +122,17 @@ class PhysicsParams:
     speculative_limits: bool = True
     limit_slop: float = math.radians(2.0)
     continuous_landing: bool = True
+    substeps: int = 1
+    substep_iterations: int = 10
+    substep_min_joints: int = 1
     spawn: tuple[float, float] = (5.0, 7.0)
     prune_height: float = PRUNE_HEIGHT
+
+    def solver_schedule(self, n_joints: int) -> tuple[int, int]:
+        """(sub-steps per frame, iterations per sub-step) for a creature with ``n_joints``."""
+        if self.substeps > 1 and n_joints >= self.substep_min_joints:
+            return self.substeps, self.substep_iterations
+        return 1, self.solver_iterations(n_joints)
 
     def solver_iterations(self, n_joints: int) -> int:
         """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each,

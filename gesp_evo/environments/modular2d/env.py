@@ -155,7 +155,7 @@ def _servo_functions() -> list[int]:
         _SERVO_FUNCTIONS.extend(_address(_ffi.addressof(_cp, name)) for name in (
             "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
             "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
-            "cpBodySetVelocity", "cpBodySetAngularVelocity"))
+            "cpBodySetVelocity", "cpBodySetAngularVelocity", "cpSpaceSetIterations"))
     return _SERVO_FUNCTIONS
 
 
@@ -277,7 +277,8 @@ class Modular2DEnv(gym.Env):
             raise ValueError(f"t_max must be >= 1, got {t_max}")
         params = physics or PhysicsParams()
         if iterations is not None:  # a fixed count, whatever the body's size
-            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0)
+            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0,
+                             substeps=1)
         if params.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {params.iterations}")
         self.params = params
@@ -335,7 +336,9 @@ class Modular2DEnv(gym.Env):
         else:
             add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
-        iters = self.params.solver_iterations(len(built.joints))
+        substeps, iters = self.params.solver_schedule(len(built.joints))
+        self._substeps = substeps
+        self._iterations = iters
         space.iterations = iters
         if boost is not None:
             boost.base = iters
@@ -365,8 +368,8 @@ class Modular2DEnv(gym.Env):
         if self.control == "closed_loop":  # target k drives joint k
             self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
         self._gain = self.params.p_gain
-        self._dt = self.params.dt
-        self._idt = 1.0 / self.params.dt
+        self._dt = self.params.dt / substeps  # one (sub-)step: the look-ahead and step length
+        self._idt = 1.0 / self.params.dt  # the servo's rates act over the whole frame
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
         self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
@@ -375,7 +378,7 @@ class Modular2DEnv(gym.Env):
         if self.params.continuous_landing:
             p = self.params
             self._land = (self._ground(), p.landing_friction(self.terrain.friction),
-                          p.collision_slop, p.dt)
+                          p.collision_slop, self._dt)
             self._land_tab = []
             for body, k in zip(built.bodies, built.node_of_body, strict=True):
                 m = self.body.nodes[k].module
@@ -440,6 +443,8 @@ class Modular2DEnv(gym.Env):
             limit=self._lim,
             slop=self.params.limit_slop,
             root=next(i for i, b in enumerate(bodies) if b is self.built.root),
+            substeps=self._substeps,
+            iterations=self._iterations,
             **land,
         )
 
@@ -512,11 +517,7 @@ class Modular2DEnv(gym.Env):
                         if r > c:
                             r = c
                     sr(m, r)
-            _SPACE_STEP(self._hspace, self._dt)
-            if boost is not None and boost.boosted:
-                boost.restore()
-            if self._land is not None:
-                self._land_pass()
+            self._physics(boost, False)
             x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
             if servo is None:
@@ -525,12 +526,7 @@ class Modular2DEnv(gym.Env):
                 servo.drive()
             else:
                 servo.drive_with(targets)
-            assert self.space is not None  # set with self.built by reset()
-            self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
-            if boost is not None and boost.boosted:
-                boost.restore()
-            if self._land is not None:
-                self._land_pass()
+            self._physics(boost, True)
             self._first_step = False
             root = built.root
             x = root.position.x + root.velocity.x * self._dt
@@ -544,6 +540,27 @@ class Modular2DEnv(gym.Env):
             f = self._last_positive
             return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
         return obs, x, False, t >= self.t_max, {"objective": x}
+
+    def _physics(self, boost: Any, public: bool) -> None:
+        """One frame of physics in Python, as the compiled loop's ``physics_step`` does it:
+        ``substeps`` Chipmunk steps of ``dt / substeps`` with the motor rates held, each
+        followed by the landing pass; an impact boost lasts the one sub-step it fired in.
+        ``public``: the first step goes through pymunk's ``space.step``, which flushes its
+        pending checks once per episode."""
+        assert self.space is not None  # set with self.built by reset()
+        h = self._dt
+        many = self._substeps > 1
+        for s in range(self._substeps):
+            if public and s == 0 or not _RAW:
+                self.space.step(h)
+            else:
+                _SPACE_STEP(self._hspace, h)
+            if many and boost is not None and boost.boosted:
+                self.space.iterations = boost.base  # (boosted stays set: one boost a frame)
+            if self._land is not None:
+                self._land_pass()
+        if boost is not None and boost.boosted:
+            boost.restore()
 
     def _land_pass(self) -> int:
         """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
@@ -644,7 +661,7 @@ class Modular2DEnv(gym.Env):
         if self.built is None:
             raise RuntimeError("call reset() before joint_angles()")
         b = self.built.bodies
-        dt = self.params.dt
+        dt = self._dt
         return np.array(
             [_ahead(b[j.child], dt) - _ahead(b[j.parent], dt) - j.ref for j in self.built.joints]
         )
