@@ -1,6 +1,6 @@
 """Throughput of the 2D world: simulated frames per second per core, by body size.
 
-For each body size (1, 5, 10, 20, 40 modules; random bodies from a seeded numpy Generator,
+For each body size (1, 5, 10, 20, 30, 40 modules; random bodies from a seeded numpy Generator,
 every module built), it runs ``rollout`` with an empty stopper in test mode (no kill, so every
 body runs the full length) and reports frames/s (best of ``--repeats`` identical runs), then
 repeats the identical (deterministic) rollout with ``cpSpaceStep`` timed from inside: the share
@@ -10,9 +10,11 @@ repeats), so machine load affects both sides of the ratio alike.
     python benchmarks/modular2d_throughput.py [--frames 2000] [--bodies 3] [--iterations 30]
 
 ``--against DIR`` compares this tree with another checkout of the project (e.g. a ``git
-worktree`` at an older commit, its extension built): both run this same measurement in
-subprocesses, interleaved for ``--rounds`` rounds on the same bodies, and it prints the median
-frames/s per size and the ratio this / other (interleaving spreads machine noise over both).
+worktree`` at an older commit, its extension built): this same script runs in subprocesses on
+each tree's code (``--plain``: best-of-repeats frames/s only), interleaved for ``--rounds``
+rounds on the same bodies, and it prints per size the median frames/s, microseconds per
+module-frame (what grows with the body where the solver does) and the ratio this / other
+(interleaving spreads machine noise over both).
 
 ``--resets N`` adds the per-evaluation overhead of ``env.reset`` with the ground built once per
 env (the default) against rebuilt every reset.
@@ -46,7 +48,7 @@ from gesp_evo.environments.modular2d.random_bodies import random_body
 from gesp_evo.evaluation import rollout
 from gesp_evo.stopping import NeverStop
 
-SIZES = (1, 5, 10, 20, 40)
+SIZES = (1, 5, 10, 20, 30, 40)
 
 
 class _TimedStep:
@@ -96,7 +98,8 @@ def _timed_rollout(env, frames: int):
 
 
 def measure(
-    body, frames: int, terrain: str, iterations: int | None, direct: bool, repeats: int = 3
+    body, frames: int, terrain: str, iterations: int | None, direct: bool, repeats: int = 3,
+    plain: bool = False,
 ) -> dict[str, float]:
     kw = {"mode": "test", "t_max": frames, "iterations": iterations}
     if direct:
@@ -107,6 +110,9 @@ def measure(
     runs = [rollout(env, None, NeverStop(), frames, keep_curve=False) for _ in range(repeats)]
     ev = runs[0]
     wall = min(r.wall_seconds for r in runs)
+    if plain:  # --plain: frames/s only (what --against compares, on either tree's code)
+        return {"bodies": env.unwrapped.body_counts()["n_bodies"], "frames": ev.steps,
+                "seconds": wall, "inside": math.nan, "boosted": 0, "python_seconds": math.nan}
     boost = env.unwrapped._boost
     boosts = boost.count // repeats if boost is not None else 0
     shares = []
@@ -138,8 +144,9 @@ def measure(
 
 
 def _rates(tree: Path, args: argparse.Namespace) -> dict[int, float]:
-    """frames/s per size from this benchmark run in ``tree`` (a subprocess on its code)."""
-    cmd = [sys.executable, str(tree / "benchmarks" / "modular2d_throughput.py"),
+    """frames/s per size from this script run with ``--plain`` on ``tree``'s code (a
+    subprocess with ``tree`` first on the path), so both sides measure the same way."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--plain",
            "--frames", str(args.frames), "--bodies", str(args.bodies), "--seed", str(args.seed),
            "--terrain", args.terrain, "--repeats", str(args.repeats),
            "--sizes", *map(str, args.sizes)]
@@ -163,12 +170,15 @@ def compare_trees(args: argparse.Namespace) -> None:
         got["this"].append(_rates(here, args))
         got["other"].append(_rates(other, args))
     print(f"this tree {here} against {other}: {args.rounds} interleaved rounds, "
-          f"{args.bodies} bodies x {args.frames} frames per size, median frames/s")
-    print(f"{'modules':>7} {'this':>9} {'other':>9} {'this/other':>10}")
+          f"{args.bodies} bodies x {args.frames} frames per size, median frames/s and "
+          "microseconds per module-frame")
+    print(f"{'modules':>7} {'this f/s':>9} {'other f/s':>9} {'this us/mf':>10} "
+          f"{'other us/mf':>11} {'this/other':>10}")
     for n in args.sizes:
         a = float(np.median([r[n] for r in got["this"]]))
         b = float(np.median([r[n] for r in got["other"]]))
-        print(f"{n:>7} {a:>9.0f} {b:>9.0f} {a / b:>9.2f}x")
+        print(f"{n:>7} {a:>9.0f} {b:>9.0f} {1e6 / (a * n):>10.2f} {1e6 / (b * n):>11.2f} "
+              f"{a / b:>9.2f}x")
 
 
 def main() -> None:
@@ -188,6 +198,8 @@ def main() -> None:
     ap.add_argument("--against", default=None,
                     help="another checkout of the project to compare with, side by side")
     ap.add_argument("--rounds", type=int, default=3, help="--against: interleaved rounds")
+    ap.add_argument("--plain", action="store_true",
+                    help="frames/s only: no in-step timing, no Python-loop comparison")
     args = ap.parse_args()
     if args.against:
         compare_trees(args)
@@ -208,7 +220,7 @@ def main() -> None:
     for n in args.sizes:
         rows = [
             measure(random_body(rng, n), args.frames, args.terrain, args.iterations, args.direct,
-                    args.repeats)
+                    args.repeats, args.plain)
             for _ in range(args.bodies)
         ]
         frames = sum(r["frames"] for r in rows)

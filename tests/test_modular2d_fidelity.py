@@ -166,6 +166,7 @@ def test_solver_iterations_grow_with_the_joint_count():
     assert [p.solver_iterations(n) for n in (0, 1, 7, 9, 15, 30, 40)] == [
         30, 30, 30, 36, 60, 120, 160]
     assert p.solver_iterations(60) == 180
+    assert p.solver_schedule(40) == (1, 160)  # one step per frame: sub-steps are opt-in
     env = Modular2DEnv(_population(5)[1].decode())
     env.reset()
     assert env.space.iterations == 4 * 36

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import gesp_evo.environments.modular2d.env as env_mod
+from gesp_evo.environments.modular2d.builder import PhysicsParams
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.random_bodies import random_body
 
@@ -113,3 +114,45 @@ def test_servo_loop_rejects_bad_input():
     n = closed.action_space.shape[0]
     with pytest.raises(ValueError, match=f"expected {n} joint targets"):
         closed.step(np.zeros(n + 1))
+
+
+def test_bit_identical_with_sub_steps():
+    """Sub-stepping (opt-in, ``PhysicsParams.substeps``): the compiled loop and the Python
+    loop step, land and boost the same way, frame for frame."""
+    body = random_body(np.random.default_rng(121), 12)
+    params = PhysicsParams(substeps=3, substep_iterations=8, substep_min_joints=5)
+    runs = []
+    for compiled in (True, False):
+        env = Modular2DEnv(body, "rough_seed4", mode="test", t_max=400, physics=params)
+        env.use_compiled = compiled
+        env.reset()
+        assert env.space.iterations == 8 and env.runs_compiled == compiled
+        xs = [env.step(0)[1] for _ in range(400)]
+        runs.append((xs, env.body_states(), env._boost.count, env.land_events))
+    assert runs[0][0] == runs[1][0]
+    assert np.array_equal(runs[0][1], runs[1][1])
+    assert runs[0][2] == runs[1][2] and runs[0][3] == runs[1][3] > 0
+    one = Modular2DEnv(body, "rough_seed4", mode="test", t_max=400)
+    one.reset()
+    assert [one.step(0)[1] for _ in range(400)] != runs[0][0]  # the sub-steps did run
+
+
+def test_a_lone_module_sleeps_where_it_landed():
+    """A creature without joints sleeps once at rest, as Box2D's bodies do (its frames then
+    cost little); a sleeping box keeps x, and both loops agree bit for bit."""
+    body = random_body(np.random.default_rng(5), 1)
+    curves = []
+    for compiled in (True, False):
+        env = Modular2DEnv(body, "rough_seed4", mode="test", t_max=600)
+        env.use_compiled = compiled
+        env.reset()
+        curves.append([env.step(0)[1] for _ in range(600)])
+        assert env.built.root.is_sleeping
+    assert curves[0] == curves[1]
+    assert len(set(curves[0][-100:])) == 1 and abs(curves[0][-1] - 5.0) < 1e-3
+    awake = Modular2DEnv(body, "rough_seed4", mode="test", t_max=600,
+                         physics=PhysicsParams(lone_sleep_time=0.0))
+    awake.reset()
+    for _ in range(600):
+        awake.step(0)
+    assert not awake.built.root.is_sleeping

@@ -68,7 +68,8 @@ class PhysicsParams:
             them). The original ran 180 velocity + 60 position iterations in Box2D, a converged
             solve; Chipmunk's Gauss-Seidel needs more sweeps the more joints a creature has.
         iterations_per_joint: iterations per joint of the creature (see ``env.py``, "Solver
-            convergence"); 0 makes ``iterations`` a fixed count.
+            convergence": the lowest rate measured to keep the fidelity checks); 0 makes
+            ``iterations`` a fixed count.
         max_iterations: the most iterations any creature gets (Box2D's 180).
         impact_iterations: iterations used instead on a step where a module starts touching
             the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
@@ -98,6 +99,16 @@ class PhysicsParams:
         limit_slop: how far past a limit a joint may rest (Box2D's angular slop, 2 deg).
         continuous_landing: run the landing (time-of-impact) pass of :mod:`landing` after each
             step, as Box2D's continuous collision does (``collision_slop`` is its linear slop).
+        lone_sleep_time: a creature without joints sleeps after resting this long (s), as
+            Box2D's bodies do (0: never); Chipmunk's idle rule with ``lone_sleep_speed``
+            (m/s, Box2D's linear sleep tolerance). Jointed creatures never sleep (Box2D's
+            motors wake them every frame).
+        substeps: Chipmunk steps per frame (of ``dt / substeps``, the servo's rates held) for
+            creatures of ``substep_min_joints`` joints or more, each with
+            ``substep_iterations`` iterations; 1: one step per frame (the default: sub-steps
+            cost more at equal fidelity here, see ``env.py``, "Sub-stepping").
+        substep_iterations: iterations per sub-step when sub-stepping.
+        substep_min_joints: the fewest joints a sub-stepped creature has.
         spawn: centre of the root module at reset (angle 0).
         prune_height: children whose centre sits too low are not built.
     """
@@ -122,6 +133,8 @@ class PhysicsParams:
     speculative_limits: bool = True
     limit_slop: float = math.radians(2.0)
     continuous_landing: bool = True
+    lone_sleep_time: float = 0.5
+    lone_sleep_speed: float = 0.01
     substeps: int = 1
     substep_iterations: int = 10
     substep_min_joints: int = 1

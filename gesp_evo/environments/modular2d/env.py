@@ -52,13 +52,31 @@ has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbe
   and Chipmunk's own limit sits at the slop's edge for loads beyond the motor's torque.
 - Solver convergence. Box2D ran 180 velocity + 60 position iterations: converged. Gauss-Seidel
   needs more sweeps the more joints it couples; at a fixed 30 the joint motors of a 30-module
-  creature miss their rates by 0.5 rad/s RMS and its state after 150 frames sits 0.35-0.8 m
-  from a converged run's (0.03 m for 5 modules). So iterations scale with the joint count
+  creature miss their rates by 0.5 rad/s RMS, and large creatures creep off the terrain: of the
+  original's initial-population robots with 16-30 / 31+ modules, 27% / 39% end early (x < 0)
+  where the original's 14% / 13% did. So iterations scale with the joint count
   (``iterations_per_joint = 4``, at least 30, at most Box2D's 180: 36 for 10 modules), which
-  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. A fixed
-  count ``iterations=`` (or ``physics=``) trades differently.
-- Not causes (measured): sleeping (Box2D's motors wake their bodies every frame, so only a
-  lone box ever sleeps; it rests at x = 5.0 here too), restitution (0 in both), friction (the
+  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. Lower
+  rates were measured on the 600 robots of ``benchmarks/reference_robots.py`` and on the
+  resting scenes of ``tests/test_modular2d_fidelity.py``: 2 per joint keeps the population
+  checks (early ends 15.5% / 10.4%, KS p >= 0.26 in every bin) at half the frame cost of 30-40
+  modules, but creatures lying on their limits creep again (robot 6/13 moves 1.9 m where the
+  original's moves 0.2 m); at 3 per joint the population checks match 4 per joint's and 6/13
+  moves 0.17 m (0.007 m at 4 per joint), past the scene's 0.05 m bound; 1.5 per joint fails
+  the early-end share (25% / 22%). The resting scenes are what binds.
+- Sub-stepping (measured, off by default): ``substeps`` Chipmunk steps of ``dt / substeps``
+  per frame with ``substep_iterations`` each, the servo's rates held over the frame (as the
+  original holds its commands), from ``substep_min_joints`` joints on. Each Chipmunk step pays
+  collision detection and constraint set-up again (about a third of a us per module), and at
+  equal sweeps per frame sub-steps converged no better here: 2 x 15 fails the early-end check
+  (25% / 33%) and costs about what 1 x 50 does. Reversing the pivots' solve order, or a second,
+  reversed pivot sweep per iteration, did not help either.
+- Sleeping. Box2D lets bodies at rest sleep; its motors wake jointed bodies every frame, so only
+  a lone module ever sleeps there. Here a creature without joints gets Chipmunk's sleeping with
+  Box2D's thresholds (``lone_sleep_time`` 0.5 s below ``lone_sleep_speed`` 0.01 m/s): it rests
+  at x = 5.0 as before (its x moves by less than 1e-10 m) and a frame costs about a quarter
+  (0.5 us instead of 2).
+- Not causes (measured): restitution (0 in both), friction (the
   Box2D mix 0.5: a box on a 30 deg slope slides as in Box2D, to 1%), joint error correction and
   contact bias (changing them moved nothing at the population level).
 
@@ -340,6 +358,9 @@ class Modular2DEnv(gym.Env):
         self._substeps = substeps
         self._iterations = iters
         space.iterations = iters
+        if not built.joints and self.params.lone_sleep_time > 0.0:  # a lone module may sleep
+            space.sleep_time_threshold = self.params.lone_sleep_time
+            space.idle_speed_threshold = self.params.lone_sleep_speed
         if boost is not None:
             boost.base = iters
             boost.high = max(boost.high, iters)
