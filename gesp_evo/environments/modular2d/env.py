@@ -52,13 +52,31 @@ has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbe
   and Chipmunk's own limit sits at the slop's edge for loads beyond the motor's torque.
 - Solver convergence. Box2D ran 180 velocity + 60 position iterations: converged. Gauss-Seidel
   needs more sweeps the more joints it couples; at a fixed 30 the joint motors of a 30-module
-  creature miss their rates by 0.5 rad/s RMS and its state after 150 frames sits 0.35-0.8 m
-  from a converged run's (0.03 m for 5 modules). So iterations scale with the joint count
+  creature miss their rates by 0.5 rad/s RMS, and large creatures creep off the terrain: of the
+  original's initial-population robots with 16-30 / 31+ modules, 27% / 39% end early (x < 0)
+  where the original's 14% / 13% did. So iterations scale with the joint count
   (``iterations_per_joint = 4``, at least 30, at most Box2D's 180: 36 for 10 modules), which
-  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. A fixed
-  count ``iterations=`` (or ``physics=``) trades differently.
-- Not causes (measured): sleeping (Box2D's motors wake their bodies every frame, so only a
-  lone box ever sleeps; it rests at x = 5.0 here too), restitution (0 in both), friction (the
+  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. Lower
+  rates were measured on the 600 robots of ``benchmarks/reference_robots.py`` and on the
+  resting scenes of ``tests/test_modular2d_fidelity.py``: 2 per joint keeps the population
+  checks (early ends 15.5% / 10.4%, KS p >= 0.26 in every bin) at half the frame cost of 30-40
+  modules, but creatures lying on their limits creep again (robot 6/13 moves 1.9 m where the
+  original's moves 0.2 m); at 3 per joint the population checks match 4 per joint's and 6/13
+  moves 0.17 m (0.007 m at 4 per joint), past the scene's 0.05 m bound; 1.5 per joint fails
+  the early-end share (25% / 22%). The resting scenes are what binds.
+- Sub-stepping (measured, off by default): ``substeps`` Chipmunk steps of ``dt / substeps``
+  per frame with ``substep_iterations`` each, the servo's rates held over the frame (as the
+  original holds its commands), from ``substep_min_joints`` joints on. Each Chipmunk step pays
+  collision detection and constraint set-up again (about a third of a us per module), and at
+  equal sweeps per frame sub-steps converged no better here: 2 x 15 fails the early-end check
+  (25% / 33%) and costs about what 1 x 50 does. Reversing the pivots' solve order, or a second,
+  reversed pivot sweep per iteration, did not help either.
+- Sleeping. Box2D lets bodies at rest sleep; its motors wake jointed bodies every frame, so only
+  a lone module ever sleeps there. Here a creature without joints gets Chipmunk's sleeping with
+  Box2D's thresholds (``lone_sleep_time`` 0.5 s below ``lone_sleep_speed`` 0.01 m/s): it rests
+  at x = 5.0 as before (its x moves by less than 1e-10 m) and a frame costs about a quarter
+  (0.5 us instead of 2).
+- Not causes (measured): restitution (0 in both), friction (the
   Box2D mix 0.5: a box on a 30 deg slope slides as in Box2D, to 1%), joint error correction and
   contact bias (changing them moved nothing at the population level).
 
@@ -155,7 +173,7 @@ def _servo_functions() -> list[int]:
         _SERVO_FUNCTIONS.extend(_address(_ffi.addressof(_cp, name)) for name in (
             "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
             "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
-            "cpBodySetVelocity", "cpBodySetAngularVelocity"))
+            "cpBodySetVelocity", "cpBodySetAngularVelocity", "cpSpaceSetIterations"))
     return _SERVO_FUNCTIONS
 
 
@@ -277,7 +295,8 @@ class Modular2DEnv(gym.Env):
             raise ValueError(f"t_max must be >= 1, got {t_max}")
         params = physics or PhysicsParams()
         if iterations is not None:  # a fixed count, whatever the body's size
-            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0)
+            params = replace(params, iterations=int(iterations), iterations_per_joint=0.0,
+                             substeps=1)
         if params.iterations < 1:
             raise ValueError(f"iterations must be >= 1, got {params.iterations}")
         self.params = params
@@ -335,8 +354,13 @@ class Modular2DEnv(gym.Env):
         else:
             add_ground(space, self.terrain, self.params)
         built = build_body(space, self.body, self.params, self.terrain.friction)
-        iters = self.params.solver_iterations(len(built.joints))
+        substeps, iters = self.params.solver_schedule(len(built.joints))
+        self._substeps = substeps
+        self._iterations = iters
         space.iterations = iters
+        if not built.joints and self.params.lone_sleep_time > 0.0:  # a lone module may sleep
+            space.sleep_time_threshold = self.params.lone_sleep_time
+            space.idle_speed_threshold = self.params.lone_sleep_speed
         if boost is not None:
             boost.base = iters
             boost.high = max(boost.high, iters)
@@ -365,8 +389,8 @@ class Modular2DEnv(gym.Env):
         if self.control == "closed_loop":  # target k drives joint k
             self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
         self._gain = self.params.p_gain
-        self._dt = self.params.dt
-        self._idt = 1.0 / self.params.dt
+        self._dt = self.params.dt / substeps  # one (sub-)step: the look-ahead and step length
+        self._idt = 1.0 / self.params.dt  # the servo's rates act over the whole frame
         self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
         self._capw = (self._lim + self.params.limit_slop) * self._idt
         self._kill = self.mode == "train"
@@ -375,7 +399,7 @@ class Modular2DEnv(gym.Env):
         if self.params.continuous_landing:
             p = self.params
             self._land = (self._ground(), p.landing_friction(self.terrain.friction),
-                          p.collision_slop, p.dt)
+                          p.collision_slop, self._dt)
             self._land_tab = []
             for body, k in zip(built.bodies, built.node_of_body, strict=True):
                 m = self.body.nodes[k].module
@@ -440,6 +464,8 @@ class Modular2DEnv(gym.Env):
             limit=self._lim,
             slop=self.params.limit_slop,
             root=next(i for i, b in enumerate(bodies) if b is self.built.root),
+            substeps=self._substeps,
+            iterations=self._iterations,
             **land,
         )
 
@@ -512,11 +538,7 @@ class Modular2DEnv(gym.Env):
                         if r > c:
                             r = c
                     sr(m, r)
-            _SPACE_STEP(self._hspace, self._dt)
-            if boost is not None and boost.boosted:
-                boost.restore()
-            if self._land is not None:
-                self._land_pass()
+            self._physics(boost, False)
             x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
         else:
             if servo is None:
@@ -525,12 +547,7 @@ class Modular2DEnv(gym.Env):
                 servo.drive()
             else:
                 servo.drive_with(targets)
-            assert self.space is not None  # set with self.built by reset()
-            self.space.step(self._dt)  # the public call flushes pymunk's pending checks once
-            if boost is not None and boost.boosted:
-                boost.restore()
-            if self._land is not None:
-                self._land_pass()
+            self._physics(boost, True)
             self._first_step = False
             root = built.root
             x = root.position.x + root.velocity.x * self._dt
@@ -544,6 +561,27 @@ class Modular2DEnv(gym.Env):
             f = self._last_positive
             return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
         return obs, x, False, t >= self.t_max, {"objective": x}
+
+    def _physics(self, boost: Any, public: bool) -> None:
+        """One frame of physics in Python, as the compiled loop's ``physics_step`` does it:
+        ``substeps`` Chipmunk steps of ``dt / substeps`` with the motor rates held, each
+        followed by the landing pass; an impact boost lasts the one sub-step it fired in.
+        ``public``: the first step goes through pymunk's ``space.step``, which flushes its
+        pending checks once per episode."""
+        assert self.space is not None  # set with self.built by reset()
+        h = self._dt
+        many = self._substeps > 1
+        for s in range(self._substeps):
+            if public and s == 0 or not _RAW:
+                self.space.step(h)
+            else:
+                _SPACE_STEP(self._hspace, h)
+            if many and boost is not None and boost.boosted:
+                self.space.iterations = boost.base  # (boosted stays set: one boost a frame)
+            if self._land is not None:
+                self._land_pass()
+        if boost is not None and boost.boosted:
+            boost.restore()
 
     def _land_pass(self) -> int:
         """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
@@ -644,7 +682,7 @@ class Modular2DEnv(gym.Env):
         if self.built is None:
             raise RuntimeError("call reset() before joint_angles()")
         b = self.built.bodies
-        dt = self.params.dt
+        dt = self._dt
         return np.array(
             [_ahead(b[j.child], dt) - _ahead(b[j.parent], dt) - j.ref for j in self.built.joints]
         )
