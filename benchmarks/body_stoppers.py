@@ -52,9 +52,12 @@ Per arm (``--out``/<world>.md, also printed):
   run, T = the ``cum_steps`` of its first ``best`` row at or above the target within the budget,
   and T = infinity ("never") when it does not reach it. An arm's T is the median over its seeds
   with never counted as infinite (so an arm where half or more of the seeds never reach it has
-  no finite T); its savings = budget / T: the median Standard run reaches its own final median at
-  the budget, by definition. Also shown: the share of seeds that reach the target, and
-  Standard's own median T over the seeds that reach it.
+  no finite T); its savings = T_standard / T. Standard's own T_standard is the same median over
+  its seeds, but a Standard seed that never reaches the target counts as the whole budget (it
+  spent that much without reaching it): with an even number of seeds half of them end below
+  the median, and infinity there would leave nothing to compare with. Counting them as the
+  budget makes T_standard, and so every arm's savings, smaller: the conservative choice. Also
+  shown: the share of seeds that reach the target.
 
 The grid runs as one suite per world (``run_suite``): finished runs are kept, an interrupted one
 resumes, so the benchmark may be stopped and restarted at will, e.g. one world per invocation.
@@ -71,6 +74,7 @@ docs/benchmarks.md, "Body stoppers".
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import time
 from collections.abc import Sequence
@@ -179,7 +183,10 @@ def suite_file(world: str, w: World, seeds: Sequence[int], arm_names: Sequence[s
                 "nested.learner.popsize": w.popsize, "reevaluate.final_episodes": 1,
                 **w.task, **(extra or {})},
     }
-    path = out / f"suite_{world}.yaml"
+    # one file per arm selection: invocations with different --arms may run at the same time
+    tag = "" if arm_names is None else "_" + hashlib.sha1(
+        " ".join(sorted(chosen)).encode()).hexdigest()[:8]
+    path = out / f"suite_{world}{tag}.yaml"
     path.write_text(yaml.safe_dump(suite, sort_keys=False))
     return path
 
@@ -234,6 +241,10 @@ def steps_to(f: RunFacts, target: float, budget: float) -> float:
     return math.inf
 
 
+def _med(values: Sequence[float]) -> str:
+    return f"{np.median(values):.3g}" if len(values) else "-"
+
+
 def median_with_inf(values: Sequence[float]) -> float:
     """The median, infinite values included (inf when half or more of them are)."""
     v = sorted(values)
@@ -258,15 +269,17 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
     target = float(np.median([best_at(f, budget) for f in std]))
     std_reeval = [f.reeval for f in std]
     std_t = [steps_to(f, target, budget) for f in std]
+    t_std = float(np.median([min(t, budget) for t in std_t]))  # never: the whole budget
     lines = [
         f"### {world}: {len(std)} Standard seeds, {budget:,.0f} simulated {w.unit} per run, "
         f"{w.inner} inner evaluations per body (share arms: {SHARE:.0%} cap = "
         f"{SHARE * budget:,.0f} {w.unit} per body), (mu + lambda) = ({w.mu} + {w.lam})",
         "",
         f"Target of the compound savings: Standard's final median best body, f = {target:.4g} "
-        f"(training fitness, `best` table). Standard's own runs reach it after "
-        f"{median_iqr([t for t in std_t if math.isfinite(t)], ',.0f')} {w.unit} "
-        f"(the {sum(map(math.isfinite, std_t))} of {len(std_t)} that do).",
+        f"(training fitness, `best` table). T_standard = {t_std:,.0f} {w.unit}: the median over "
+        f"Standard's seeds of the steps to it, {len(std_t) - sum(map(math.isfinite, std_t))} "
+        f"of {len(std_t)} never reaching it, counted as the budget. Compound savings = "
+        f"T_standard / T of the arm (its median, never = infinite).",
         "",
         "| arm | seeds | bodies / M steps | best body, re-evaluated | p vs standard | "
         "halted bodies | false-stop rate [95 % CI] (audits) | audit steps / run | wall s / run | "
@@ -287,12 +300,12 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
         else:
             rate, audit_steps = "-", "-"
         ts = [steps_to(f, target, budget) for f in fs]
-        t_med = median_with_inf(ts)
+        t_med = t_std if k == "standard" else median_with_inf(ts)
         reach = sum(map(math.isfinite, ts))
         if k == "standard":
             savings = "1x (by definition)"
         elif math.isfinite(t_med):
-            savings = f"{budget / t_med:.2f}x"
+            savings = f"{t_std / t_med:.2f}x"
         else:
             savings = "never (median seed)"
         halted = sum(f.halted for f in fs)
@@ -302,6 +315,30 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
             f"{halted}/{total} | {rate} | {audit_steps} | {np.median([f.wall for f in fs]):.0f} | "
             f"{reach}/{len(fs)} | {'never' if not math.isfinite(t_med) else f'{t_med:,.0f}'} | "
             f"{savings} |")
+    lines += ["", "Audits (every audited halted body of the arm, seeds pooled): where it was halted "
+              "(inner evaluation t), what it had then and what it finished with, learning on to "
+              "the end of its inner budget; regret = max(0, finished - best known at the halt).",
+              "", "| arm | audits | halted at t (median) | f at halt (median) | finished f (median) "
+              "| gain from learning on (median) | false stops halted at t | regret mean | "
+              "regret max |", "|---|---|---|---|---|---|---|---|---|"]
+    for k in keys:
+        audits = [a for f in by[k] for a in f.audits]
+        if not audits:
+            continue
+        s = false_stop_rate(audits, by[k][0].direction)
+        sign = 1.0 if by[k][0].direction == "maximize" else -1.0
+        known = [a for a in audits if a["best_known"] is not None and a["fitness"] is not None]
+        false_t = sorted(a["halted_at"] for a in known
+                         if sign * (a["fitness"] - a["best_known"]) > 0)
+        gain = [a["fitness"] - a["halted_fitness"] for a in audits
+                if a["fitness"] is not None and a["halted_fitness"] is not None]
+        lines.append(
+            f"| {k} | {len(audits)} | {_med([a['halted_at'] for a in audits])} | "
+            f"{_med([a['halted_fitness'] for a in audits if a['halted_fitness'] is not None])} | "
+            f"{_med([a['fitness'] for a in audits if a['fitness'] is not None])} | {_med(gain)} | "
+            f"{', '.join(map(str, false_t)) or '-'} | "
+            f"{'-' if s.regret_mean is None else f'{s.regret_mean:.3g}'} | "
+            f"{'-' if s.regret_max is None else f'{s.regret_max:.3g}'} |")
     return "\n".join(lines) + "\n"
 
 

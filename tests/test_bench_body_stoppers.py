@@ -78,7 +78,8 @@ def test_table_on_a_tiny_grid_matches_an_independent_reading_of_the_stores(
     w, runs_dir = grid
     runs = load_runs([runs_dir])
     text = bench.table("2d", w, runs)
-    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in text.splitlines()
+    main, audit_part = text.split("\n\nAudits")
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in main.splitlines()
             if line.startswith("| ") and not line.startswith("| arm")}
     assert list(rows) == ["standard", "inner+no_gain", "share+no_gain"]
     assert rows["standard"][-1].strip(" |") == "1x (by definition)"
@@ -88,7 +89,9 @@ def test_table_on_a_tiny_grid_matches_an_independent_reading_of_the_stores(
     # the target and the steps to it, from the evaluations table instead of the best table
     target = float(np.median([r.best_at(np.array([w.steps]))[0] for r in by["standard"]]))
     assert f"f = {target:.4g}" in text
-    for arm, rs in by.items():
+    std_ts: list[float] = []
+    for arm in ("standard", "inner+no_gain", "share+no_gain"):  # standard first
+        rs = by[arm]
         ts = []
         for r in rs:
             best = r.best_so_far()
@@ -96,8 +99,11 @@ def test_table_on_a_tiny_grid_matches_an_independent_reading_of_the_stores(
             ts.append(float(r.cum_steps[hit[0]]) if len(hit) else math.inf)
         assert rows[arm][9] == f"{sum(map(math.isfinite, ts))}/{len(rs)}"
         t = bench.median_with_inf(ts)
-        if arm != "standard":
-            assert rows[arm][-1].strip(" |") == (f"{w.steps / t:.2f}x" if math.isfinite(t)
+        if arm == "standard":
+            std_ts = [min(x, w.steps) for x in ts]
+        else:
+            t_std = float(np.median(std_ts))
+            assert rows[arm][-1].strip(" |") == (f"{t_std / t:.2f}x" if math.isfinite(t)
                                                  else "never (median seed)")
         # the false-stop rate: the audits of every seed pooled
         audits = []
@@ -114,3 +120,4 @@ def test_table_on_a_tiny_grid_matches_an_independent_reading_of_the_stores(
             assert a.n > 0, "the tiny grid must audit at least one halted body with a best known"
             assert rows[arm][6] == (f"{a.rate:.1%} [{a.low:.1%}, {a.high:.1%}] "
                                     f"({a.false_stops}/{a.n})")
+            assert f"| {arm} | {len(audits)} | " in audit_part
