@@ -319,7 +319,8 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
               "(inner evaluation t), what it had then and what it finished with, learning on to "
               "the end of its inner budget; regret = max(0, finished - best known at the halt).",
               "", "| arm | audits | halted at t (median) | f at halt (median) | finished f (median) "
-              "| gain from learning on (median) | false stops halted at t | regret mean | "
+              "| gain from learning on (median) | false stops: halted at t (median) (count) | "
+              "regret mean | "
               "regret max |", "|---|---|---|---|---|---|---|---|---|"]
     for k in keys:
         audits = [a for f in by[k] for a in f.audits]
@@ -336,7 +337,7 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
             f"| {k} | {len(audits)} | {_med([a['halted_at'] for a in audits])} | "
             f"{_med([a['halted_fitness'] for a in audits if a['halted_fitness'] is not None])} | "
             f"{_med([a['fitness'] for a in audits if a['fitness'] is not None])} | {_med(gain)} | "
-            f"{', '.join(map(str, false_t)) or '-'} | "
+            f"{_med(false_t)} ({len(false_t)}) | "
             f"{'-' if s.regret_mean is None else f'{s.regret_mean:.3g}'} | "
             f"{'-' if s.regret_max is None else f'{s.regret_max:.3g}'} |")
     return "\n".join(lines) + "\n"
