@@ -88,6 +88,7 @@ import yaml
 from gesp_evo.analysis.audit import false_stop_rate
 from gesp_evo.analysis.report import mann_whitney, median_iqr
 from gesp_evo.analysis.runs import RunData, load_runs
+from gesp_evo.errors import StoreError
 from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.suite import run_suite
 from gesp_evo.stopping import STOPPED
@@ -370,7 +371,10 @@ def main(argv: Sequence[str] | None = None) -> None:
             run_suite(path, runs_dir, jobs=args.jobs, progress=True)
             print(f"{world}: suite finished in {time.perf_counter() - t0:.0f} s "
                   f"(--jobs {args.jobs}; finished runs skipped)")
-        done = [r for r in load_runs([runs_dir]) if r.status == "done"]
+        try:
+            done = [r for r in load_runs([runs_dir]) if r.status == "done"]
+        except StoreError as exc:
+            raise SystemExit(f"{world}: {exc}") from None
         text = table(world, w, done)
         (out / f"{world}.md").write_text(text)
         print("\n" + text)
