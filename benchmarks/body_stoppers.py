@@ -26,6 +26,8 @@ paper's rule in 2D, grace 0.2 t_max and the simple rule in the arena, as the bas
   0.25, paper rule), ``no_progress`` (window E/4), ``no_gain`` (ratio 0.5, grace E/4),
   ``percentile`` (q 25, startup 5, warmup E/4), ``median`` (startup 5, warmup E/4), ``rungs``
   (min_resource = one inner generation, eta 3);
+- ``simple+gesp``, ``simple+percentile`` (2D only, where the inner GESP above is the paper's
+  rule): the simple-rule inner GESP plus that body stopper, added after the first full grid;
 - the follow-up's combination (open-ended inner learning): ``share+no_gain`` (``nested.budget:
   {share: 0.05}`` alone, no evaluation count, no_gain with ratio 0.5) and ``share+gesp`` (the
   share plus E evaluations, GESP's curve needs a t_max; whichever ends the body first), both
@@ -98,6 +100,10 @@ AUDIT_EVERY = 4
 SHARE = 0.05
 QUICK_SEEDS = 3
 FULL_SEEDS = 10
+#: body stoppers also run over the simple-rule inner GESP, where the world's inner GESP is not
+#: already the simple rule (2D): added after the first grid showed the simple rule inside saves
+#: the most there, to see whether a body stopper adds to it
+SIMPLE_PLUS = ("gesp", "percentile")
 
 
 @dataclass(frozen=True)
@@ -161,6 +167,10 @@ def arms(w: World, audit_every: int = AUDIT_EVERY) -> dict[str, dict[str, Any]]:
     for name, spec in body.items():
         out[f"inner+{name}"] = {"stopper": w.inner_gesp, **fixed, "nested.body_stopper": spec,
                                 **audit}
+    if w.inner_gesp != w.gesp_simple:  # the simple rule inside, then a body stopper on top
+        for name in SIMPLE_PLUS:
+            out[f"simple+{name}"] = {"stopper": w.gesp_simple, **fixed,
+                                     "nested.body_stopper": body[name], **audit}
     sg = share_grace(w)
     out["share+no_gain"] = {"stopper": w.inner_gesp, "nested.budget": {"share": SHARE},
                             "nested.body_stopper": {"type": "no_gain", "ratio": 0.5, "grace": sg},
