@@ -67,9 +67,9 @@ resumes, so the benchmark may be stopped and restarted at will, e.g. one world p
     python benchmarks/body_stoppers.py [--quick] [--world 2d|arena|both] [--out DIR] [--jobs N]
                                        [--seeds N] [--arms A B ...] [--table-only]
 
-Full mode: 10 seeds per arm (0-9). ``--quick``: seeds 0-2 of the same grid (all arms, same
+Full mode: 10 seeds per arm (0-9). ``--quick``: seeds 0-1 of the same grid (all arms, same
 budgets), so its runs are the first cells of the full grid and a later full run only adds seeds;
-three seeds are too few for a p below 0.01. Wall times measured on a shared 2-core machine:
+two seeds show every column but are far too few for a p below 0.01. Wall times measured on a shared 2-core machine:
 docs/benchmarks.md, "Body stoppers".
 """
 
@@ -98,7 +98,7 @@ from gesp_evo.stopping import STOPPED
 ROOT = Path(__file__).resolve().parents[1]
 AUDIT_EVERY = 4
 SHARE = 0.05
-QUICK_SEEDS = 3
+QUICK_SEEDS = 2
 FULL_SEEDS = 10
 #: body stoppers also run over the simple-rule inner GESP, where the world's inner GESP is not
 #: already the simple rule (2D): added after the first grid showed the simple rule inside saves
