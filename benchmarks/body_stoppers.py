@@ -69,8 +69,8 @@ resumes, so the benchmark may be stopped and restarted at will, e.g. one world p
 
 Full mode: 10 seeds per arm (0-9). ``--quick``: seeds 0-1 of the same grid (all arms, same
 budgets), so its runs are the first cells of the full grid and a later full run only adds seeds;
-two seeds show every column but are far too few for a p below 0.01. Wall times measured on a shared 2-core machine:
-docs/benchmarks.md, "Body stoppers".
+two seeds show every column but are far too few for a p below 0.01. Wall times measured on a
+shared 2-core machine: docs/benchmarks.md, "Body stoppers".
 """
 
 from __future__ import annotations
