@@ -107,3 +107,30 @@ def test_cppn_rejects_cycles():
                          [FIRST_HIDDEN + 51, FIRST_HIDDEN + 50, 1.0, True]]
     with pytest.raises(ValueError, match="cycle"):
         CPPNGenome.from_dict(d)
+
+
+def _activate_by_definition(g: CPPNGenome, inputs: tuple[float, float, float]) -> list[float]:
+    """The network evaluated from its definition: every node in topological order, its bias
+    plus the weighted sum of its enabled inputs (in connection order), then its activation."""
+    functions = {"sin": math.sin, "tanh": math.tanh, "gauss": lambda x: math.exp(-x * x)}
+    values = {i: float(v) for i, v in enumerate(inputs)}
+    values[3] = 1.0  # the bias input
+    nodes = {n.id: n for n in g.nodes}
+    for i in g._topological_order():
+        terms = [c.weight * values.get(c.source, 0.0) for c in g.connections
+                 if c.enabled and c.target == i]
+        values[i] = functions[nodes[i].activation](nodes[i].bias + sum(terms))
+    return [values[4 + k] for k in range(10)]
+
+
+def test_cppn_outputs_equal_the_network_evaluated_from_its_definition_bit_for_bit():
+    rng = np.random.default_rng(12)
+    g = CPPNGenome.random(rng, add_node_rate=0.5, add_conn_rate=0.8, toggle_rate=0.2)
+    queries = [tuple(float(v) for v in rng.uniform(-2, 2, 3)) for _ in range(20)]
+    disabled = 0
+    for _ in range(60):
+        g = g.mutate(rng)
+        disabled += any(not c.enabled for c in g.connections)
+        for q in queries:
+            assert g.activate(q) == _activate_by_definition(g, q)
+    assert disabled and len(g.nodes) > 20  # the case has disabled links and hidden nodes

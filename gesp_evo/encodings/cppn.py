@@ -28,7 +28,7 @@ reordered depth first, pre-order.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -64,14 +64,16 @@ FIRST_HIDDEN = FIRST_OUTPUT + N_OUTPUTS
 ACTIVATIONS: tuple[str, ...] = ("sin", "tanh", "gauss")
 
 
-def _activate(name: str, x: float) -> float:
-    if name == "sin":
-        return math.sin(x)
-    if name == "tanh":
-        return math.tanh(x)
-    if name == "gauss":
-        return math.exp(-x * x)
-    raise EncodingError(f"unknown activation {name!r}")
+def _gauss(x: float) -> float:
+    return math.exp(-x * x)
+
+
+#: each activation's function, by its name in the genome
+_FUNCTIONS: dict[str, Callable[[float], float]] = {"sin": math.sin, "tanh": math.tanh,
+                                                   "gauss": _gauss}
+
+#: one step of the network's evaluation: node id, bias, activation, (weight, source) inputs
+_Step = tuple[int, float, Callable[[float], float], tuple[tuple[float, int], ...]]
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,7 @@ class CPPNGenome:
     activation_rate: float = 0.1
     toggle_rate: float = 0.05
     _order: list[list[int]] = field(default_factory=list, init=False, compare=False, repr=False)
+    _plan: list[list[_Step]] = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nodes", tuple(self.nodes))
@@ -164,19 +167,30 @@ class CPPNGenome:
         self._order.append(order)
         return order
 
+    def _evaluation_plan(self) -> list[_Step]:
+        """The network as the steps ``activate`` runs: per node in topological order, its id,
+        bias, activation function and enabled incoming (weight, source) pairs. Built once per
+        genome: a body's decode queries the network once per module slot (dozens of times),
+        and building the lookups per query was most of the decode's cost."""
+        if self._plan:
+            return self._plan[0]
+        by_id = {n.id: n for n in self.nodes}
+        incoming: dict[int, list[tuple[float, int]]] = {n.id: [] for n in self.nodes}
+        for c in self.connections:
+            if c.enabled:
+                incoming[c.target].append((c.weight, c.source))
+        plan = [(i, by_id[i].bias, _FUNCTIONS[by_id[i].activation], tuple(incoming[i]))
+                for i in self._topological_order()]
+        self._plan.append(plan)
+        return plan
+
     def activate(self, inputs: tuple[float, float, float]) -> list[float]:
         """The 10 outputs for one query (deterministic)."""
         values: dict[int, float] = {i: float(v) for i, v in enumerate(inputs)}
         values[BIAS] = 1.0
-        by_id = {n.id: n for n in self.nodes}
-        incoming: dict[int, list[CPPNConnection]] = {n.id: [] for n in self.nodes}
-        for c in self.connections:
-            if c.enabled:
-                incoming[c.target].append(c)
-        for i in self._topological_order():
-            node = by_id[i]
-            total = node.bias + sum(c.weight * values.get(c.source, 0.0) for c in incoming[i])
-            values[i] = _activate(node.activation, total)
+        for i, bias, function, incoming in self._evaluation_plan():
+            # the same sum in the same order as ever: the outputs are bit for bit the same
+            values[i] = function(bias + sum(w * values.get(src, 0.0) for w, src in incoming))
         return [values[FIRST_OUTPUT + k] for k in range(N_OUTPUTS)]
 
     # -- construction ------------------------------------------------------------------------
