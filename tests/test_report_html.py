@@ -122,7 +122,9 @@ def test_quickstart_suite_reports_every_encoding(quickstart):
 @pytest.mark.slow
 @QUICKSTART_RUN
 def test_every_plot_is_rebuilt_from_the_stores_alone(quickstart, tmp_path):
-    """A fresh process with nothing but the run directories writes the same report."""
+    """A fresh process with nothing but the run directories writes the same report, and
+    drawing the pictures in one process (``report``'s default) gives the bytes that the two
+    processes of the suite's ``--jobs 2`` drew."""
     first = quickstart / "report"
     md = (first / "report.md").read_text()
     again = tmp_path / "again"

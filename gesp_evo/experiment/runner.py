@@ -209,9 +209,9 @@ class _Run:
         Why: a generation's best is often a genome some earlier generation's best already was
         (an unchanged elite, a mutation that changed nothing), and a re-evaluation is a pure
         function of the genome and its seed (the determinism contract of ``Problem``), so its
-        result is reused rather than simulated again. In the quickstart's problem-specific
-        L-System runs 45 of 106 generation bests were distinct. The stored rows are the same
-        either way; a failed re-evaluation is not kept, so it is tried again.
+        result is reused rather than simulated again (in one measured quickstart run, 45 of
+        106 generation bests were distinct). The stored rows are the same either way; a
+        failed re-evaluation is not kept, so it is tried again.
         """
         key = (json.dumps(genome, sort_keys=True), seed)
         ev = self.reevals.get(key)
