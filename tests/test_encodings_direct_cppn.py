@@ -111,7 +111,8 @@ def test_cppn_rejects_cycles():
 
 def _activate_by_definition(g: CPPNGenome, inputs: tuple[float, float, float]) -> list[float]:
     """The network evaluated from its definition: every node in topological order, its bias
-    plus the weighted sum of its enabled inputs (in connection order), then its activation."""
+    plus the weighted sum of its enabled inputs (summed left to right in connection order,
+    from 0.0), then its activation."""
     functions = {"sin": math.sin, "tanh": math.tanh, "gauss": lambda x: math.exp(-x * x)}
     values = {i: float(v) for i, v in enumerate(inputs)}
     values[3] = 1.0  # the bias input
@@ -119,7 +120,10 @@ def _activate_by_definition(g: CPPNGenome, inputs: tuple[float, float, float]) -
     for i in g._topological_order():
         terms = [c.weight * values.get(c.source, 0.0) for c in g.connections
                  if c.enabled and c.target == i]
-        values[i] = functions[nodes[i].activation](nodes[i].bias + sum(terms))
+        total = 0.0
+        for term in terms:
+            total += term
+        values[i] = functions[nodes[i].activation](nodes[i].bias + total)
     return [values[4 + k] for k in range(10)]
 
 

@@ -119,7 +119,7 @@ class CPPNGenome:
     activation_rate: float = 0.1
     toggle_rate: float = 0.05
     _order: list[list[int]] = field(default_factory=list, init=False, compare=False, repr=False)
-    _plan: list[list[_Step]] = field(default_factory=list, init=False, compare=False, repr=False)
+    _plan: list[tuple[list[_Step], int]] = field(default_factory=list, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "nodes", tuple(self.nodes))
@@ -167,31 +167,47 @@ class CPPNGenome:
         self._order.append(order)
         return order
 
-    def _evaluation_plan(self) -> list[_Step]:
-        """The network as the steps ``activate`` runs: per node in topological order, its id,
-        bias, activation function and enabled incoming (weight, source) pairs. Built once per
+    def _evaluation_plan(self) -> tuple[list[_Step], int]:
+        """The network as the steps ``activate`` runs, and how many value slots they use: per
+        node in topological order, its slot, bias, activation function and enabled incoming
+        (weight, source slot) pairs. Slots: the inputs, the bias and the outputs keep their
+        ids, hidden nodes follow in node order. Built once per
         genome: a body's decode queries the network once per module slot (dozens of times),
         and building the lookups per query was most of the decode's cost."""
         if self._plan:
             return self._plan[0]
+        slot = {i: i for i in range(FIRST_HIDDEN)}  # inputs, bias, outputs by id
+        for n in self.nodes:
+            if n.id >= FIRST_HIDDEN:
+                slot[n.id] = len(slot)
         by_id = {n.id: n for n in self.nodes}
         incoming: dict[int, list[tuple[float, int]]] = {n.id: [] for n in self.nodes}
         for c in self.connections:
             if c.enabled:
-                incoming[c.target].append((c.weight, c.source))
-        plan = [(i, by_id[i].bias, _FUNCTIONS[by_id[i].activation], tuple(incoming[i]))
-                for i in self._topological_order()]
+                incoming[c.target].append((c.weight, slot[c.source]))
+        steps = [(slot[i], by_id[i].bias, _FUNCTIONS[by_id[i].activation], tuple(incoming[i]))
+                 for i in self._topological_order()]
+        plan = (steps, len(slot))
         self._plan.append(plan)
         return plan
 
     def activate(self, inputs: tuple[float, float, float]) -> list[float]:
-        """The 10 outputs for one query (deterministic)."""
-        values: dict[int, float] = {i: float(v) for i, v in enumerate(inputs)}
+        """The 10 outputs for one query (deterministic).
+
+        Each node's input is summed left to right in connection order, from 0.0 (the sum
+        Python 3.11's ``sum`` gives; 3.12's compensates, so a written-out fold keeps every
+        Python version on the same bits). Values live in a list indexed by slot (see
+        ``_evaluation_plan``): a decode asks this dozens of times per body."""
+        plan, n_slots = self._evaluation_plan()
+        values = [0.0] * n_slots
+        values[0], values[1], values[2] = float(inputs[0]), float(inputs[1]), float(inputs[2])
         values[BIAS] = 1.0
-        for i, bias, function, incoming in self._evaluation_plan():
-            # the same sum in the same order as ever: the outputs are bit for bit the same
-            values[i] = function(bias + sum(w * values.get(src, 0.0) for w, src in incoming))
-        return [values[FIRST_OUTPUT + k] for k in range(N_OUTPUTS)]
+        for slot, bias, function, incoming in plan:
+            total = 0.0
+            for w, src in incoming:
+                total += w * values[src]
+            values[slot] = function(bias + total)
+        return values[FIRST_OUTPUT:FIRST_OUTPUT + N_OUTPUTS]
 
     # -- construction ------------------------------------------------------------------------
     @classmethod
@@ -327,21 +343,22 @@ def _new_connection(
     for c in conns:
         succ.setdefault(c.source, []).append(c.target)
 
-    def reaches(a: int, b: int) -> bool:
+    def reachable(a: int) -> set[int]:
+        """Every node a path from ``a`` reaches, ``a`` included."""
         stack, seen = [a], set()
         while stack:
             x = stack.pop()
-            if x == b:
-                return True
             if x in seen:
                 continue
             seen.add(x)
             stack.extend(succ.get(x, []))
-        return False
+        return seen
 
+    # s -> t closes a cycle when t already reaches s; one sweep per target, not per pair
+    below = {t: reachable(t) for t in targets}
     pairs = [
         (s, t) for s in sources for t in targets
-        if s != t and (s, t) not in existing and not reaches(t, s)
+        if s != t and (s, t) not in existing and s not in below[t]
     ]
     if not pairs:
         return None
