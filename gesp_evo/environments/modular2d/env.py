@@ -71,6 +71,17 @@ has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbe
   equal sweeps per frame sub-steps converged no better here: 2 x 15 fails the early-end check
   (25% / 33%) and costs about what 1 x 50 does. Reversing the pivots' solve order, or a second,
   reversed pivot sweep per iteration, did not help either.
+- An exact joint solve (measured on a prototype, not kept). Every pivot, motor and limit of
+  the creature was solved at once per iteration by a linear-time factorisation of the joint
+  tree (Baraff 1996). The motors at their torque cap and the limits were handled as an
+  active set. It ran inside Chipmunk's step, with the contacts left to Chipmunk. A frame of
+  a 37-module robot then cost a quarter at 10 iterations, but the robots lying on their
+  limits crept 1.2-1.8 m, and 6/13 still crept 1.3 m at 150 iterations. Per iteration, the
+  tree solve cost twice a Gauss-Seidel sweep. Giving the ground contacts the articulated
+  effective mass in Chipmunk's one-contact-at-a-time pass diverged: several modules' contacts
+  each pushed the whole creature. What binds is the contacts of a many-module body. Box2D
+  also spends its 180 iterations on them. A cheaper converged step needs the contacts solved
+  together with the tree, not another setting.
 - Sleeping. Box2D lets bodies at rest sleep; its motors wake jointed bodies every frame, so only
   a lone module ever sleeps there. Here a creature without joints gets Chipmunk's sleeping with
   Box2D's thresholds (``lone_sleep_time`` 0.5 s below ``lone_sleep_speed`` 0.01 m/s): it rests
