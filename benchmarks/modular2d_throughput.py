@@ -20,8 +20,11 @@ module-frame (what grows with the body where the solver does) and the ratio this
 env (the default) against rebuilt every reset.
 
 With the compiled servo loop (``_servo.c``) built, each body also runs on the pure-Python loop
-right after (bit-identical trajectory, asserted), and the last column is the wall-time ratio
-of the two, measured side by side. ``--python-servo`` makes the Python loop the one measured.
+right after (bit-identical trajectory, asserted), and the column "vs Python loop" is the
+wall-time ratio of the two, measured side by side. ``--python-servo`` makes the Python loop the
+one measured. The last column, "vs 1 by 1", is the same body on the compiled loop with its
+frames stepped one by one through ``env.step`` against the default (``rollout`` running them in
+chunks through ``Modular2DEnv.run_frames``), side by side, same trajectory asserted.
 
 Columns: frames simulated, wall seconds, frames/s, microseconds per frame, of which inside
 ``cpSpaceStep``, that share, the rest (Python: servo, env, wrappers, rollout loop), and the
@@ -112,7 +115,8 @@ def measure(
     wall = min(r.wall_seconds for r in runs)
     if plain:  # --plain: frames/s only (what --against compares, on either tree's code)
         return {"bodies": env.unwrapped.body_counts()["n_bodies"], "frames": ev.steps,
-                "seconds": wall, "inside": math.nan, "boosted": 0, "python_seconds": math.nan}
+                "seconds": wall, "inside": math.nan, "boosted": 0, "python_seconds": math.nan,
+                "stepped_seconds": math.nan}
     boost = env.unwrapped._boost
     boosts = boost.count // repeats if boost is not None else 0
     shares = []
@@ -123,6 +127,16 @@ def measure(
         # pymunk's public step, which the timer does not see
         shares.append(seconds * ev.steps / max(calls, 1) / ev2.wall_seconds)
     inside = float(np.median(shares)) * wall
+    stepped_wall = math.nan
+    if env.unwrapped.use_compiled and env_mod._COMPILED:  # the same body, frame by frame
+        Modular2DEnv.run_in_chunks = False
+        try:
+            stepped = [rollout(env, None, NeverStop(), frames, keep_curve=False)
+                       for _ in range(repeats)]
+        finally:
+            Modular2DEnv.run_in_chunks = True
+        assert all(r.fitness == ev.fitness for r in stepped)  # bit-identical trajectory
+        stepped_wall = min(r.wall_seconds for r in stepped)
     python_wall = math.nan
     if env.unwrapped.use_compiled and env_mod._COMPILED:  # the same body on the Python loop
         Modular2DEnv.use_compiled = False
@@ -140,6 +154,7 @@ def measure(
         "inside": inside,
         "boosted": boosts,
         "python_seconds": python_wall,
+        "stepped_seconds": stepped_wall,
     }
 
 
@@ -214,7 +229,8 @@ def main() -> None:
           f"{'direct env' if args.direct else 'gym.make'}, "
           f"{'compiled' if Modular2DEnv.use_compiled and env_mod._COMPILED else 'Python'} servo loop")
     head = (f"{'modules':>7} {'frames':>8} {'seconds':>8} {'frames/s':>9} {'us/frame':>9} "
-            f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8} {'vs Python loop':>14}")
+            f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8} {'vs Python loop':>14} "
+            f"{'vs 1 by 1':>9}")
     print(head)
     print("-" * len(head))
     for n in args.sizes:
@@ -231,8 +247,11 @@ def main() -> None:
         us_in = 1e6 * inside / frames
         slow = sum(r["python_seconds"] for r in rows)
         speedup = "-" if math.isnan(slow) else f"{slow / secs:.2f}x faster"
+        stepped = sum(r["stepped_seconds"] for r in rows)
+        chunks = "-" if math.isnan(stepped) else f"{stepped / secs:.2f}x"
         print(f"{n:>7} {frames:>8} {secs:>8.3f} {frames / secs:>9.0f} {us:>9.1f} {us_in:>8.1f} "
-              f"{inside / secs:>8.1%} {us - us_in:>6.1f} {boosted / frames:>8.1%} {speedup:>14}")
+              f"{inside / secs:>8.1%} {us - us_in:>6.1f} {boosted / frames:>8.1%} {speedup:>14} "
+              f"{chunks:>9}")
     if args.resets:
         reset_table(args.sizes, args.resets, args.terrain, args.seed)
 

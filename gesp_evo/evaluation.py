@@ -110,6 +110,56 @@ def _finite_obs(obs: Any) -> bool:
     return True
 
 
+#: Wrappers that do nothing per step once the first step has passed them (gymnasium's
+#: defaults from ``gym.make``): frames may run past them in chunks.
+_PASSIVE_WRAPPERS: tuple[type, ...] = (
+    gym.wrappers.OrderEnforcing,
+    gym.wrappers.PassiveEnvChecker,
+)
+#: Frames per chunk while a stopper may stop the evaluation: the frames simulated past a stop
+#: are at most this minus one (they are never counted); without a stopper one chunk runs all.
+STOPPER_CHUNK = 16
+
+
+def _frame_runner(env: gym.Env) -> Callable[[int], tuple[list[float], int] | None] | None:
+    """The environment's ``run_frames`` when only passive wrappers stand between it and the
+    caller, else None (another wrapper may change every step, so it must see every step)."""
+    inner: Any = env
+    while isinstance(inner, gym.Wrapper):
+        if not isinstance(inner, _PASSIVE_WRAPPERS):
+            return None
+        inner = inner.env
+    return getattr(inner, "run_frames", None)
+
+
+def _hand_over(
+    ran: tuple[list[float], int],
+    t: int,
+    t_max: int,
+    env_t_max: int,
+    keep: Callable[[float], None],
+    report: Callable[[int, float, dict[str, Any]], bool],
+) -> tuple[int, int, Outcome | None]:
+    """Give a chunk of frames (``run_frames``' objectives and how the last ended) to the record
+    and the stopper, frame by frame, as ``rollout``'s step loop would: (the last step handed
+    over, the last step the stopper was asked about, None to go on or how it ended)."""
+    fs, end = ran
+    last = len(fs) - 1
+    asked = t
+    for k, f in enumerate(fs):
+        t += 1
+        if f != f:
+            return t, asked, FAILED
+        keep(f)
+        terminated = end == 2 and k == last
+        if terminated or t >= env_t_max:  # the task's end (the env's own t_max truncates)
+            return t, t - 1, TERMINATED if t < t_max or terminated else COMPLETED
+        asked = t
+        if report(t, f, {"objective": f}):
+            return t, asked, STOPPED
+    return t, asked, None
+
+
 def rollout(
     env: gym.Env,
     policy: Policy | None,
@@ -140,6 +190,11 @@ def rollout(
     GESP, ``gesp_evo.experiment.speculative``): ``extra["asked"]``, the steps at which the
     stopper was asked, and ``extra["descriptors"]``, the behaviour descriptor after every step
     when the environment reports one.
+
+    An open-loop body in an environment with ``run_frames`` (the 2D world's compiled loop)
+    runs its frames after the first in chunks, the stopper still asked after every frame with
+    the objective ``step`` would have given: the same evaluation, bit for bit, with less Python
+    per frame. A stop inside a chunk leaves the frames after it simulated but never counted.
     """
     if t_max < 1:
         raise ValueError(f"t_max must be >= 1, got {t_max}")
@@ -181,7 +236,26 @@ def rollout(
         step = env.step
         cum = 0.0
         outcome: Outcome = COMPLETED
-        for t in range(1, t_max + 1):
+        frames = _frame_runner(env) if policy is None and not trace else None
+        env_t_max = getattr(env.unwrapped, "t_max", t_max) if frames is not None else t_max
+        chunk = t_max if isinstance(stopper, NeverStop) else STOPPER_CHUNK
+        while t < t_max:
+            if frames is not None and t >= 1:
+                # truncated (the env's own t_max) can only come on the last frame of a chunk
+                ran = frames(min(chunk, t_max - t, max(env_t_max - t, 1)))
+                if ran is not None:
+                    t0 = t
+                    t, asked, ended = _hand_over(ran, t, t_max, env_t_max, keep, report)
+                    f = values[-1] if t > t0 else f
+                    info = {"objective": f}
+                    if ended == FAILED:
+                        return failed(f"non-finite objective at step {t}")
+                    if ended is not None:
+                        outcome = ended
+                        break
+                    continue
+                frames = None  # the env declined: frame by frame from here
+            t += 1
             obs, reward, terminated, truncated, info = step(act(obs))
             cum += float(reward)
             f = info.get("objective", cum)

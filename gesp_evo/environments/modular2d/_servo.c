@@ -681,7 +681,66 @@ static PyObject *servo_targets(ServoLoop *self, void *Py_UNUSED(closure)) {
     return out;
 }
 
+/* frames(out, n, kill, boost): up to n open-loop frames, each frame()'s root x written to out
+ * (a writable buffer of at least n doubles); stops after a frame whose x is not finite, or is
+ * below 0 when kill is set. After every frame an impact boost that fired is restored, as
+ * env.step does. Returns how many frames ran. */
+static PyObject *servo_frames(ServoLoop *self, PyObject *args) {
+    Py_buffer view;
+    Py_ssize_t n;
+    int kill;
+    PyObject *boost;
+    if (check_ready(self) < 0) return NULL;
+    if (!PyArg_ParseTuple(args, "w*npO", &view, &n, &kill, &boost)) return NULL;
+    if (n < 0 || view.len < n * (Py_ssize_t)sizeof(double) || view.itemsize != sizeof(double)) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "frames: out must hold n doubles");
+        return NULL;
+    }
+    static PyObject *boosted = NULL, *restore = NULL;
+    if (!boosted) boosted = PyUnicode_InternFromString("boosted");
+    if (!restore) restore = PyUnicode_InternFromString("restore");
+    if (!boosted || !restore) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    double *out = (double *)view.buf;
+    Py_ssize_t i = 0;
+    while (i < n) {
+        advance(self);
+        drive(self, self->target);
+        if (physics_step(self) < 0) {
+            PyBuffer_Release(&view);
+            return NULL;
+        }
+        double x = root_x(self);
+        out[i++] = x;
+        if (boost != Py_None) {
+            PyObject *flag = PyObject_GetAttr(boost, boosted);
+            if (!flag) {
+                PyBuffer_Release(&view);
+                return NULL;
+            }
+            int on = PyObject_IsTrue(flag);
+            Py_DECREF(flag);
+            if (on) {
+                PyObject *r = PyObject_CallMethodNoArgs(boost, restore);
+                if (!r) {
+                    PyBuffer_Release(&view);
+                    return NULL;
+                }
+                Py_DECREF(r);
+            }
+        }
+        if (x - x != 0.0 || (kill && x < 0.0)) break;
+    }
+    PyBuffer_Release(&view);
+    return PyLong_FromSsize_t(i);
+}
+
 static PyMethodDef servo_methods[] = {
+    {"frames", (PyCFunction)servo_frames, METH_VARARGS,
+     "frames(out, n, kill, boost): up to n open-loop frames, root x of each into out."},
     {"drive", (PyCFunction)servo_drive, METH_NOARGS,
      "Advance the oscillators and set every motor rate (no physics step)."},
     {"frame", (PyCFunction)servo_frame, METH_NOARGS,

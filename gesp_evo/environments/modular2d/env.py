@@ -25,8 +25,10 @@ Hot loop: per frame the oscillators advance, the servo reads every body's angle 
 joint's motor rate, Chipmunk steps and the landing pass runs. Done from Python that costs as
 much as the physics step itself, so it runs in the compiled ``_servo.c`` when the install built
 it (``Modular2DEnv.use_compiled``), leaving a few us of Python per frame (env.step, wrappers,
-rollout). The Python loops below remain as the fallback and as the reference the tests hold the
-compiled loop to, bit for bit.
+rollout). An open-loop body's rollout takes even that out: after the first frame,
+``run_frames`` runs its frames in chunks in the same C code, and the rollout only hands each
+frame's objective to the stopper. The Python loops below remain as the fallback and as the
+reference the tests hold the compiled loop to, bit for bit.
 
 Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
 the previous velocities first and then solves. Both detect contacts at the same positions, so
@@ -258,6 +260,9 @@ class Modular2DEnv(gym.Env):
     #: built. Same arithmetic in the same order, so the curves are bit-identical to the Python
     #: loop; False forces the Python loop (tests compare the two).
     use_compiled = True
+    #: ``run_frames`` may run open-loop frames in one compiled call (False: it declines, and
+    #: rollouts step frame by frame; the tests compare the two)
+    run_in_chunks = True
     #: Build the ground once per env and move it into each episode's fresh space (False: build
     #: it anew every reset; the trajectories are the same, tests compare the two).
     reuse_ground = True
@@ -388,6 +393,7 @@ class Modular2DEnv(gym.Env):
         # the original's fitness: 0 until a frame's x is positive, then the last positive x
         self._last_positive = self._x if self._x > 0.0 else 0.0
         self._first_step = True
+        self._frame_buf: np.ndarray | None = getattr(self, "_frame_buf", None)
         if _RAW:
             self._hbodies = [b._body for b in built.bodies]
             self._hroot = root._body
@@ -572,6 +578,42 @@ class Modular2DEnv(gym.Env):
             f = self._last_positive
             return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
         return obs, x, False, t >= self.t_max, {"objective": x}
+
+    def run_frames(self, n: int) -> tuple[list[float], int] | None:
+        """Up to ``n`` open-loop frames in one call of the compiled loop: the objective after
+        each, as ``step`` reports it, and how the last one ended (0: normally, 1: the
+        simulation broke, its objective NaN, 2: the kill frame, its objective the last
+        positive x). None when this episode cannot (closed loop, the Python loop, before the
+        first step, or ``run_in_chunks`` off): step frame by frame then.
+
+        Why: for a small body the frame's physics costs about as much as one pass through
+        ``step`` and a rollout's loop in Python; a caller that only needs the objectives
+        (``rollout`` with an open-loop body) gets the same frames, bit for bit, for a fraction
+        of that. The frames are the ones ``step`` would run, in the same C code.
+        """
+        servo = getattr(self, "_servo", None)
+        if (servo is None or not self._open or self._first_step or not self.run_in_chunks
+                or n < 1):
+            return None
+        buf = self._frame_buf
+        if buf is None or len(buf) < n:
+            buf = self._frame_buf = np.empty(max(n, 64), dtype=np.float64)
+        k = servo.frames(buf, n, self._kill, self._boost)
+        xs = buf[:k]
+        self._t += k
+        x = float(xs[-1])
+        self._x = x
+        positive = xs[xs > 0.0]
+        if positive.size:
+            self._last_positive = float(positive[-1])
+        fs = xs.tolist()
+        if x - x != 0.0:
+            fs[-1] = math.nan
+            return fs, 1
+        if self._kill and x < 0.0:
+            fs[-1] = self._last_positive
+            return fs, 2
+        return fs, 0
 
     def _physics(self, boost: Any, public: bool) -> None:
         """One frame of physics in Python, as the compiled loop's ``physics_step`` does it:
