@@ -116,12 +116,9 @@ _PASSIVE_WRAPPERS: tuple[type, ...] = (
     gym.wrappers.OrderEnforcing,
     gym.wrappers.PassiveEnvChecker,
 )
-#: Frames per chunk while a stopper may stop the evaluation: the frames simulated past a stop
-#: are at most this minus one (they are never counted); without a stopper one chunk runs all.
-STOPPER_CHUNK = 16
-
-
-def _frame_runner(env: gym.Env) -> Callable[[int], tuple[list[float], int] | None] | None:
+def _frame_runner(
+    env: gym.Env,
+) -> Callable[[int, bool], tuple[list[float], int] | None] | None:
     """The environment's ``run_frames`` when only passive wrappers stand between it and the
     caller, else None (another wrapper may change every step, so it must see every step)."""
     inner: Any = env
@@ -238,11 +235,11 @@ def rollout(
         outcome: Outcome = COMPLETED
         frames = _frame_runner(env) if policy is None and not trace else None
         env_t_max = getattr(env.unwrapped, "t_max", t_max) if frames is not None else t_max
-        chunk = t_max if isinstance(stopper, NeverStop) else STOPPER_CHUNK
+        stoppable = not isinstance(stopper, NeverStop)
         while t < t_max:
             if frames is not None and t >= 1:
                 # truncated (the env's own t_max) can only come on the last frame of a chunk
-                ran = frames(min(chunk, t_max - t, max(env_t_max - t, 1)))
+                ran = frames(min(t_max - t, max(env_t_max - t, 1)), stoppable)
                 if ran is not None:
                     t0 = t
                     t, asked, ended = _hand_over(ran, t, t_max, env_t_max, keep, report)

@@ -16,8 +16,8 @@ import pytest
 import gesp_evo  # noqa: F401  (registers the envs)
 from gesp_evo.encodings import reference_initial_population
 from gesp_evo.environments.modular2d.env import _COMPILED, Modular2DEnv
-from gesp_evo.evaluation import STOPPER_CHUNK, _frame_runner, rollout
-from gesp_evo.stopping import GESP, NeverStop, ProgressRate
+from gesp_evo.evaluation import _frame_runner, rollout
+from gesp_evo.stopping import GESP, NeverStop, ProgressRate, Threshold
 
 pytestmark = pytest.mark.skipif(not _COMPILED, reason="the compiled servo loop is not built")
 
@@ -93,12 +93,28 @@ def test_stoppers_stop_inside_a_chunk_at_the_same_step(monkeypatch):
     for a, b in zip(c, s, strict=True):
         _same(a, b)
     assert c_stop.reference == s_stop.reference
-    stops = [ev.steps for ev in c if ev.outcome == "stopped"]
-    assert stops and any(t % STOPPER_CHUNK for t in stops)  # a stop inside a chunk
+    assert any(ev.outcome == "stopped" for ev in c)
     (c, _), (s, _) = _both(names, lambda: ProgressRate(0.04), 2400, monkeypatch)
     for a, b in zip(c, s, strict=True):
         _same(a, b)
     assert any(ev.outcome == "stopped" for ev in c)
+
+
+@pytest.mark.parametrize("name", ["one", "few"])
+def test_a_stop_inside_a_chunk_counts_its_own_step_and_wastes_less_than_a_chunk(name, monkeypatch):
+    """Threshold(after=36) stops at step 37, inside a chunk: the evaluation is the one frame by
+    frame gives, and the frames simulated past the stop stay below one chunk."""
+    got = []
+    for chunks in (True, False):
+        monkeypatch.setattr(Modular2DEnv, "run_in_chunks", chunks)
+        env = _env(name)
+        got.append((rollout(env, None, Threshold(1e9, after=36), 4800), env.unwrapped))
+    (a, env_a), (b, env_b) = got
+    _same(a, b)
+    assert (a.outcome, a.steps) == ("stopped", 37) and env_b.frame == 37
+    chunk = Modular2DEnv.CHUNK_MODULE_FRAMES // env_a.body_counts()["n_bodies"]
+    assert 37 <= env_a.frame < 37 + chunk
+    assert env_a.frame > 37 or chunk == 1
 
 
 def test_the_envs_own_t_max_truncates_as_frame_by_frame(monkeypatch):

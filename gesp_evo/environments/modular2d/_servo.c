@@ -681,66 +681,62 @@ static PyObject *servo_targets(ServoLoop *self, void *Py_UNUSED(closure)) {
     return out;
 }
 
-/* frames(out, n, kill, boost): up to n open-loop frames, each frame()'s root x written to out
- * (a writable buffer of at least n doubles); stops after a frame whose x is not finite, or is
- * below 0 when kill is set. After every frame an impact boost that fired is restored, as
- * env.step does. Returns how many frames ran. */
+/* frames(n, kill, boost): up to n open-loop frames; returns (xs, last) with xs the root x after
+ * each frame (a list) and last the last of them above 0 (NaN when none was). It stops after a
+ * frame whose x is not finite, or is below 0 when kill is set. After every frame an impact
+ * boost that fired is restored, as env.step does. */
 static PyObject *servo_frames(ServoLoop *self, PyObject *args) {
-    Py_buffer view;
     Py_ssize_t n;
     int kill;
     PyObject *boost;
     if (check_ready(self) < 0) return NULL;
-    if (!PyArg_ParseTuple(args, "w*npO", &view, &n, &kill, &boost)) return NULL;
-    if (n < 0 || view.len < n * (Py_ssize_t)sizeof(double) || view.itemsize != sizeof(double)) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_ValueError, "frames: out must hold n doubles");
+    if (!PyArg_ParseTuple(args, "npO", &n, &kill, &boost)) return NULL;
+    if (n < 1) {
+        PyErr_SetString(PyExc_ValueError, "frames: n must be >= 1");
         return NULL;
     }
     static PyObject *boosted = NULL, *restore = NULL;
     if (!boosted) boosted = PyUnicode_InternFromString("boosted");
     if (!restore) restore = PyUnicode_InternFromString("restore");
-    if (!boosted || !restore) {
-        PyBuffer_Release(&view);
-        return NULL;
-    }
-    double *out = (double *)view.buf;
-    Py_ssize_t i = 0;
-    while (i < n) {
+    if (!boosted || !restore) return NULL;
+    PyObject *xs = PyList_New(0);
+    if (!xs) return NULL;
+    double last = NAN;
+    for (Py_ssize_t i = 0; i < n; i++) {
         advance(self);
         drive(self, self->target);
-        if (physics_step(self) < 0) {
-            PyBuffer_Release(&view);
-            return NULL;
-        }
+        if (physics_step(self) < 0) goto fail;
         double x = root_x(self);
-        out[i++] = x;
+        PyObject *v = PyFloat_FromDouble(x);
+        if (!v || PyList_Append(xs, v) < 0) {
+            Py_XDECREF(v);
+            goto fail;
+        }
+        Py_DECREF(v);
+        if (x > 0.0) last = x;
         if (boost != Py_None) {
             PyObject *flag = PyObject_GetAttr(boost, boosted);
-            if (!flag) {
-                PyBuffer_Release(&view);
-                return NULL;
-            }
+            if (!flag) goto fail;
             int on = PyObject_IsTrue(flag);
             Py_DECREF(flag);
+            if (on < 0) goto fail;
             if (on) {
                 PyObject *r = PyObject_CallMethodNoArgs(boost, restore);
-                if (!r) {
-                    PyBuffer_Release(&view);
-                    return NULL;
-                }
+                if (!r) goto fail;
                 Py_DECREF(r);
             }
         }
         if (x - x != 0.0 || (kill && x < 0.0)) break;
     }
-    PyBuffer_Release(&view);
-    return PyLong_FromSsize_t(i);
+    return Py_BuildValue("(Nd)", xs, last);
+fail:
+    Py_DECREF(xs);
+    return NULL;
 }
 
 static PyMethodDef servo_methods[] = {
     {"frames", (PyCFunction)servo_frames, METH_VARARGS,
-     "frames(out, n, kill, boost): up to n open-loop frames, root x of each into out."},
+     "frames(n, kill, boost): up to n open-loop frames: (root x after each, last one > 0)."},
     {"drive", (PyCFunction)servo_drive, METH_NOARGS,
      "Advance the oscillators and set every motor rate (no physics step)."},
     {"frame", (PyCFunction)servo_frame, METH_NOARGS,

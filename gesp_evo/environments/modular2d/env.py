@@ -263,6 +263,8 @@ class Modular2DEnv(gym.Env):
     #: ``run_frames`` may run open-loop frames in one compiled call (False: it declines, and
     #: rollouts step frame by frame; the tests compare the two)
     run_in_chunks = True
+    #: module-frames per chunk of ``run_frames`` while a stopper may end the evaluation
+    CHUNK_MODULE_FRAMES = 16
     #: Build the ground once per env and move it into each episode's fresh space (False: build
     #: it anew every reset; the trajectories are the same, tests compare the two).
     reuse_ground = True
@@ -393,7 +395,6 @@ class Modular2DEnv(gym.Env):
         # the original's fitness: 0 until a frame's x is positive, then the last positive x
         self._last_positive = self._x if self._x > 0.0 else 0.0
         self._first_step = True
-        self._frame_buf: np.ndarray | None = getattr(self, "_frame_buf", None)
         if _RAW:
             self._hbodies = [b._body for b in built.bodies]
             self._hroot = root._body
@@ -579,12 +580,17 @@ class Modular2DEnv(gym.Env):
             return obs, f, True, t >= self.t_max, {"objective": f, "root_x": x}
         return obs, x, False, t >= self.t_max, {"objective": x}
 
-    def run_frames(self, n: int) -> tuple[list[float], int] | None:
+    def run_frames(self, n: int, stopper: bool = True) -> tuple[list[float], int] | None:
         """Up to ``n`` open-loop frames in one call of the compiled loop: the objective after
         each, as ``step`` reports it, and how the last one ended (0: normally, 1: the
         simulation broke, its objective NaN, 2: the kill frame, its objective the last
         positive x). None when this episode cannot (closed loop, the Python loop, before the
         first step, or ``run_in_chunks`` off): step frame by frame then.
+
+        ``stopper``: a stopper may end the evaluation at any frame, and the frames of a chunk
+        after its stop are simulated for nothing; the chunk is then ``CHUNK_MODULE_FRAMES``
+        module-frames long (16 frames of a lone module, 1 of a body of 16 modules or more),
+        so the waste stays below what the chunk saves.
 
         Why: for a small body the frame's physics costs about as much as one pass through
         ``step`` and a rollout's loop in Python; a caller that only needs the objectives
@@ -595,18 +601,14 @@ class Modular2DEnv(gym.Env):
         if (servo is None or not self._open or self._first_step or not self.run_in_chunks
                 or n < 1):
             return None
-        buf = self._frame_buf
-        if buf is None or len(buf) < n:
-            buf = self._frame_buf = np.empty(max(n, 64), dtype=np.float64)
-        k = servo.frames(buf, n, self._kill, self._boost)
-        xs = buf[:k]
-        self._t += k
-        x = float(xs[-1])
+        if stopper:
+            n = min(n, max(1, self.CHUNK_MODULE_FRAMES // len(self._hbodies)))
+        fs, last = servo.frames(n, self._kill, self._boost)
+        self._t += len(fs)
+        x = fs[-1]
         self._x = x
-        positive = xs[xs > 0.0]
-        if positive.size:
-            self._last_positive = float(positive[-1])
-        fs = xs.tolist()
+        if last == last:  # a frame of the chunk was above 0
+            self._last_positive = last
         if x - x != 0.0:
             fs[-1] = math.nan
             return fs, 1
