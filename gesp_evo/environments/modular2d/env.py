@@ -589,7 +589,7 @@ class Modular2DEnv(gym.Env):
 
         ``stopper``: a stopper may end the evaluation at any frame, and the frames of a chunk
         after its stop are simulated for nothing; the chunk is then ``CHUNK_MODULE_FRAMES``
-        module-frames long (16 frames of a lone module, 1 of a body of 16 modules or more),
+        module-frames long (16 frames of a lone module, 2 of 8 modules, 1 from 9 on),
         so the waste stays below what the chunk saves.
 
         Why: for a small body the frame's physics costs about as much as one pass through
