@@ -123,7 +123,7 @@ def _frame_runner(
     caller, else None (another wrapper may change every step, so it must see every step)."""
     inner: Any = env
     while isinstance(inner, gym.Wrapper):
-        if not isinstance(inner, _PASSIVE_WRAPPERS):
+        if type(inner) not in _PASSIVE_WRAPPERS:  # a subclass may act on every step
             return None
         inner = inner.env
     return getattr(inner, "run_frames", None)

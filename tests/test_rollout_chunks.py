@@ -130,6 +130,11 @@ def test_chunks_only_past_passive_wrappers_and_for_open_loop_bodies():
     env = _env("few")
     assert _frame_runner(env) is not None
     assert _frame_runner(gym.wrappers.TimeLimit(env, 100)) is None
+
+    class Counting(gym.wrappers.OrderEnforcing):  # a subclass may act on every step
+        pass
+
+    assert _frame_runner(Counting(env)) is None
     closed = Modular2DEnv(reference_initial_population(4, 1)[0].decode(), control="closed_loop")
     closed.reset()
     closed.step(closed.action_space.sample() * 0)
