@@ -12,13 +12,14 @@ node under them). The node-loss test removes a node for good, so it runs last.
 from __future__ import annotations
 
 import json
+import multiprocessing as mp
 import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -92,9 +93,13 @@ def suite(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def _local_run(suite, tmp_path_factory):
-    """``compare --jobs 1`` of the suite, in a thread while the cluster starts."""
+    """``compare --jobs 1`` of the suite, in another process while the cluster starts.
+
+    Not a thread: Chipmunk objects of one thread's worlds can then be collected by the other
+    thread's garbage collection while the first steps a world (cffi releases the GIL around
+    each Chipmunk call), which once aborted the whole test process."""
     out = tmp_path_factory.mktemp("local") / "tiny"
-    with ThreadPoolExecutor(1) as pool:
+    with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
         yield out, pool.submit(run_suite, suite, out, jobs=1, progress=False)
 
 
