@@ -100,6 +100,18 @@ def _timed_rollout(env, frames: int):
     return ev, timed.seconds, timed.calls
 
 
+def _best_wall_with(env, switch: str, frames: int, repeats: int, fitness: float) -> float:
+    """Best-of-``repeats`` wall seconds of the same rollout with ``Modular2DEnv.<switch>``
+    off (the trajectory asserted bit-identical to the default's ``fitness``)."""
+    setattr(Modular2DEnv, switch, False)
+    try:
+        runs = [rollout(env, None, NeverStop(), frames, keep_curve=False) for _ in range(repeats)]
+    finally:
+        setattr(Modular2DEnv, switch, True)
+    assert all(r.fitness == fitness for r in runs)  # bit-identical trajectory
+    return min(r.wall_seconds for r in runs)
+
+
 def measure(
     body, frames: int, terrain: str, iterations: int | None, direct: bool, repeats: int = 3,
     plain: bool = False,
@@ -127,26 +139,11 @@ def measure(
         # pymunk's public step, which the timer does not see
         shares.append(seconds * ev.steps / max(calls, 1) / ev2.wall_seconds)
     inside = float(np.median(shares)) * wall
-    stepped_wall = math.nan
-    if env.unwrapped.use_compiled and env_mod._COMPILED:  # the same body, frame by frame
-        Modular2DEnv.run_in_chunks = False
-        try:
-            stepped = [rollout(env, None, NeverStop(), frames, keep_curve=False)
-                       for _ in range(repeats)]
-        finally:
-            Modular2DEnv.run_in_chunks = True
-        assert all(r.fitness == ev.fitness for r in stepped)  # bit-identical trajectory
-        stepped_wall = min(r.wall_seconds for r in stepped)
-    python_wall = math.nan
-    if env.unwrapped.use_compiled and env_mod._COMPILED:  # the same body on the Python loop
-        Modular2DEnv.use_compiled = False
-        try:
-            slow = [rollout(env, None, NeverStop(), frames, keep_curve=False)
-                    for _ in range(repeats)]
-        finally:
-            Modular2DEnv.use_compiled = True
-        assert all(r.fitness == ev.fitness for r in slow)  # bit-identical trajectory
-        python_wall = min(r.wall_seconds for r in slow)
+    stepped_wall = python_wall = math.nan
+    if env.unwrapped.use_compiled and env_mod._COMPILED:
+        # the same body frame by frame, then on the Python loop
+        stepped_wall = _best_wall_with(env, "run_in_chunks", frames, repeats, ev.fitness)
+        python_wall = _best_wall_with(env, "use_compiled", frames, repeats, ev.fitness)
     return {
         "bodies": env.unwrapped.body_counts()["n_bodies"],
         "frames": ev.steps,
