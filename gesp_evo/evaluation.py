@@ -116,6 +116,8 @@ _PASSIVE_WRAPPERS: tuple[type, ...] = (
     gym.wrappers.OrderEnforcing,
     gym.wrappers.PassiveEnvChecker,
 )
+
+
 def _frame_runner(
     env: gym.Env,
 ) -> Callable[[int, bool], tuple[list[float], int] | None] | None:
@@ -238,12 +240,11 @@ def rollout(
         stoppable = not isinstance(stopper, NeverStop)
         while t < t_max:
             if frames is not None and t >= 1:
-                # truncated (the env's own t_max) can only come on the last frame of a chunk
+                # a chunk never runs past the env's own t_max, where step() would truncate
                 ran = frames(min(t_max - t, max(env_t_max - t, 1)), stoppable)
                 if ran is not None:
-                    t0 = t
                     t, asked, ended = _hand_over(ran, t, t_max, env_t_max, keep, report)
-                    f = values[-1] if t > t0 else f
+                    f = values[-1]  # (a NaN frame is not kept: failed() below)
                     info = {"objective": f}
                     if ended == FAILED:
                         return failed(f"non-finite objective at step {t}")
