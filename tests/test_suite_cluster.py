@@ -253,9 +253,12 @@ def test_a_node_lost_mid_cell_is_rescheduled_from_its_last_shipped_checkpoint(
     out = tmp_path / "tiny"
     proc = _driver(suite, out, cluster.address)
 
+    key = scratch_dir("node", out.resolve()).name  # this run's folder on a node's disk: an
+    # earlier test's killed driver left its cells' stores on the nodes, under other folders
+
     def running_on_a_worker() -> Path | None:  # a long cell, shipped a checkpoint, on a worker
         for scratch in cluster.workers:
-            for db in scratch.glob("gesp-evo-cells/*/*/*/run.db"):
+            for db in scratch.glob(f"gesp-evo-cells/*/{key}/*/run.db"):
                 cell = db.parent.name
                 if (cell.startswith(("twod", "nested")) and (out / cell / "run.db").is_file()
                         and _checkpoint(out / cell / "run.db") is not None
