@@ -95,9 +95,9 @@ def suite(tmp_path_factory) -> Path:
 def _local_run(suite, tmp_path_factory):
     """``compare --jobs 1`` of the suite, in another process while the cluster starts.
 
-    Not a thread: Chipmunk objects of one thread's worlds can then be collected by the other
-    thread's garbage collection while the first steps a world (cffi releases the GIL around
-    each Chipmunk call), which once aborted the whole test process."""
+    A process, not a thread: in a thread it once aborted the whole test process, when the
+    other thread's garbage collection freed a dropped space of its worlds (fixed since, see
+    tests/test_modular2d_threads.py); a process also keeps the two off one GIL."""
     out = tmp_path_factory.mktemp("local") / "tiny"
     with ProcessPoolExecutor(1, mp_context=mp.get_context("spawn")) as pool:
         yield out, pool.submit(run_suite, suite, out, jobs=1, progress=False)

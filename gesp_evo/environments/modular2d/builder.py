@@ -243,6 +243,32 @@ class BuiltBody:
             "n_joints": len(self.joints),
         }
 
+    def take_out_of(self, space: pymunk.Space) -> None:
+        """Remove the creature from ``space`` (which :func:`build_body` filled), before the
+        space is dropped.
+
+        Why: the objects are added past pymunk's registry (:func:`add_raw`), so the space does
+        not keep them alive, and a dropped space is freed whenever the garbage collector gets
+        to it (its impact boost makes a reference cycle), in whichever thread runs the
+        collection, while this creature's objects are freed by reference count in the thread
+        that dropped them. Both take the objects out of the same Chipmunk space, and cffi
+        releases the GIL around each call, so with worlds in two threads the two collided
+        (Chipmunk aborted the process: a constraint "removed twice"). Taken out here, in the
+        owner's thread, the freed space is empty and no finaliser touches it.
+        """
+        if _cp is None:  # pragma: no cover
+            space.remove(*self.shapes, *(c for j in self.joints
+                                         for c in (j.motor, j.limit, j.pivot)), *self.bodies)
+            return
+        h = space._space
+        for shape in self.shapes:
+            _cp.cpSpaceRemoveShape(h, shape)
+        for j in self.joints:
+            for constraint in (j.motor, j.limit, j.pivot):
+                _cp.cpSpaceRemoveConstraint(h, constraint)
+        for body in self.bodies:
+            _cp.cpSpaceRemoveBody(h, body._body)
+
 
 class ImpactBoost:
     """Raises ``space.iterations`` for the current step when a module first touches the ground.

@@ -343,7 +343,7 @@ class Modular2DEnv(gym.Env):
             high = np.array([OBS_MAX_ANGLE] * n + [OBS_MAX_SPEED] * n, dtype=np.float32)
             self.observation_space = spaces.Box(-high, high, dtype=np.float32)
             self._obs_high = high
-        self.built = None
+        self._drop_world()  # the old creature's world is not stepped again
 
     def _count_joints(self, spec: BodySpec) -> int:
         return body_counts(spec, self.params)["n_joints"]
@@ -363,6 +363,7 @@ class Modular2DEnv(gym.Env):
         super().reset(seed=seed)
         if options and "body" in options:
             self.set_body(options["body"])
+        self._drop_world()
         space, boost = make_space(self.params)
         self._boost = boost
         if self.reuse_ground:
@@ -716,8 +717,19 @@ class Modular2DEnv(gym.Env):
         return draw_frame(self.built, self.terrain, size=self.render_size)
 
     def close(self) -> None:
+        self._drop_world()
+
+    def _drop_world(self) -> None:
+        """Empty the current space of the creature and the ground, then let it go.
+
+        Why: the space is freed by the garbage collector, in whichever thread collects, while
+        this thread frees the creature (see :meth:`BuiltBody.take_out_of`); an empty space
+        makes that safe, so worlds in different threads cannot abort each other."""
+        if self.space is not None and self.built is not None:
+            self.built.take_out_of(self.space)
         if self._static is not None:
             self._static.release()
+        self._servo = None
         self.space = None
         self.built = None
 
@@ -763,5 +775,7 @@ def body_counts(spec: BodySpec, params: PhysicsParams | None = None) -> dict[str
     """
     params = params or PhysicsParams()
     space, _ = make_space(params)
-    return build_body(space, spec, params, 2.5).counts()
+    built = build_body(space, spec, params, 2.5)
+    built.take_out_of(space)  # before the space is dropped (see BuiltBody.take_out_of)
+    return built.counts()
 
