@@ -57,11 +57,8 @@ def main() -> None:
         "budget.steps": args.steps, "learner.population": 10, "reevaluate.each_generation": False,
     })
     summary = run_experiment(cfg, raw, args.out, progress=False, stopper=Plateau(patience=400))
-    store = Store.open(summary.out_dir)
-    try:
+    with Store.open(summary.out_dir) as store:
         ev = store.evaluations()
-    finally:
-        store.close()
     stopped = int((ev["outcome"] == "stopped").sum())
     print(f"{summary.evaluations} evaluations, {stopped} stopped by plateau, "
           f"best f = {summary.best_fitness}")

@@ -51,11 +51,8 @@ def _audit_line(out: Path, direction: str, audit_steps: int) -> str:
     from gesp_evo.analysis.audit import false_stop_rate
     from gesp_evo.experiment.store import Store
 
-    store = Store.open(out)
-    try:
+    with Store.open(out) as store:
         summary = false_stop_rate(store.audits(), direction)
-    finally:
-        store.close()
     return f"{summary.line()}; {audit_steps} audit steps, not counted in the budget"
 
 
@@ -134,11 +131,8 @@ def _refuse_nested_without_body_stoppers(dirs: list[str]) -> None:
     from gesp_evo.experiment.store import Store
 
     for path in find_stores(list(dirs)):
-        store = Store.open(path)
-        try:
+        with Store.open(path) as store:
             nested = store.meta().get("nested")
-        finally:
-            store.close()
         if nested:
             raise ConfigError(f"{path.parent}: a nested run: name the body stoppers to replay "
                               "with --body-stopper, e.g. '{type: no_gain, ratio: 0.5}'")
@@ -174,9 +168,8 @@ def cmd_resume(args: argparse.Namespace) -> None:
     from gesp_evo.experiment.runner import run_experiment
     from gesp_evo.experiment.store import Store
 
-    store = Store.open(args.dir)
-    meta = store.meta()
-    store.close()
+    with Store.open(args.dir) as store:
+        meta = store.meta()
     if meta.get("status") == "done":
         raise StoreError(f"{args.dir}: this run is already finished")
     cfg = validate_experiment(meta["raw_config"], str(args.dir))

@@ -64,3 +64,15 @@ def test_a_version_2_store_gains_the_error_column_and_keeps_its_rows(tmp_path):
     finally:
         s.close()
     assert list(ev["fitness"]) == [1.5] and list(ev["error"]) == [None]
+
+
+def test_a_store_in_a_with_block_is_closed_however_the_block_ends(tmp_path):
+    Store.create(tmp_path / "run", {"name": "x"}).close()
+    with Store.open(tmp_path / "run") as store:
+        assert store.meta()["name"] == "x"
+    with pytest.raises(sqlite3.ProgrammingError, match="closed database"):
+        store.meta()
+    with pytest.raises(KeyError), Store.open(tmp_path / "run") as store:
+        raise KeyError("inside")
+    with pytest.raises(sqlite3.ProgrammingError, match="closed database"):
+        store.meta()

@@ -37,12 +37,9 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
     from gesp_evo.experiment.problems import get_problem
     from gesp_evo.experiment.seeds import REEVAL_SEED_BASE
 
-    store = Store.open(run.path)
-    try:
+    with Store.open(run.path) as store:
         meta = store.meta()
         best = store.best_genome()
-    finally:
-        store.close()
     if best is None:
         return None
     task: dict[str, Any] = meta["config"]["task"]

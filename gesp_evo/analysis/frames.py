@@ -79,14 +79,11 @@ def _concat(pd: Any, frames: list[Any]) -> Any:
 
 def _run_frames(pd: Any, db: Path) -> tuple[dict[str, Any], list[str]]:
     """One run's frames, and the names of its label columns."""
-    store = Store.open(db)
-    try:
+    with Store.open(db) as store:
         meta = store.meta()
         ev = store.evaluations()
         bodies = store.bodies()
         inner = store.inner_evaluations() if bodies else None
-    finally:
-        store.close()
     labels = {str(k): str(v) for k, v in (meta.get("labels") or {}).items()}
     run = {"run": meta.get("name", db.parent.name), "seed": int(meta.get("seed", 0)), **labels}
     evaluations = _with_run(pd, run, {**ev, "eligible": ev["eligible"].astype(bool)})

@@ -245,11 +245,8 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
 def _task_of(path: Path) -> dict:
     from gesp_evo.experiment.store import Store
 
-    store = Store.open(path)
-    try:
+    with Store.open(path) as store:
         return dict(store.meta().get("config", {}).get("task", {}))
-    finally:
-        store.close()
 
 
 def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | None:

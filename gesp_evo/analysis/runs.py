@@ -124,14 +124,11 @@ def find_stores(paths: list[str | Path]) -> list[Path]:
 
 
 def load_run(path: Path) -> RunData:
-    store = Store.open(path)
-    try:
+    with Store.open(path) as store:
         meta: dict[str, Any] = store.meta()
         cols = store.evaluations()
         finals = [r["fitness"] for r in store.reevaluations("final")]
         gens = [(r["generation"], r["fitness"]) for r in store.reevaluations("generation_best")]
-    finally:
-        store.close()
     return RunData(
         path=path.parent, name=meta.get("name", path.parent.name), seed=int(meta.get("seed", 0)),
         labels=dict(meta.get("labels") or {}), direction=meta.get("direction", "maximize"),

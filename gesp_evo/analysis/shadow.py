@@ -99,13 +99,10 @@ def load_shadow(path: str | Path) -> ShadowRun:
     """Read a shadow run's store; a run without whole curves is a StoreError that says so."""
     from gesp_evo.experiment.store import Store
 
-    store = Store.open(path)
-    try:
+    with Store.open(path) as store:
         meta = store.meta()
         cols = store.evaluations()
         curves = store.full_curves()
-    finally:
-        store.close()
     if not meta.get("shadow") or (len(curves) and any(c is None for c in curves)):
         raise StoreError(f"{path}: not a shadow run (run it with --set output.shadow=true to keep "
                          "every evaluation's whole curve)")

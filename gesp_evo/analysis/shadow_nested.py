@@ -95,13 +95,10 @@ def load_nested(path: str | Path) -> NestedRun:
     from gesp_evo.analysis.shadow import panel_of
     from gesp_evo.experiment.store import Store
 
-    store = Store.open(path)
-    try:
+    with Store.open(path) as store:
         meta = store.meta()
         bodies = store.bodies()
         inner = store.inner_evaluations()
-    finally:
-        store.close()
     where = Path(store.path).parent
     cfg = meta.get("config") or {}
     nested = cfg.get("nested")

@@ -17,12 +17,9 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
 
     p = Path(source)
     if p.is_dir() or p.name == DB_NAME or p.suffix == ".db":
-        store = Store.open(p)
-        try:
+        with Store.open(p) as store:
             meta = store.meta()
             best = store.best_genome()
-        finally:
-            store.close()
         task = meta.get("config", {}).get("task", {})
         if task.get("type") != "modular2d":
             raise StoreError(f"{p}: replay draws 2D creatures; this run's task is "
@@ -97,12 +94,9 @@ def show_body(arena: str | Path, source: str | Path, out: str | Path | None = No
     p = Path(source)
     task: dict[str, Any] = {}
     if p.is_dir() or p.name == DB_NAME or p.suffix == ".db":
-        store = Store.open(p)
-        try:
+        with Store.open(p) as store:
             task = store.meta().get("config", {}).get("task", {})
             best = store.best_genome()
-        finally:
-            store.close()
         if task.get("type") != "arena" or not task.get("genome"):
             raise StoreError(f"{p}: not a nested arena run (task {task.get('type')!r})")
         if best is None:

@@ -80,10 +80,8 @@ def resume_hint(out: str | Path) -> str:
         store = Store.open(out)
     except Exception:
         return f"'gesp-evo resume {out}' restarts it from the start"
-    try:
+    with store:
         ck = store.last_checkpoint()
-    finally:
-        store.close()
     if ck is None:
         return (f"it had no checkpoint yet: 'gesp-evo resume {out}' restarts it from the start "
                 "in the same directory")

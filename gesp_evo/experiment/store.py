@@ -225,6 +225,13 @@ class Store:
         """Close the database connection."""
         self.conn.close()
 
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        """Close the store however the block ends (``with Store.open(p) as store: ...``)."""
+        self.close()
+
     # -- meta --------------------------------------------------------------------------------
     def set_meta(self, **items: Any) -> None:
         """Set (or replace) metadata entries.

@@ -33,11 +33,8 @@ def cell_status(out: Path) -> str | None:
     db = out / DB_NAME
     if not db.is_file():
         return None
-    store = Store.open(db)
-    try:
+    with Store.open(db) as store:
         return store.meta().get("status")
-    finally:
-        store.close()
 
 
 def run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
@@ -49,11 +46,8 @@ def run_cell(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
         return name, "skipped (done)"
     has_checkpoint = False
     if status is not None:
-        store = Store.open(Path(out))
-        try:
+        with Store.open(Path(out)) as store:
             has_checkpoint = store.last_checkpoint() is not None
-        finally:
-            store.close()
         if not has_checkpoint:
             (Path(out) / DB_NAME).unlink()
     summary = run_experiment(cfg, raw, out, labels=labels, progress=progress,
