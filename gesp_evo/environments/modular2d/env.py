@@ -598,7 +598,7 @@ class Modular2DEnv(gym.Env):
         (``rollout`` with an open-loop body) gets the same frames, bit for bit, for a fraction
         of that. The frames are the ones ``step`` would run, in the same C code.
         """
-        servo = getattr(self, "_servo", None)
+        servo = self._servo
         if (servo is None or not self._open or self._first_step or not self.run_in_chunks
                 or n < 1):
             return None
@@ -661,7 +661,7 @@ class Modular2DEnv(gym.Env):
     @property
     def runs_compiled(self) -> bool:
         """Whether this episode's frames run in the compiled servo loop (after ``reset``)."""
-        return getattr(self, "_servo", None) is not None
+        return self._servo is not None
 
     @property
     def land_events(self) -> int:
