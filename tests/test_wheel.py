@@ -1,14 +1,24 @@
 """The wheel carries the compiled servo loop, and an install of it runs that loop.
 
 Builds the wheel from this checkout (``pip wheel . --no-deps``), installs it with ``--no-deps``
-into a fresh venv outside the checkout (``--system-site-packages``, so the heavy dependencies
-are not installed again), and from a directory outside the checkout, with PYTHONPATH unset and
-no compiler on PATH, runs one 2D episode that must run in the compiled loop. Skipped with the
-reason where no C compiler can build the wheel; under CI (``CI=true``) that is a failure.
+into a fresh venv outside the checkout, and from a directory outside the checkout, with
+PYTHONPATH unset and no compiler on PATH, runs one 2D episode that must run in the compiled loop.
+Skipped with the reason where no C compiler can build the wheel; under CI (``CI=true``) that is a
+failure.
+
+The heavy dependencies are not installed again (no network): the new venv reads them from the
+environment the tests run in, through a ``.pth`` file naming that environment's site-packages
+directories. Not ``--system-site-packages``: made from inside a virtual environment, that flag
+reaches the *base* interpreter's packages, which a fresh machine does not have (the test then
+passed only where earlier installs had filled the base). A directory named in a ``.pth`` file
+is added to ``sys.path`` without reading the ``.pth`` files inside it, so the checkout's
+editable install (a ``.pth`` finder there) stays invisible and only the wheel provides
+``gesp_evo``; the test checks both.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -46,6 +56,32 @@ def _compiler() -> str | None:
     return shutil.which(cc)
 
 
+def _dependency_dirs() -> list[str]:
+    """The site-packages directories of the environment the tests run in (the venv's, or the
+    base interpreter's where the tests run outside a venv): where the dependencies are."""
+    paths = sysconfig.get_paths()
+    return sorted({paths["purelib"], paths["platlib"]})
+
+
+def _venv_reading(venv: Path, dirs: list[str]) -> Path:
+    """A fresh venv that sees its own packages and ``dirs``, nothing of the base interpreter."""
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    python = venv / ("Scripts" if os.name == "nt" else "bin") / "python"
+    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          check=True, capture_output=True, text=True).stdout.strip()
+    (Path(site) / "gesp_evo_test_dependencies.pth").write_text("".join(f"{d}\n" for d in dirs))
+    return python
+
+
+#: where a venv's interpreter imports from, and where it finds a dependency
+SEES = ("import json, sys, importlib.util as u; "
+        "print(json.dumps([[p for p in sys.path if p], u.find_spec('gymnasium').origin]))")
+
+
+def _real(path: str) -> str:
+    return str(Path(path).resolve())
+
+
 def _require_compiler() -> None:
     if _compiler() is None:
         missing("no C compiler on PATH: the wheel cannot build the compiled servo loop "
@@ -63,9 +99,15 @@ def test_the_installed_wheel_runs_the_compiled_loop(tmp_path: Path):
                    check=True, env=env, cwd=tmp_path, capture_output=True)
     (wheel,) = dist.glob("gesp_evo-*.whl")
     assert "-cp3" in wheel.name, f"{wheel.name} is not a binary wheel"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True)
-    python = venv / ("Scripts" if os.name == "nt" else "bin") / "python"
+    dirs = _dependency_dirs()
+    python = _venv_reading(venv, dirs)
+    path, gymnasium = json.loads(subprocess.run(
+        [str(python), "-c", SEES], cwd=tmp_path, env=env, capture_output=True, text=True,
+        check=True).stdout)
+    base_site = sysconfig.get_paths(vars={"base": sys.base_prefix, "platbase": sys.base_prefix})
+    outside = {_real(base_site["purelib"]), _real(base_site["platlib"])} - {_real(d) for d in dirs}
+    assert not {_real(p) for p in path} & outside, f"the venv reaches the base's packages: {path}"
+    assert any(Path(gymnasium).resolve().is_relative_to(_real(d)) for d in dirs), gymnasium
     subprocess.run([str(python), "-m", "pip", "install", "--no-deps", "-q", str(wheel)],
                    check=True, env=env, capture_output=True)
     elsewhere.mkdir()
