@@ -22,6 +22,8 @@ __all__ = [
     "MissingExtraError",
     "PolicyShapeError",
     "StopperError",
+    "StaleAttemptError",
+    "StoreBusyError",
     "StoreError",
     "TerrainError",
 ]
@@ -40,6 +42,17 @@ class StoreError(GespEvoError):
     """A run store, a checkpoint or a stored record (a genome or body JSON, a replay source) is
     missing, unreadable, of a newer schema or not what its schema says, or lacks what the command
     needs."""
+
+
+class StoreBusyError(StoreError):
+    """A live process is writing the run or suite directory (it holds the writer claim); the
+    message names that process (host, pid, since when). One writer per store."""
+
+
+class StaleAttemptError(StoreError):
+    """This process's attempt at a run was superseded: a newer attempt (a cell rescheduled on a
+    cluster, a resume that took over a dead claim) writes the store now. The stale attempt
+    stops and writes nothing more."""
 
 
 class MissingExtraError(GespEvoError):

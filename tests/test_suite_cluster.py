@@ -27,6 +27,7 @@ import yaml
 
 from gesp_evo.experiment.cluster import scratch_dir
 from gesp_evo.experiment.suite import run_suite
+from gesp_evo.experiment.writer import SUITE_CLAIM_FILE
 from tests.test_behaviour_hashes import store_digest
 
 ray = pytest.importorskip("ray", reason="needs the ray extra (a dev dependency)")
@@ -112,12 +113,14 @@ def local(_local_run) -> Path:
 
 
 def _layout(out: Path) -> list[str]:
-    return sorted(str(p.relative_to(out)) for p in out.rglob("*"))
+    """Every file and folder under ``out`` but the suite's writer claim (a local compare's
+    directory has one too; what is in it is the writer's, not a result)."""
+    return sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.name != SUITE_CLAIM_FILE)
 
 
 def _assert_same_stores(out: Path, local: Path) -> None:
     """``out`` holds the files ``local`` holds for its cells, and the same results in them."""
-    cells = sorted(p.name for p in out.iterdir())
+    cells = sorted(p.name for p in out.iterdir() if p.is_dir())  # not the writer claim
     assert _layout(out) == [x for x in _layout(local) if x.split(os.sep)[0] in cells]
     for cell in cells:
         assert store_digest(out / cell / "run.db") == store_digest(local / cell / "run.db"), cell
@@ -186,7 +189,10 @@ def test_the_driver_ends_with_the_stores_of_a_local_compare(_local_run, cluster,
     # 'auto' finds the cluster through RAY_ADDRESS, as on a SLURM node after 'ray start'
     _finish(_driver(suite, out, "auto", mode, env={"RAY_ADDRESS": cluster.address}))
     _assert_same_stores(out, local)
-    assert len(os.listdir(out)) == (2 if mode == "shared" else 4)
+    # the cells, and the file of the driver's writer claim on the suite directory
+    cells = (["gym__seed0", "twod__seed0"] if mode == "shared"
+             else [p.name for p in local.iterdir() if p.is_dir()])
+    assert sorted(os.listdir(out)) == sorted([*cells, SUITE_CLAIM_FILE])
     key = scratch_dir("node", out.resolve()).name  # this suite's folder on a node's disk
     used = [s for s in cluster.scratch if list(s.glob(f"gesp-evo-cells/*/{key}"))]
     if mode == "shipped":

@@ -31,10 +31,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gesp_evo.errors import ConfigError, MissingExtraError
-from gesp_evo.experiment.cluster_progress import watch
+from gesp_evo.errors import (
+    ClusterError,
+    ConfigError,
+    GespEvoError,
+    MissingExtraError,
+    StaleAttemptError,
+    StoreError,
+)
+from gesp_evo.experiment.cells import Cell, cell_status, run_cell
+from gesp_evo.experiment.cluster_progress import CellEnd, watch
 from gesp_evo.experiment.config import ExperimentConfig
 from gesp_evo.experiment.store import DB_NAME
+from gesp_evo.experiment.store_check import check_store_file
+from gesp_evo.experiment.writer import SUITE_CLAIM_FILE, attempt, read_claim, strip_claim
 
 log = logging.getLogger(__name__)
 
@@ -44,8 +54,8 @@ MAX_RETRIES = 3
 SHIP_POLL_SECONDS = 0.2
 #: Environment variable naming a node's local scratch directory for the stores of its cells.
 SCRATCH_ENV = "GESP_EVO_SCRATCH"
-
-Cell = tuple[str, dict[str, str], ExperimentConfig, dict[str, Any]]
+#: Seconds between two questions of a running cell to the driver: is its attempt still current?
+FENCE_POLL_SECONDS = 2.0
 
 
 @dataclass(frozen=True)
@@ -112,25 +122,65 @@ def place(path: Path, data: bytes) -> None:
     os.replace(part, path)
 
 
-class _Shipper:
-    """Watches a running cell's store and sends a snapshot after every new checkpoint."""
+@dataclass(frozen=True)
+class Refusal:
+    """Why the driver did not keep a shipped snapshot: a stale attempt's (``stale``), or a
+    file that is not a store of the schema."""
 
-    def __init__(self, db: Path, send: Callable[[bytes], None]) -> None:
-        self._db, self._send = db, send
+    why: str
+    stale: bool
+
+
+def fence(db: Path) -> None:
+    """Take the writer claim away from whoever writes the store ``db`` here: its next write
+    finds it gone and stops (``StaleAttemptError``), writing nothing. For a stale attempt on a
+    node whose cell the driver has given to a newer attempt."""
+    conn = sqlite3.connect(db, timeout=30)
+    try:
+        strip_claim(conn)
+    finally:
+        conn.close()
+
+
+class _Shipper:
+    """Watches a running cell's store: sends a snapshot after every new checkpoint, and fences
+    the store as soon as the driver says this attempt was replaced (a refused snapshot, or the
+    driver's current attempt, asked every ``FENCE_POLL_SECONDS``)."""
+
+    def __init__(self, db: Path, send: Callable[[bytes], Refusal | None],
+                 current: Callable[[], bool]) -> None:
+        self._db, self._send, self._current = db, send, current
         self._stop = threading.Event()
         self._last: int | None = None
+        self.fenced = False
+        self.refused: Refusal | None = None  # why the driver refused a snapshot
         self._thread = threading.Thread(target=self._watch, name="gesp-evo-shipper", daemon=True)
 
     def __enter__(self) -> _Shipper:
         self._thread.start()
         return self
 
+    def _ship(self) -> None:
+        if not self.fenced and (why := self._send(snapshot(self._db))) is not None:
+            self.refused = why
+            self._fence()
+
+    def _fence(self) -> None:
+        self.fenced = True
+        fence(self._db)
+
     def _watch(self) -> None:
+        asked = 0.0
         while not self._stop.wait(SHIP_POLL_SECONDS):
             try:
+                asked += SHIP_POLL_SECONDS
+                if asked >= FENCE_POLL_SECONDS and not self.fenced:
+                    asked = 0.0
+                    if not self._current():
+                        self._fence()
                 gen = _checkpoint_generation(self._db)
                 if gen is not None and gen != self._last:
-                    self._send(snapshot(self._db))
+                    self._ship()
                     self._last = gen
             except sqlite3.Error as exc:  # a passing lock: the next look ships it
                 log.warning("could not copy %s: %s", self._db, exc)
@@ -139,13 +189,28 @@ class _Shipper:
         self._stop.set()
         self._thread.join()
         if self._db.is_file():  # the end (done, or as far as it got): always shipped
-            self._send(snapshot(self._db))
+            self._ship()
 
 
 # -- the driver-side actor -------------------------------------------------------------------
+def _shared_attempt(db: Path) -> int:
+    """The attempt number in the claim of a store on the shared directory (0: none)."""
+    if not db.is_file():
+        return 0
+    conn = sqlite3.connect(db)
+    try:
+        claim = read_claim(conn)
+    except sqlite3.Error:
+        return 0
+    finally:
+        conn.close()
+    return 0 if claim is None else claim.attempt
+
+
 class Gatherer:
-    """Lives on the driver's node (a Ray actor): hands a starting cell its shipped store,
-    writes every snapshot a cell ships into the suite directory, and keeps the progress."""
+    """Lives on the driver's node (a Ray actor): numbers the attempts at each cell (the fencing
+    tokens), hands a starting cell its shipped store, checks every snapshot a cell ships and
+    writes it into the suite directory, and keeps the progress."""
 
     def __init__(self, out: str) -> None:
         self.out = Path(out)
@@ -153,31 +218,62 @@ class Gatherer:
         self.done: dict[str, str] = {}
         self.events: list[str] = []
         self.attempts: dict[str, int] = {}
+        self.begun: dict[str, int] = {}  # attempts this driver started, by cell
 
     def begin(self, cell: str, node: str, ship: bool) -> tuple[int, bytes | None]:
         """A cell starts on ``node``: (its attempt number, the store it continues from, None
-        for a fresh one)."""
+        for a fresh one). Attempts count up from any attempt a store on the shared directory
+        names (an earlier driver's), so a newer attempt always outranks an older one."""
         self.running[cell] = node
-        self.attempts[cell] = attempt = self.attempts.get(cell, 0) + 1
         db = self.out / cell / DB_NAME
+        before = max(self.attempts.get(cell, 0), 0 if ship else _shared_attempt(db))
+        self.attempts[cell] = attempt = before + 1
+        self.begun[cell] = again = self.begun.get(cell, 0) + 1
         gen = _checkpoint_generation(db)
-        if attempt > 1 or gen is not None:
+        if again > 1 or gen is not None:
             where = "from the start" if gen is None else f"after generation {gen}"
-            what = "rescheduled" if attempt > 1 else "resumed"
+            what = "rescheduled" if again > 1 else "resumed"
             self.events.append(f"{cell}: {what} on node {node[:8]}, {where}")
         if not ship or not db.is_file():
             return attempt, None
         return attempt, snapshot(db)
 
-    def ship(self, cell: str, attempt: int, data: bytes) -> None:
-        """Keep a snapshot, unless an attempt Ray has since replaced sent it (a node it
-        declared dead may still be running for a while)."""
-        if attempt == self.attempts[cell]:
-            place(self.out / cell / DB_NAME, data)
+    def current(self, cell: str, attempt: int) -> bool:
+        """Whether ``attempt`` is still the attempt that runs ``cell``."""
+        return attempt == self.attempts.get(cell)
+
+    def ship(self, cell: str, attempt: int, node: str, data: bytes) -> Refusal | None:
+        """Keep a snapshot if it comes from the cell's current attempt and is a store of the
+        schema (``check_store_file``). None when kept, else why not (also an event)."""
+        if attempt != self.attempts.get(cell):
+            why = (f"refused a store shipped by stale attempt {attempt} on node {node[:8]} "
+                   f"(attempt {self.attempts.get(cell)} runs the cell now)")
+            self.events.append(f"{cell}: {why}")
+            return Refusal(why, stale=True)
+        with tempfile.TemporaryDirectory(prefix="gesp-evo-gather-") as tmp:
+            copy = Path(tmp) / DB_NAME
+            copy.write_bytes(data)
+            try:
+                check_store_file(copy, f"the store shipped from node {node[:8]}")
+            except GespEvoError as exc:
+                self.events.append(f"{cell}: {exc}; not kept")
+                self.attempts[cell] = attempt + 1  # this attempt may not write here again
+                return Refusal(str(exc), stale=False)
+            conn = sqlite3.connect(copy)
+            try:
+                strip_claim(conn)  # the driver's copy is a backup: nobody writes it
+            finally:
+                conn.close()
+            place(self.out / cell / DB_NAME, copy.read_bytes())
+        return None
 
     def end(self, cell: str, attempt: int) -> None:
-        if attempt == self.attempts[cell]:
+        if attempt == self.attempts.get(cell):
             self.done[cell] = self.running.pop(cell)
+
+    def note(self, event: str) -> None:
+        """Something a cell's task saw that the driver's log must show."""
+        self.events.append(event)
 
     def state(self) -> tuple[dict[str, str], dict[str, str], list[str]]:
         """(running cell -> node id, finished cell -> node id, every event so far)."""
@@ -191,31 +287,82 @@ def scratch_dir(node: str, out: Path) -> Path:
     return root / node[:16] / hashlib.sha1(str(out).encode()).hexdigest()[:12]
 
 
-def run_cell_task(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
-                  shared: bool, gatherer: Any) -> tuple[str, str]:
-    """One cell on whatever node Ray chose (the body of the Ray task)."""
+def sees_shared_dir(out: Path, driver: tuple[str, int]) -> str | None:
+    """Why this node cannot use the shared suite directory ``out`` (None: it can): it must be
+    there, writable, and be the driver's own (the driver's claim is in it)."""
+    try:
+        check_writable(out, create=False)
+    except ConfigError as exc:
+        return str(exc)
+    conn = sqlite3.connect(f"file:{out / SUITE_CLAIM_FILE}?mode=ro", uri=True)
+    try:
+        claim = read_claim(conn)
+    except sqlite3.Error:
+        claim = None
+    finally:
+        conn.close()
+    if claim is None or (claim.host, claim.pid) != driver:
+        return (f"--shared-dir {out}: this node sees a directory there that is not the driver's "
+                "(no claim of the driver in it): is the shared filesystem mounted here?")
+    return None
+
+
+def _run_here(name: str, raw: dict[str, Any], labels: dict[str, str], out: Path, shared: bool,
+              number: int, start: bytes | None, gatherer: Any, node: str) -> str:
+    """Run the cell on this node as attempt ``number``; its one-line summary."""
     import shutil
 
     import ray
 
-    from gesp_evo.experiment.suite import run_cell
+    if shared:
+        with attempt(number):
+            return run_cell(name, raw, labels, str(out / name), False)[1]
+    local = scratch_dir(node, out) / name
+    shutil.rmtree(local, ignore_errors=True)
+    local.mkdir(parents=True)
+    if start is not None:
+        (local / DB_NAME).write_bytes(start)
+    shipper = _Shipper(local / DB_NAME,
+                       lambda b: ray.get(gatherer.ship.remote(name, number, node, b)),
+                       lambda: ray.get(gatherer.current.remote(name, number)))
+    try:
+        with shipper, attempt(number):
+            result = run_cell(name, raw, labels, str(local), False)[1]
+    except StaleAttemptError:
+        _raise_refusal(shipper.refused)
+        raise
+    finally:
+        shutil.rmtree(local, ignore_errors=True)
+    _raise_refusal(shipper.refused)
+    return result
+
+
+def _raise_refusal(refused: Refusal | None) -> None:
+    """The driver refused a snapshot of this attempt: a malformed store fails the cell
+    (``StoreError``), a stale attempt stops (``StaleAttemptError``)."""
+    if refused is not None:
+        raise (StaleAttemptError if refused.stale else StoreError)(refused.why) from None
+
+
+def run_cell_task(name: str, raw: dict[str, Any], labels: dict[str, str], out: str,
+                  shared: bool, gatherer: Any, driver: tuple[str, int]) -> CellEnd:
+    """One cell on whatever node Ray chose (the body of the Ray task)."""
+    import ray
 
     node = ray.get_runtime_context().get_node_id()
-    attempt, start = ray.get(gatherer.begin.remote(name, node, not shared))
-    if shared:
-        result = run_cell(name, raw, labels, str(Path(out) / name), False)
-    else:
-        local = scratch_dir(node, Path(out)) / name
-        shutil.rmtree(local, ignore_errors=True)
-        local.mkdir(parents=True)
-        if start is not None:
-            (local / DB_NAME).write_bytes(start)
-        with _Shipper(local / DB_NAME,
-                      lambda b: ray.get(gatherer.ship.remote(name, attempt, b))):
-            result = run_cell(name, raw, labels, str(local), False)
-        shutil.rmtree(local, ignore_errors=True)
-    ray.get(gatherer.end.remote(name, attempt))
-    return result
+    if shared and (why := sees_shared_dir(Path(out), driver)) is not None:
+        ray.get(gatherer.note.remote(f"{name}: failed on node {node[:8]}: {why}"))
+        return CellEnd(name, why, node, lacks_shared_dir=True)
+    number, start = ray.get(gatherer.begin.remote(name, node, not shared))
+    try:
+        result = _run_here(name, raw, labels, Path(out), shared, number, start, gatherer, node)
+    except StaleAttemptError as exc:  # the driver gave the cell to a newer attempt
+        log.error("%s: attempt %d stopped: %s", name, number, exc)
+        ray.get(gatherer.note.remote(f"{name}: attempt {number} on node {node[:8]} stopped, "
+                                     f"writing nothing more: {exc}"))
+        return CellEnd(name, f"attempt {number} stopped: {exc}", node, stale=True)
+    ray.get(gatherer.end.remote(name, number))
+    return CellEnd(name, result, node)
 
 
 # -- the driver ------------------------------------------------------------------------------
@@ -278,47 +425,77 @@ def check_cpus(ray: Any, cells: Sequence[Cell], address: str) -> None:
                             f"{largest:g}")
 
 
-def check_writable(directory: Path) -> None:
-    """A shared suite directory must be creatable and writable from here."""
-    probe = directory / ".gesp-evo-write-test"
+def check_writable(directory: Path, create: bool = True) -> None:
+    """A shared suite directory must be (creatable and) writable from here."""
+    probe = directory / f".gesp-evo-write-test-{socket.gethostname()}-{os.getpid()}"
     try:
-        directory.mkdir(parents=True, exist_ok=True)
+        if create:
+            directory.mkdir(parents=True, exist_ok=True)
+        elif not directory.is_dir():
+            raise FileNotFoundError(2, "no such directory")
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as exc:
         raise ConfigError(f"--shared-dir {directory}: not writable "
-                        f"({exc.strerror or exc})") from None
+                          f"({exc.strerror or exc})") from None
+
+
+def _other_node(ray: Any, need: int, avoid: set[str], placed: dict[str, int]) -> str:
+    """A live node outside ``avoid`` with ``need`` CPUs, the one given fewest cells so far."""
+    nodes = sorted(n["NodeID"] for n in ray.nodes() if n.get("Alive")
+                   and n["NodeID"] not in avoid and n["Resources"].get("CPU", 0.0) >= need)
+    if not nodes:
+        raise ClusterError(f"no live node with {need} CPUs can use the shared directory "
+                           f"({len(avoid)} nodes cannot)")
+    node = min(nodes, key=lambda n: placed.get(n, 0))
+    placed[node] = placed.get(node, 0) + 1
+    return node
 
 
 def run_on_cluster(suite_name: str, cells: Sequence[Cell], out: Path, options: ClusterOptions,
                    progress: bool) -> None:
-    """Run every unfinished cell of ``cells`` as a Ray task; stores end up under ``out``."""
-    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+    """Run every unfinished cell of ``cells`` as a Ray task; stores end up under ``out``.
 
-    from gesp_evo.experiment.suite import cell_status
+    The caller holds the writer claim on ``out`` (``claim_directory``): a node checks, before
+    its first cell, that the shared directory it sees holds that claim."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     ray = _import_ray()
     out = out.resolve()
-    if options.shared:
-        check_writable(out)
     connected = connect(ray, options.address)
     try:
         check_cpus(ray, cells, options.address)
-        todo = [c for c in cells if cell_status(out / c[0]) != "done"]
+        todo = {c[0]: c for c in cells if cell_status(out / c[0]) != "done"}
         here = ray.get_runtime_context().get_node_id()
         gatherer = ray.remote(Gatherer).options(
             num_cpus=0, scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),
         ).remote(str(out))
         task = ray.remote(run_cell_task)
-        refs = {task.options(num_cpus=cell_cpus(cfg), max_retries=MAX_RETRIES,
-                             retry_exceptions=False, name=f"gesp-evo {name}")
-                .remote(name, raw, labels, str(out), options.shared, gatherer): name
-                for name, labels, cfg, raw in todo}
-        watch(ray, refs, gatherer, suite_name, len(cells), len(cells) - len(todo), progress)
+        driver = (socket.gethostname(), os.getpid())
+        avoid: set[str] = set()  # nodes that cannot use the shared directory
+        placed: dict[str, int] = {}
+
+        def submit(name: str, bad_node: str | None = None) -> Any:
+            _, labels, cfg, raw = todo[name]
+            opts: dict[str, Any] = {}
+            if bad_node is not None:
+                avoid.add(bad_node)
+                opts["scheduling_strategy"] = NodeAffinitySchedulingStrategy(
+                    _other_node(ray, cell_cpus(cfg), avoid, placed), soft=False)
+            return task.options(num_cpus=cell_cpus(cfg), max_retries=MAX_RETRIES,
+                                retry_exceptions=False, name=f"gesp-evo {name}", **opts
+                                ).remote(name, raw, labels, str(out), options.shared, gatherer,
+                                         driver)
+
+        watch(ray, {submit(name): name for name in todo}, gatherer, suite_name, len(cells),
+              len(cells) - len(todo), progress, retries=MAX_RETRIES, resubmit=submit)
+        unfinished = [name for name in todo if cell_status(out / name) != "done"]
+        if unfinished:
+            raise ClusterError(f"{len(unfinished)} cells did not finish ({', '.join(unfinished)}); "
+                               "the same command again resumes them")
     finally:
         if connected:
             ray.shutdown()
-
 
 
 def cli_options(ray: str | None, shared_dir: str | None, out: str | None,

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gesp_evo.errors import StoreError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.experiment.executors import executor_from_config
@@ -163,6 +164,13 @@ def _open(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path, level: Level,
             "nested": cfg.nested is not None, "shadow": cfg.output.shadow,
         }), RunState()
     store = Store.open(out)
+    try:
+        store.claim()  # one writer: before reading what to continue from
+        if store.meta().get("status") == "done":  # it finished while this one waited
+            raise StoreError(f"{out}: this run is already finished")
+    except BaseException:
+        store.close()
+        raise
     ck = store.last_checkpoint()
     if ck is None:  # killed inside the first checkpointed stretch: start over, same store
         store.truncate_after(-1)

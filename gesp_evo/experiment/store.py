@@ -21,21 +21,28 @@ Each generation is written in one transaction, so a crash leaves the file at a g
 boundary, which is where ``resume`` continues from. The file is in WAL mode with full
 synchronisation: a process killed at any moment (even mid-commit) leaves a file that
 ``PRAGMA integrity_check`` finds clean and that holds every committed generation.
+
+One writer per store (``gesp_evo.experiment.writer``): the first write of a ``Store`` takes the
+writer claim (kept in ``meta``; a live claim of another process refuses with ``StoreBusyError``),
+every write transaction checks the claim is still this writer's (``StaleAttemptError``
+otherwise, nothing written), and ``close`` gives it back. Readers take no claim.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sqlite3
 import time
 import zlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from gesp_evo.errors import StoreError
+from gesp_evo.experiment.writer import Writer, busy, read_claim
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -121,6 +128,17 @@ def _connect(path: Path) -> sqlite3.Connection:
     return conn
 
 
+def _refuse_if_written(path: Path) -> None:
+    """Raise ``StoreBusyError`` naming the live writer of the store at ``path``, if it has one."""
+    try:
+        with contextlib.closing(sqlite3.connect(path)) as conn:
+            claim = read_claim(conn)
+    except sqlite3.Error:
+        return
+    if claim is not None and claim.live() and not claim.in_this_process():
+        raise busy(str(path.parent), claim)
+
+
 def _blob(curve: Any) -> bytes | None:
     return None if curve is None else np.asarray(curve, dtype=np.float32).tobytes()
 
@@ -150,6 +168,7 @@ class Store:
     def __init__(self, path: Path, conn: sqlite3.Connection) -> None:
         self.path = path
         self.conn = conn
+        self._writer: Writer | None = None  # taken by the first write
 
     # -- lifecycle ---------------------------------------------------------------------------
     @classmethod
@@ -169,18 +188,29 @@ class Store:
         out = Path(out_dir)
         path = out / DB_NAME
         if path.exists():
+            _refuse_if_written(path)
             raise StoreError(f"{path} already exists: choose another --out or use 'gesp-evo resume'")
         out.mkdir(parents=True, exist_ok=True)
         conn = _connect(path)
         conn.executescript(SCHEMA)
-        with conn:
-            conn.executemany(
-                "INSERT INTO meta (key, value) VALUES (?, ?)",
-                [(k, json.dumps(v)) for k, v in {**meta, "status": "running",
-                                                 "schema_version": SCHEMA_VERSION,
-                                                 "started": time.time()}.items()],
-            )
-        return cls(path, conn)
+        store = cls(path, conn)
+        try:
+            with store._write():
+                conn.executemany(
+                    "INSERT INTO meta (key, value) VALUES (?, ?)",
+                    [(k, json.dumps(v)) for k, v in {**meta, "status": "running",
+                                                     "schema_version": SCHEMA_VERSION,
+                                                     "started": time.time()}.items()],
+                )
+        except sqlite3.IntegrityError:  # another process created it a moment before
+            conn.close()
+            _refuse_if_written(path)
+            raise StoreError(f"{path} already exists: choose another --out or use "
+                             "'gesp-evo resume'") from None
+        except BaseException:
+            conn.close()
+            raise
+        return store
 
     @classmethod
     def open(cls, path: str | Path) -> Store:
@@ -222,8 +252,41 @@ class Store:
         return cls(p, conn)
 
     def close(self) -> None:
-        """Close the database connection."""
+        """Give the writer claim back (if this store wrote) and close the connection."""
+        if self._writer is not None:
+            self._writer.release(self.conn)
+            self._writer = None
         self.conn.close()
+
+    # -- the one writer ----------------------------------------------------------------------
+    @contextlib.contextmanager
+    def _write(self) -> Iterator[sqlite3.Connection]:
+        """One write transaction (IMMEDIATE: the write lock from its start), under the writer
+        claim: taken in it by the first write, checked in it by every later one."""
+        held = self._writer
+        writer = held or Writer(str(self.path.parent), lambda: _connect(self.path))
+        with self.conn:
+            try:
+                self.conn.execute("BEGIN IMMEDIATE")
+            except sqlite3.OperationalError:  # locked past the timeout: by a live writer?
+                if held is None:
+                    _refuse_if_written(self.path)
+                raise
+            if held is None:
+                writer.take(self.conn)
+            else:
+                writer.check(self.conn)
+            yield self.conn
+        if held is None:  # the claim committed with the first write: keep and renew it
+            self._writer = writer
+            writer.started()
+
+    def claim(self) -> None:
+        """Take the writer claim now, before reading what a resume continues from (a store
+        only one process may write: ``StoreBusyError`` names the live writer)."""
+        if self._writer is None:
+            with self._write():
+                pass
 
     def __enter__(self) -> Store:
         return self
@@ -239,7 +302,7 @@ class Store:
         Args:
             **items: keys and JSON-safe values.
         """
-        with self.conn:
+        with self._write():
             self.conn.executemany(
                 "INSERT OR REPLACE INTO meta (key, value) VALUES (?, ?)",
                 [(k, json.dumps(v)) for k, v in items.items()],
@@ -284,7 +347,7 @@ class Store:
         """Write a generation atomically. ``rows`` carry an ``evaluation`` record, ``cum_steps``,
         ``idx`` and an optional ``genome`` (JSON-safe) to keep; ``best``/``references`` refer to
         rows by ``idx``. ``full_curves`` (shadow runs) also keeps each curve losslessly."""
-        with self.conn:
+        with self._write():
             ids: dict[int, int] = {}
             gids: dict[int, int] = {}
             for row in rows:
@@ -459,7 +522,7 @@ class Store:
         """Drop everything written after ``generation`` (a generation that never checkpointed),
         and the genomes and inner evaluations only those rows referred to. Bodies staged for the
         generation right after it stay: they are exactly what its re-run would compute."""
-        with self.conn:
+        with self._write():
             for table in ("evaluations", "best", "reference", "reevaluations", "checkpoints",
                           "bodies"):
                 self.conn.execute(f"DELETE FROM {table} WHERE generation > ?", (generation,))
@@ -481,7 +544,7 @@ class Store:
     def stage_body(self, generation: int, idx: int, data: str) -> None:
         """Keep a finished body at once (its own transaction): a run killed mid-generation
         then loses no finished body."""
-        with self.conn:
+        with self._write():
             self.conn.execute("INSERT OR REPLACE INTO staged_bodies (generation, idx, data)"
                               " VALUES (?, ?, ?)", (generation, idx, data))
 
@@ -539,7 +602,7 @@ class Store:
             rows: per retrained body: rank, evaluation_id, first_fitness, fitness, steps,
                 inner_evaluations, controller, learning_curve.
         """
-        with self.conn:
+        with self._write():
             self.conn.execute("DELETE FROM retrain")
             self.conn.executemany(
                 "INSERT INTO retrain (rank, evaluation_id, first_fitness, fitness, steps,"
@@ -559,7 +622,7 @@ class Store:
         """Keep audited bodies (their own transaction, like staged bodies): body
         ``(generation, idx)``, the ``halted_at`` t and fitness, the best body known then
         (None: none yet), and the shadow learning's result and curve."""
-        with self.conn:
+        with self._write():
             self.conn.execute(_AUDITS)
             self.conn.executemany(
                 "INSERT OR REPLACE INTO audits (generation, idx, halted_at, halted_fitness,"
