@@ -14,7 +14,10 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import os
+import shlex
+import shutil
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -28,6 +31,7 @@ import yaml
 from gesp_evo.experiment.cluster import scratch_dir
 from gesp_evo.experiment.suite import run_suite
 from gesp_evo.experiment.writer import SUITE_CLAIM_FILE
+from tests.requirements import missing
 from tests.test_behaviour_hashes import store_digest
 
 ray = pytest.importorskip("ray", reason="needs the ray extra (a dev dependency)")
@@ -252,6 +256,126 @@ def test_bad_input_is_one_line_and_exit_2_before_any_cell(cluster, suite, tmp_pa
     assert lines[-1].startswith(expected), err
     assert sum(line.startswith("gesp-evo") for line in lines) == 1, err
     assert not list(tmp_path.rglob("run.db"))
+
+
+def _claim_pid(db: Path) -> int | None:
+    """The pid in the writer claim of the store ``db`` once it has a checkpoint (None before)."""
+    try:
+        meta = _meta(db)
+    except sqlite3.Error:
+        return None
+    return meta["writer"]["pid"] if "writer" in meta and _checkpoint(db) is not None else None
+
+
+@pytest.mark.parametrize("mode", ["shipped", "shared"])
+def test_two_live_attempts_at_one_cell_leave_one_store_and_the_stale_one_says_why(
+        cluster, suite, local, tmp_path, mode):
+    """Attempt 1 of the 2D cell is paused (SIGSTOP: alive, as on a node Ray declared dead)
+    after its first checkpoint; attempt 2 runs the cell to its end meanwhile; attempt 1, let go,
+    stops at its next write and writes nothing: one store, the uninterrupted run's."""
+    from gesp_evo.experiment.cluster import Gatherer, run_cell_task
+    from gesp_evo.experiment.config import expand_suite, load_suite
+    from gesp_evo.experiment.writer import claim_directory
+
+    s, base = load_suite(suite)
+    name, labels, _, raw = next(c for c in expand_suite(s, base, str(suite)) if c[0] == "twod__seed0")
+    out, shared = (tmp_path / "tiny").resolve(), mode == "shared"
+    key = scratch_dir("node", out).name
+    ray.init(address=cluster.address, namespace="gesp-evo", log_to_driver=False)
+    try:
+        with claim_directory(out):
+            gatherer = ray.remote(Gatherer).options(num_cpus=0).remote(str(out))
+            task = ray.remote(run_cell_task).options(num_cpus=1, max_retries=0)
+            args = (name, raw, labels, str(out), shared, gatherer, (socket.gethostname(), os.getpid()))
+            first = task.remote(*args)
+            live = [out / name / "run.db"] if shared else [
+                db for s in cluster.workers for db in s.glob(f"gesp-evo-cells/*/{key}/{name}/run.db")]
+            end = time.monotonic() + 60
+            while (pid := next((p for db in live if (p := _claim_pid(db))), None)) is None:
+                assert time.monotonic() < end, "attempt 1 never checkpointed"
+                time.sleep(0.05)
+                live = live if shared else [db for s in cluster.workers for db in
+                                            s.glob(f"gesp-evo-cells/*/{key}/{name}/run.db")]
+            os.kill(pid, signal.SIGSTOP)
+            try:
+                second = ray.get(task.remote(*args), timeout=120)
+            finally:
+                os.kill(pid, signal.SIGCONT)
+            stale = ray.get(first, timeout=120)
+            events = ray.get(gatherer.state.remote())[2]
+    finally:
+        ray.shutdown()
+    steps = _meta(out / name / "run.db")["steps"]
+    assert not second.stale and f" evaluations, {steps} steps, best " in second.summary, second
+    assert stale.stale and stale.summary.startswith("attempt 1 stopped: "), stale
+    *refusals, stop = [e for e in events if "attempt 1" in e]
+    assert stop == (f"{name}: attempt 1 on node {stale.node[:8]} stopped, writing nothing more: "
+                    f"{stale.summary.removeprefix('attempt 1 stopped: ')}"), events
+    assert all(e.startswith(f"{name}: refused a store shipped by stale attempt 1 on node "
+                            f"{stale.node[:8]} (attempt 2 runs") for e in refusals), events
+    assert _meta(out / name / "run.db")["status"] == "done"
+    assert store_digest(out / name / "run.db") == store_digest(local / name / "run.db")
+
+
+def _alive_nodes_here() -> dict[str, bool]:
+    """Node id -> alive, through this process's connection to the cluster."""
+    return {n["NodeID"]: bool(n["Alive"]) for n in ray.nodes()}
+
+
+def _alive_nodes(address: str) -> dict[str, bool]:
+    ray.init(address=address, namespace="gesp-evo", log_to_driver=False)
+    try:
+        return _alive_nodes_here()
+    finally:
+        ray.shutdown()
+
+
+def _node_without(directory: Path, address: str, scratch: Path) -> subprocess.Popen:
+    """A 1-CPU Ray node joining the cluster at ``address`` from a mount namespace of its own,
+    in which an empty tmpfs hides ``directory``: a node where the shared filesystem is not
+    mounted, so the suite directory it sees is another, empty one."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        missing("hiding the shared directory from one node needs root and unshare (util-linux)")
+    script = (f"mount -t tmpfs none {shlex.quote(str(directory))} && exec "
+              f"{shlex.quote(str(Path(sys.executable).parent / 'ray'))} start "
+              f"--address={address} --num-cpus=1 --block")
+    return subprocess.Popen(["unshare", "-m", "--propagation", "private", "sh", "-c", script],
+                            env={**os.environ, "GESP_EVO_SCRATCH": str(scratch)},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_a_node_without_the_shared_directory_fails_its_cell_in_one_line_and_it_runs_elsewhere(
+        cluster, suite, local, tmp_path):
+    out = (tmp_path / "tiny").resolve()
+    out.mkdir()
+    before = _alive_nodes(cluster.address)
+    # the two good nodes busy for a while, so that the first cell can only go to the new node
+    ray.init(address=cluster.address, namespace="gesp-evo", log_to_driver=False)
+    try:
+        hold = ray.remote(num_cpus=1)(lambda seconds: time.sleep(seconds))  # by value: a lambda
+        busy = [hold.remote(12) for _ in cluster.workers]
+        bad = _node_without(out, cluster.address, tmp_path / "bad-node")
+        try:
+            end = time.monotonic() + 60
+            while (new := [n for n, a in _alive_nodes_here().items() if a and n not in before]) == []:
+                assert bad.poll() is None and time.monotonic() < end, "the node never joined"
+                time.sleep(0.2)
+            err = _finish(_driver(suite, out, cluster.address, "shared"))
+        finally:
+            bad.terminate()
+            bad.wait(timeout=60)
+        ray.get(busy)
+        end = time.monotonic() + 60
+        while _alive_nodes_here().get(new[0]):  # gone, before the next test counts on its nodes
+            assert time.monotonic() < end, "the node without the directory outlived its process"
+            time.sleep(0.5)
+    finally:
+        ray.shutdown()
+    failed = [line for line in err.splitlines() if f"failed on node {new[0][:8]}: " in line]
+    assert failed and all(line.endswith(
+        f"--shared-dir {out}: this node sees a directory there that is not the driver's (no "
+        "claim of the driver in it): is the shared filesystem mounted here?") for line in failed), err
+    _assert_same_stores(out, local)
 
 
 def test_a_node_lost_mid_cell_is_rescheduled_from_its_last_shipped_checkpoint(

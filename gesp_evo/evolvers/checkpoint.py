@@ -23,6 +23,7 @@ from gesp_evo.errors import StoreError
 
 #: (module, name) pairs a checkpointed pycma strategy may name; nothing else is ever imported.
 ALLOWED: frozenset[tuple[str, str]] = frozenset({
+    ("builtins", "range"),  # pycma's selective-mirror indices (popsize 4: range(0, 0))
     ("cma.boundary_handler", "BoundNone"),
     ("cma.boundary_handler", "BoundTransform"),
     ("cma.evolution_strategy", "CMAEvolutionStrategy"),

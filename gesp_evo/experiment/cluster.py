@@ -19,6 +19,7 @@ cells write their stores straight there and nothing is shipped.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import logging
 import os
@@ -44,7 +45,13 @@ from gesp_evo.experiment.cluster_progress import CellEnd, watch
 from gesp_evo.experiment.config import ExperimentConfig
 from gesp_evo.experiment.store import DB_NAME
 from gesp_evo.experiment.store_check import check_store_file
-from gesp_evo.experiment.writer import SUITE_CLAIM_FILE, attempt, read_claim, strip_claim
+from gesp_evo.experiment.writer import (
+    SUITE_CLAIM_FILE,
+    attempt,
+    claim_directory,
+    read_claim,
+    strip_claim,
+)
 
 log = logging.getLogger(__name__)
 
@@ -294,13 +301,12 @@ def sees_shared_dir(out: Path, driver: tuple[str, int]) -> str | None:
         check_writable(out, create=False)
     except ConfigError as exc:
         return str(exc)
-    conn = sqlite3.connect(f"file:{out / SUITE_CLAIM_FILE}?mode=ro", uri=True)
     try:
-        claim = read_claim(conn)
-    except sqlite3.Error:
+        with contextlib.closing(sqlite3.connect(f"file:{out / SUITE_CLAIM_FILE}?mode=ro",
+                                                uri=True)) as conn:
+            claim = read_claim(conn)
+    except sqlite3.Error:  # no such file here
         claim = None
-    finally:
-        conn.close()
     if claim is None or (claim.host, claim.pid) != driver:
         return (f"--shared-dir {out}: this node sees a directory there that is not the driver's "
                 "(no claim of the driver in it): is the shared filesystem mounted here?")
@@ -456,46 +462,56 @@ def run_on_cluster(suite_name: str, cells: Sequence[Cell], out: Path, options: C
                    progress: bool) -> None:
     """Run every unfinished cell of ``cells`` as a Ray task; stores end up under ``out``.
 
-    The caller holds the writer claim on ``out`` (``claim_directory``): a node checks, before
-    its first cell, that the shared directory it sees holds that claim."""
-    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
-
+    This process holds the writer claim on ``out`` while the cells run (``claim_directory``):
+    a second driver is refused, and a node checks, before its first cell, that the shared
+    directory it sees holds that claim."""
     ray = _import_ray()
     out = out.resolve()
+    if options.shared:
+        check_writable(out)
     connected = connect(ray, options.address)
     try:
         check_cpus(ray, cells, options.address)
-        todo = {c[0]: c for c in cells if cell_status(out / c[0]) != "done"}
-        here = ray.get_runtime_context().get_node_id()
-        gatherer = ray.remote(Gatherer).options(
-            num_cpus=0, scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),
-        ).remote(str(out))
-        task = ray.remote(run_cell_task)
-        driver = (socket.gethostname(), os.getpid())
-        avoid: set[str] = set()  # nodes that cannot use the shared directory
-        placed: dict[str, int] = {}
-
-        def submit(name: str, bad_node: str | None = None) -> Any:
-            _, labels, cfg, raw = todo[name]
-            opts: dict[str, Any] = {}
-            if bad_node is not None:
-                avoid.add(bad_node)
-                opts["scheduling_strategy"] = NodeAffinitySchedulingStrategy(
-                    _other_node(ray, cell_cpus(cfg), avoid, placed), soft=False)
-            return task.options(num_cpus=cell_cpus(cfg), max_retries=MAX_RETRIES,
-                                retry_exceptions=False, name=f"gesp-evo {name}", **opts
-                                ).remote(name, raw, labels, str(out), options.shared, gatherer,
-                                         driver)
-
-        watch(ray, {submit(name): name for name in todo}, gatherer, suite_name, len(cells),
-              len(cells) - len(todo), progress, retries=MAX_RETRIES, resubmit=submit)
-        unfinished = [name for name in todo if cell_status(out / name) != "done"]
-        if unfinished:
-            raise ClusterError(f"{len(unfinished)} cells did not finish ({', '.join(unfinished)}); "
-                               "the same command again resumes them")
+        with claim_directory(out):
+            _run_cells(ray, suite_name, cells, out, options.shared, progress)
     finally:
         if connected:
             ray.shutdown()
+
+
+def _run_cells(ray: Any, suite_name: str, cells: Sequence[Cell], out: Path, shared: bool,
+               progress: bool) -> None:
+    """Submit every unfinished cell and watch them to the end (the directory is claimed)."""
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    todo = {c[0]: c for c in cells if cell_status(out / c[0]) != "done"}
+    here = ray.get_runtime_context().get_node_id()
+    gatherer = ray.remote(Gatherer).options(
+        num_cpus=0, scheduling_strategy=NodeAffinitySchedulingStrategy(here, soft=False),
+    ).remote(str(out))
+    task = ray.remote(run_cell_task)
+    driver = (socket.gethostname(), os.getpid())
+    avoid: set[str] = set()  # nodes that cannot use the shared directory
+    placed: dict[str, int] = {}
+
+    def submit(name: str, bad_node: str | None = None) -> Any:
+        _, labels, cfg, raw = todo[name]
+        opts: dict[str, Any] = {}
+        if bad_node is not None:
+            avoid.add(bad_node)
+            opts["scheduling_strategy"] = NodeAffinitySchedulingStrategy(
+                _other_node(ray, cell_cpus(cfg), avoid, placed), soft=False)
+        return task.options(num_cpus=cell_cpus(cfg), max_retries=MAX_RETRIES,
+                            retry_exceptions=False, name=f"gesp-evo {name}", **opts
+                            ).remote(name, raw, labels, str(out), shared, gatherer,
+                                     driver)
+
+    watch(ray, {submit(name): name for name in todo}, gatherer, suite_name, len(cells),
+          len(cells) - len(todo), progress, retries=MAX_RETRIES, resubmit=submit)
+    unfinished = [name for name in todo if cell_status(out / name) != "done"]
+    if unfinished:
+        raise ClusterError(f"{len(unfinished)} cells did not finish ({', '.join(unfinished)}); "
+                           "the same command again resumes them")
 
 
 def cli_options(ray: str | None, shared_dir: str | None, out: str | None,

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from gesp_evo.errors import StoreError
-from gesp_evo.experiment.writer import Writer, busy, read_claim
+from gesp_evo.experiment.writer import Writer, current_attempt, decide, read_claim
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -129,14 +129,14 @@ def _connect(path: Path) -> sqlite3.Connection:
 
 
 def _refuse_if_written(path: Path) -> None:
-    """Raise ``StoreBusyError`` naming the live writer of the store at ``path``, if it has one."""
+    """Raise what a writer of the store at ``path`` would be refused with now (``decide``: a
+    live writer's ``StoreBusyError``, a newer attempt's ``StaleAttemptError``), if anything."""
     try:
         with contextlib.closing(sqlite3.connect(path)) as conn:
             claim = read_claim(conn)
     except sqlite3.Error:
         return
-    if claim is not None and claim.live() and not claim.in_this_process():
-        raise busy(str(path.parent), claim)
+    decide(str(path.parent), claim, current_attempt())
 
 
 def _blob(curve: Any) -> bytes | None:

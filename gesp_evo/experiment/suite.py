@@ -63,23 +63,19 @@ def run_suite(path: str | Path, out_dir: str | Path, *, jobs: int = 1,
     if cluster is not None and jobs != 1:
         raise ConfigError("--jobs runs cells as local processes; with --ray the cluster runs as "
                           "many at once as its CPUs hold: drop --jobs")
-    if cluster is not None and cluster.shared:
-        from gesp_evo.experiment.cluster import check_writable
+    if cluster is not None:  # it claims the directory once it has joined the cluster
+        from gesp_evo.experiment.cluster import run_on_cluster
 
-        check_writable(out)
-    with claim_directory(out):
-        _run_cells(suite.name, cells, out, jobs, progress, cluster)
+        run_on_cluster(suite.name, cells, out, cluster, progress)
+    else:
+        with claim_directory(out):
+            _run_here(suite.name, cells, out, jobs, progress)
     return [str(out / name) for name, *_ in cells]
 
 
-def _run_cells(suite_name: str, cells: Sequence[Cell], out: Path, jobs: int, progress: bool,
-               cluster: ClusterOptions | None) -> None:
-    """The cells, one after the other here, in ``jobs`` processes, or on the cluster."""
-    if cluster is not None:
-        from gesp_evo.experiment.cluster import run_on_cluster
-
-        run_on_cluster(suite_name, cells, out, cluster, progress)
-        return
+def _run_here(suite_name: str, cells: Sequence[Cell], out: Path, jobs: int,
+              progress: bool) -> None:
+    """The cells on this machine: one after the other here, or in ``jobs`` processes."""
     if jobs == 1:
         for name, labels, _cfg, raw in cells:
             _, msg = run_cell(name, raw, labels, str(out / name), progress)

@@ -62,6 +62,11 @@ def attempt(number: int) -> Iterator[None]:
         _ATTEMPT.reset(token)
 
 
+def current_attempt() -> int | None:
+    """The attempt the code running here belongs to (``attempt``), None outside one."""
+    return _ATTEMPT.get()
+
+
 def _process_start(pid: int) -> int | None:
     """The start time of process ``pid`` in clock ticks since boot (Linux), to tell a pid
     reused by another process apart; None where the system does not say."""
@@ -172,7 +177,7 @@ class Writer:
 
     def take(self, conn: sqlite3.Connection) -> None:
         """Take the claim inside the caller's open IMMEDIATE transaction on ``conn``."""
-        number = decide(self.where, read_claim(conn), _ATTEMPT.get())
+        number = decide(self.where, read_claim(conn), current_attempt())
         self.claim = Claim.mine(number)
         _write_claim(conn, self.claim)
 
