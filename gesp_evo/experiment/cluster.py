@@ -14,7 +14,15 @@ submitted, an unfinished one is copied to the node and resumed from its last che
 rescheduled cell (lost node) and a rerun suite (killed driver) continue where the last shipped
 checkpoint left them, and the project's determinism makes their final stores those of an
 uninterrupted run. With ``shared=True`` the suite directory is on a filesystem every node sees:
-cells write their stores straight there and nothing is shipped.
+cells write their stores straight there and nothing is shipped; each node first checks that
+the directory it sees is the driver's (it holds the driver's writer claim), and a node that
+cannot use it fails the cell in one line, which the driver then submits to another node.
+
+One writer per cell: the gatherer numbers the attempts at each cell (the fencing token, which
+``gesp_evo.experiment.writer.attempt`` puts into the store's writer claim). A node Ray declared
+dead may still run its attempt; the newer attempt takes the store over, the older one finds out
+at its next write, or when the driver refuses its snapshot (stale, or not a store of the schema:
+``store_check``), and stops writing. docs/cluster.md says what is guaranteed.
 """
 
 from __future__ import annotations
