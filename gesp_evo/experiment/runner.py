@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gesp_evo.errors import StoreError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.experiment.executors import executor_from_config
@@ -166,8 +165,6 @@ def _open(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path, level: Level,
     store = Store.open(out)
     try:
         store.claim()  # one writer: before reading what to continue from
-        if store.meta().get("status") == "done":  # it finished while this one waited
-            raise StoreError(f"{out}: this run is already finished")
     except BaseException:
         store.close()
         raise
