@@ -33,7 +33,7 @@ def cmd_run(args: argparse.Namespace) -> None:
         overrides.update({"executor.type": "process", "executor.workers": args.workers})
     cfg, raw = load_experiment(args.config, overrides)
     out = Path(args.out) if args.out else Path("runs") / cfg.name
-    s = _interruptible(out, lambda: run_experiment(cfg, raw, out, progress=not args.quiet))
+    s = _interruptible(out, lambda: run_experiment(cfg, out, raw=raw, progress=not args.quiet))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} simulated steps, "
           f"best eligible f = {s.best_fitness}, {s.wall_seconds:.1f} s")
     if s.speculative_steps:
@@ -174,7 +174,7 @@ def cmd_resume(args: argparse.Namespace) -> None:
         raise StoreError(f"{args.dir}: this run is already finished")
     cfg = validate_experiment(meta["raw_config"], str(args.dir))
     out = Path(store.path).parent
-    s = _interruptible(out, lambda: run_experiment(cfg, meta["raw_config"], out,
+    s = _interruptible(out, lambda: run_experiment(cfg, out, raw=meta["raw_config"],
                                                    labels=meta.get("labels"),
                                                    progress=not args.quiet, resume=True))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} steps, best {s.best_fitness}")

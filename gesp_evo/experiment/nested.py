@@ -262,7 +262,8 @@ class NestedLevel:
     #: bodies run where they are sent: nothing to speculate
     speculator: Speculator | None = None
 
-    def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
+    def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None,
+                 custom_body: Stopper | None = None) -> None:
         assert cfg.nested is not None
         self.cfg, self.nested = cfg, cfg.nested
         self.sign = 1.0 if cfg.direction == "maximize" else -1.0
@@ -273,8 +274,11 @@ class NestedLevel:
         body_stopper = self.nested.body_stopper
         #: a body's inner step limit under ``nested.budget.share`` (None: none)
         self.step_limit = self.nested.share_steps(cfg.budget.steps)
+        #: two-level stopping: a body stopper (the config's, or the caller's own object)
+        self.two_level = custom_body is not None or body_stopper is not None
         self.stopper: Stopper = (
-            NeverStop(cfg.direction) if body_stopper is None else
+            custom_body if custom_body is not None else NeverStop(cfg.direction)
+            if body_stopper is None else
             build_stopper(body_stopper, int(self.nested.budget.evaluations or 0), cfg.direction))
         #: the false-stop audit: bodies halted so far (submission order), the best usable body
         #: fitness of the batches before the current one, the audits' own steps (never counted
@@ -344,9 +348,8 @@ class NestedLevel:
         return [float(v) for v in start]
 
     def make_task(self, cand: Any, frozen: Stopper, g: int, i: int) -> BodyTask:
-        two_level = self.nested.body_stopper is not None
         return BodyTask(self.task, self.cfg.direction, cand, self.nested, self.inner_stopper,
-                        frozen if two_level else None, self.cfg.seed, seeds.body_key(g, i),
+                        frozen if self.two_level else None, self.cfg.seed, seeds.body_key(g, i),
                         init=self.inherited(cand, i), sync=self.cfg.stopper_sync,
                         step_limit=self.step_limit)
 

@@ -19,14 +19,17 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gesp_evo.errors import ConfigError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.experiment.executors import executor_from_config
 from gesp_evo.experiment.flat import SPECULATION_WINDOW, FlatLevel
+from gesp_evo.experiment.given import GIVEN, describe, resolve
 from gesp_evo.experiment.level import Level
 from gesp_evo.experiment.loop import Generation, drive
 from gesp_evo.experiment.nested import NestedLevel
@@ -68,9 +71,15 @@ def run_label(cfg: C.ExperimentConfig) -> str:
     return label
 
 
-def make_level(cfg: C.ExperimentConfig, stopper: Stopper | None = None) -> Level:
+def make_level(cfg: C.ExperimentConfig, stopper: Stopper | None = None,
+               body_stopper: Stopper | None = None) -> Level:
     """The run's level: nested when the config has a ``nested:`` section, else flat."""
-    return FlatLevel(cfg, stopper) if cfg.nested is None else NestedLevel(cfg, stopper)
+    if cfg.nested is not None:
+        return NestedLevel(cfg, stopper, body_stopper)
+    if body_stopper is not None:
+        raise ConfigError("body_stopper: watches a body's learning curve, so it needs a nested "
+                          "run (a nested: section); a flat run has no bodies")
+    return FlatLevel(cfg, stopper)
 
 
 def resume_hint(out: str | Path) -> str:
@@ -89,21 +98,25 @@ def resume_hint(out: str | Path) -> str:
 
 
 def run_experiment(
-    cfg: C.ExperimentConfig,
-    raw: dict[str, Any],
-    out_dir: str | Path,
-    *,
+    cfg: C.ExperimentConfig | None,
+    out_dir: str | Path | Mapping[str, Any],
+    *legacy_out: str | Path,
+    raw: dict[str, Any] | None = None,
     labels: dict[str, str] | None = None,
     progress: bool = True,
     resume: bool = False,
     stopper: Stopper | None = None,
+    body_stopper: Stopper | None = None,
 ) -> RunSummary:
     """Run (or resume) one experiment into ``out_dir/run.db``.
 
     Args:
-        cfg: the validated experiment (``gesp_evo.experiment.config.load_experiment``).
-        raw: the config as the user wrote it (after overrides), kept in the store.
-        out_dir: the run's directory; ``run.db`` is created there (or continued).
+        cfg: the validated experiment (``gesp_evo.experiment.load_experiment``); with
+            ``resume``, None takes the one the store recorded.
+        out_dir: the run's directory; ``run.db`` is created there (or continued). The older
+            form ``run_experiment(cfg, raw, out_dir)`` is still accepted.
+        raw: the config as the user wrote it (after overrides), kept in the store (None: the
+            model's own dump).
         labels: variant labels for reports (a suite's axes); default ``{"stopper": <label>}``.
         progress: show a rich progress bar.
         resume: continue the run in ``out_dir`` after its last checkpoint (from the start,
@@ -112,21 +125,63 @@ def run_experiment(
             library-API way to try a new stopping rule). In a nested run it cuts the inner
             evaluations, each body getting a fresh copy; it must pickle for the process and
             Ray executors.
+        body_stopper: any ``Stopper`` in place of the config's ``nested.body_stopper``: it
+            watches each body's learning curve (a nested run only).
+
+    The store records a given ``stopper`` / ``body_stopper`` as its import path and
+    constructor arguments (``gesp_evo.experiment.given``), and a resume rebuilds it from there,
+    never the config's rule in its place.
 
     Returns:
         The run's summary (counts, best fitness, wall time, why it ended early if it did).
 
     Raises:
         GespEvoError: a configuration the platform cannot run (e.g. a missing extra, a
-            stopper outside its contract) or, with ``resume``, a store that is not a run's.
+            stopper outside its contract) or, with ``resume``, a store that is not a run's or
+            a given object it cannot rebuild.
     """
-    level = make_level(cfg, stopper)
+    if isinstance(out_dir, Mapping):  # the older form: (cfg, raw, out_dir)
+        raw, out_dir = dict(out_dir), legacy_out[0]
+    out = Path(out_dir)
+    passed = {"stopper": stopper, "body_stopper": body_stopper}
+    if resume:
+        cfg, raw, passed = _resumed(cfg, raw, out, passed)
+    elif cfg is None:
+        raise ConfigError("run_experiment: cfg is None; a new run needs its config")
+    if raw is None:
+        raw = cfg.model_dump(mode="json", by_alias=True)
+    return _run(cfg, raw, out, labels, progress, resume, passed)
+
+
+def _resumed(cfg: C.ExperimentConfig | None, raw: dict[str, Any] | None, out: Path,
+             passed: dict[str, Stopper | None]
+             ) -> tuple[C.ExperimentConfig, dict[str, Any], dict[str, Stopper | None]]:
+    """What a resumed run continues with: its config (the store's, unless given) and the
+    objects it was given from Python, rebuilt or checked (nothing is written here)."""
+    with Store.open(out) as store:
+        meta = store.meta()
+    if cfg is None:
+        raw = meta.get("raw_config") if raw is None else raw
+        cfg = C.validate_experiment(raw or {}, str(out))
+    objects = resolve(meta.get("given") or {}, passed, out)
+    raw = raw if raw is not None else dict(meta.get("raw_config") or {})
+    return cfg, raw, {key: objects.get(key) for key in GIVEN}
+
+
+def _run(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path,
+         labels: dict[str, str] | None, progress: bool, resume: bool,
+         passed: dict[str, Stopper | None]) -> RunSummary:
+    stopper, body_stopper = passed["stopper"], passed["body_stopper"]
+    level = make_level(cfg, stopper, body_stopper)
     label = "standard" if cfg.output.shadow else run_label(cfg) if stopper is None else stopper.name
+    if body_stopper is not None:
+        label = label.split("+body_")[0] + "+body_" + body_stopper.name
+    given = {key: describe(obj) for key, obj in passed.items() if obj is not None}
     # the executor first: a missing extra or a bad address must fail before anything is written
     executor = executor_from_config(cfg.executor)
     try:
-        store, state = _open(cfg, raw, Path(out_dir), level, labels or {"stopper": label}, label,
-                             resume)
+        store, state = _open(cfg, raw, out, level, labels or {"stopper": label}, label,
+                             resume, given)
     except BaseException:
         executor.close()
         raise
@@ -146,22 +201,26 @@ def run_experiment(
         run.bar.close()
         executor.close()
         store.close()
-    return RunSummary(Path(out_dir), state.generation, state.evaluations, state.steps,
+    return RunSummary(out, state.generation, state.evaluations, state.steps,
                       state.best_fitness, state.wall(), run.stop_reason,
                       speculative_steps=speculative_steps, audit_steps=level.audit_steps)
 
 
 def _open(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path, level: Level,
-          labels: dict[str, str], label: str, resume: bool) -> tuple[Store, RunState]:
+          labels: dict[str, str], label: str, resume: bool, given: dict[str, Any]
+          ) -> tuple[Store, RunState]:
     """The run's store, new or resumed, and the state it continues from."""
     if not resume:
-        return Store.create(out, {
+        meta = {
             "config": cfg.model_dump(mode="json", by_alias=True), "raw_config": raw,
             "labels": labels, "stopper_label": label,
             "name": cfg.name, "seed": cfg.seed, "t_max": level.problem.t_max,
             "budget_steps": cfg.budget.steps, "direction": cfg.direction,
             "nested": cfg.nested is not None, "shadow": cfg.output.shadow,
-        }), RunState()
+        }
+        if given:  # what the run was given from Python, to rebuild it at resume
+            meta["given"] = given
+        return Store.create(out, meta), RunState()
     store = Store.open(out)
     try:
         store.claim()  # one writer: before reading what to continue from

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Iterator, Mapping
-from typing import Any, Final, Literal, Protocol, get_args, runtime_checkable
+from typing import Any, Final, Literal, Protocol, Self, get_args, runtime_checkable
 
 from gesp_evo.errors import StopperError
 
@@ -79,6 +79,19 @@ class Stopper:
 
     name: str = "never"
     eligible_when_stopped: bool = True
+    _constructor_args: tuple[tuple[Any, ...], dict[str, Any]]
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Self:
+        # what the stopper was built from, captured once (a subclass's ``super().__init__``
+        # does not pass here): a run records it to rebuild the stopper when it resumes
+        self = super().__new__(cls)
+        self._constructor_args = (args, dict(kwargs))
+        return self
+
+    def constructor_args(self) -> tuple[tuple[Any, ...], dict[str, Any]]:
+        """The positional and keyword arguments this stopper was constructed with (what
+        ``type(self)(*args, **kwargs)`` rebuilds it from)."""
+        return self._constructor_args
 
     def __init__(self, direction: Direction = "maximize") -> None:
         self.direction = direction

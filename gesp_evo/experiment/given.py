@@ -1,0 +1,192 @@
+"""What a run was given from Python (a stopper, a body stopper): recorded, and rebuilt at resume.
+
+An object handed to ``run_experiment`` in place of the config's rule is recorded in the store's
+meta as its import path (``module:Class``) and the arguments it was constructed with (a stopper
+captures them itself: ``Stopper.constructor_args``), so ``gesp-evo resume`` rebuilds the same
+rule and the resumed generations run under it, as Gymnasium's ``RecordConstructorArgs`` lets an
+environment be rebuilt. Arguments must be JSON data; an argument that is itself such an object
+(the stoppers of an ``AnyOf``) is recorded the same way, nested.
+
+What cannot be rebuilt (a class defined in ``__main__``, a class that is not reachable by its
+name, arguments that are not data) is still recorded, with the reason: resuming such a run
+without the object is refused in one line that names the Python call resuming it. Resuming with
+an object other than the one recorded is refused too: one store, one rule.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from gesp_evo.errors import ConfigError
+
+#: the keys of ``run_experiment`` whose objects are recorded, in the order they are checked
+GIVEN = ("stopper", "body_stopper")
+
+_OBJECT = "object"
+
+
+class _NotData(Exception):
+    """An argument that is not JSON data (the message says which)."""
+
+
+def describe(obj: Any) -> dict[str, Any]:
+    """The record of ``obj``: ``{"object": "module:Qualname", "args": [...], "kwargs": {...},
+    "sys_path": DIR}``, plus ``"refused": why`` when it cannot be rebuilt from the record."""
+    cls = type(obj)
+    record: dict[str, Any] = {_OBJECT: f"{cls.__module__}:{cls.__qualname__}"}
+    root = _import_root(cls.__module__)
+    if root is not None:
+        record["sys_path"] = root
+    try:
+        args, kwargs = _constructor_args(obj)
+        record["args"] = [_data(a, f"argument {i}") for i, a in enumerate(args)]
+        record["kwargs"] = {k: _data(v, f"argument {k!r}") for k, v in kwargs.items()}
+    except _NotData as exc:
+        record["refused"] = str(exc)
+        return record
+    if cls.__module__ == "__main__":
+        record["refused"] = f"{cls.__qualname__} is defined in __main__"
+    elif "<locals>" in cls.__qualname__:
+        record["refused"] = f"{cls.__qualname__} is defined inside a function"
+    return record
+
+
+def _constructor_args(obj: Any) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    get = getattr(obj, "constructor_args", None)
+    if get is None:
+        raise _NotData(f"{type(obj).__qualname__} does not record its constructor arguments "
+                       "(derive it from gesp_evo.stopping.Stopper)")
+    args, kwargs = get()
+    return tuple(args), dict(kwargs)
+
+
+def _data(value: Any, what: str) -> Any:
+    """``value`` as JSON data (a nested recordable object as its record)."""
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise _NotData(f"{what} is {value}, not JSON data")
+        return value
+    if isinstance(value, list):
+        return [_data(v, what) for v in value]
+    if isinstance(value, dict) and all(isinstance(k, str) for k in value):
+        if _OBJECT in value:
+            raise _NotData(f"{what} is a mapping with the reserved key {_OBJECT!r}")
+        return {k: _data(v, what) for k, v in value.items()}
+    if hasattr(value, "constructor_args"):
+        inner = describe(value)
+        if "refused" in inner:
+            raise _NotData(f"{what}: {inner['refused']}")
+        return inner
+    raise _NotData(f"{what} is a {type(value).__name__}, not JSON data")
+
+
+def _import_root(module: str) -> str | None:
+    """The directory ``module`` was imported from (what ``sys.path`` needs to import it again)."""
+    mod = sys.modules.get(module)
+    file = getattr(mod, "__file__", None)
+    if file is None or module == "__main__":
+        return None
+    path = Path(file).resolve()
+    depth = len(module.split(".")) + (path.stem == "__init__")
+    return str(path.parents[depth - 1])
+
+
+def rebuild(record: dict[str, Any], key: str, out: str | Path) -> Any:
+    """The object a record describes, built anew.
+
+    Raises:
+        ConfigError: it cannot be rebuilt (one line, naming the Python call that resumes the
+            run with the object given again).
+    """
+    if "refused" in record:
+        raise ConfigError(refusal(record, key, out, record["refused"]))
+    try:
+        return _build(record)
+    except (ImportError, AttributeError, TypeError, ValueError) as exc:
+        why = " ".join(str(exc).split()) or type(exc).__name__
+        raise ConfigError(refusal(record, key, out, why)) from None
+
+
+def _build(record: dict[str, Any]) -> Any:
+    module, _, qualname = str(record[_OBJECT]).partition(":")
+    try:
+        mod = importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        root = record.get("sys_path")
+        if exc.name != module.split(".")[0] or not root or not Path(root).is_dir():
+            raise
+        sys.path.insert(0, root)  # the directory the run imported it from
+        mod = importlib.import_module(module)
+    cls: Any = mod
+    for part in qualname.split("."):
+        cls = getattr(cls, part)
+    args = [_value(a) for a in record.get("args", [])]
+    kwargs = {k: _value(v) for k, v in record.get("kwargs", {}).items()}
+    return cls(*args, **kwargs)
+
+
+def _value(data: Any) -> Any:
+    if isinstance(data, list):
+        return [_value(v) for v in data]
+    if isinstance(data, dict):
+        return _build(data) if _OBJECT in data else {k: _value(v) for k, v in data.items()}
+    return data
+
+
+def refusal(record: dict[str, Any], key: str, out: str | Path, why: str) -> str:
+    """The one-line refusal to resume ``out`` without the ``key`` object it was given."""
+    name = str(record[_OBJECT]).rpartition(":")[2]
+    return (f"{out}: the run was given {key}={name}(...) from Python, which cannot be rebuilt "
+            f"({why}); resume it from Python with the same object: "
+            f"run_experiment(..., resume=True, {key}={name}(...))")
+
+
+def same(record: dict[str, Any], obj: Any) -> bool:
+    """Whether ``obj`` is what ``record`` describes (its class and arguments)."""
+    return _canonical(describe(obj)) == _canonical(record)
+
+
+def _canonical(record: dict[str, Any]) -> str:
+    return json.dumps({k: record.get(k) for k in (_OBJECT, "args", "kwargs")}, sort_keys=True,
+                      default=repr)
+
+
+def resolve(recorded: dict[str, Any], passed: dict[str, Any], out: str | Path
+            ) -> dict[str, Any]:
+    """The objects a resumed run continues under, by key: each one the run was given, rebuilt
+    from its record or checked against the one passed again.
+
+    Raises:
+        ConfigError: an object that cannot be rebuilt and was not passed again, one that differs
+            from the record, or one passed to a run that was not given one.
+    """
+    out_objects: dict[str, Any] = {}
+    for key in GIVEN:
+        record, obj = recorded.get(key), passed.get(key)
+        if record is None and obj is not None:
+            raise ConfigError(f"{out}: the run ran under its config's {key}; resuming it with "
+                              f"{key}={type(obj).__name__}(...) would put two rules in one store")
+        if record is None:
+            continue
+        if obj is None:
+            obj = rebuild(record, key, out)
+        elif not same(record, obj):
+            raise ConfigError(f"{out}: the run was given {key}={_shown(record)}; resuming it with "
+                              f"{_shown(describe(obj))} would put two rules in one store")
+        out_objects[key] = obj
+    return out_objects
+
+
+def _shown(record: dict[str, Any]) -> str:
+    """``Name(arg, key=value)`` of a record, for messages."""
+    name = str(record[_OBJECT]).rpartition(":")[2]
+    parts = [json.dumps(a) for a in record.get("args", [])]
+    parts += [f"{k}={json.dumps(v)}" for k, v in record.get("kwargs", {}).items()]
+    return f"{name}({', '.join(parts)})"
