@@ -304,7 +304,19 @@ def build_parser() -> argparse.ArgumentParser:
                         "(for editors: the YAML language server)")
     sc.add_argument("kind", nargs="?", choices=("experiment", "suite"), default="experiment")
     sc.set_defaults(func=cmd_schema)
+    for parser in (r, c, rep, sh, res, rp, show, sc):
+        parser.add_argument("--plugin", action="append", metavar="MODULE", default=[],
+                            help="import MODULE first (it registers stoppers, learners, tasks "
+                            "or genomes); repeatable")
     return p
+
+
+def _load_plugins(args: argparse.Namespace) -> None:
+    """The installed packages' plugins (entry points), then every ``--plugin`` module."""
+    from gesp_evo.experiment.config.plugins import load_entry_points, load_plugins
+
+    load_entry_points()
+    load_plugins(getattr(args, "plugin", None) or [], "--plugin")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -312,6 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
+        _load_plugins(args)
         args.func(args)
     except GespEvoError as exc:
         print(f"gesp-evo: error: {exc}", file=sys.stderr)

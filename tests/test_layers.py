@@ -33,12 +33,28 @@ def _lint(package_parent: Path) -> subprocess.CompletedProcess[str]:
     )
 
 
+ACYCLIC = "experiment without import circles"
+
+
 @needs_linter
 def test_the_layers_contract_is_kept_by_the_tree():
     done = _lint(ROOT)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"{CONTRACT} KEPT" in done.stdout
-    assert "1 kept, 0 broken" in done.stdout
+    assert f"{ACYCLIC} KEPT" in done.stdout
+    assert "2 kept, 0 broken" in done.stdout
+
+
+@needs_linter
+def test_an_import_circle_inside_experiment_breaks_the_acyclic_contract(tmp_path):
+    shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
+    planted = tmp_path / "gesp_evo" / "experiment" / "config" / "strict.py"
+    planted.write_text(planted.read_text() + "\nimport gesp_evo.experiment.registry  # noqa\n")
+    done = _lint(tmp_path)
+    assert done.returncode != 0
+    assert f"{ACYCLIC} BROKEN" in done.stdout
+    assert f"{CONTRACT} KEPT" in done.stdout
 
 
 @needs_linter

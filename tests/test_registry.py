@@ -17,11 +17,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
     from gesp_evo.encodings.vector import VectorGenome
     from gesp_evo.experiment import config as C
+    from gesp_evo.experiment.config.registered import TABLES
     from gesp_evo.experiment.loop import AskTellLearner
-    from gesp_evo.experiment.registry import LEARNERS, build_learner
+    from gesp_evo.experiment.registry import build_learner
 
-    for model in LEARNERS:
-        cfg = model.model_validate({"type": model.model_fields["type"].annotation.__args__[0]})
+    for name, entry in TABLES["learner"].items():
+        model = entry.model
+        cfg = model.model_validate({"type": name})
         rng = np.random.default_rng(0)
         if model.__name__ == "NEATConfig":  # NEAT grows networks: sized by inputs and outputs
             learner = cfg.build(3, 1, rng, "maximize")
@@ -33,7 +35,7 @@ def test_every_learner_meets_the_ask_tell_protocol_and_ask_is_idempotent():
         assert len(a) == len(b) and all(np.array_equal(np.asarray(getattr(x, "values", x)),
                                                        np.asarray(getattr(y, "values", y)))
                                         for x, y in zip(a, b, strict=True)), model
-    assert C.MuLambdaConfig in LEARNERS
+    assert TABLES["learner"]["mu_lambda"].model is C.MuLambdaConfig
 
 
 def test_a_genome_class_registered_in_a_test_is_usable_from_a_config(tmp_path, monkeypatch):

@@ -22,14 +22,26 @@ _HOMES: dict[str, str] = {
     "validate_experiment": "gesp_evo.experiment.config",
     "ExperimentConfig": "gesp_evo.experiment.config",
     "Store": "gesp_evo.experiment.store",
+    "register_stopper": "gesp_evo.experiment.config",
+    "register_learner": "gesp_evo.experiment.config",
+    "register_task": "gesp_evo.experiment.config",
+    "register_genome": "gesp_evo.experiment.config",
+    "StopperModel": "gesp_evo.experiment.config",
+    "Problem": "gesp_evo.experiment.problems",
 }
 
 __all__ = sorted(_HOMES)
 
 if TYPE_CHECKING:
     from gesp_evo.experiment.config import ExperimentConfig as ExperimentConfig
+    from gesp_evo.experiment.config import StopperModel as StopperModel
     from gesp_evo.experiment.config import load_experiment as load_experiment
+    from gesp_evo.experiment.config import register_genome as register_genome
+    from gesp_evo.experiment.config import register_learner as register_learner
+    from gesp_evo.experiment.config import register_stopper as register_stopper
+    from gesp_evo.experiment.config import register_task as register_task
     from gesp_evo.experiment.config import validate_experiment as validate_experiment
+    from gesp_evo.experiment.problems import Problem as Problem
     from gesp_evo.experiment.runner import RunSummary as RunSummary
     from gesp_evo.experiment.runner import run_experiment as run_experiment
     from gesp_evo.experiment.store import Store as Store

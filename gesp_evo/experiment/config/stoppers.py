@@ -1,0 +1,185 @@
+"""The shipped stoppers' configs, registered as a plugin's are (``register_stopper``).
+
+Each model names its class's constructor parameters; building one is the platform's generic
+construction (``gesp_evo.experiment.registry.build_stopper``). ``any_of`` is the one composite:
+its ``stoppers`` are any registered leaves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any, Literal
+
+from pydantic import Field, model_validator
+
+from gesp_evo.experiment.config.register import register_stopper
+from gesp_evo.experiment.config.registered import TABLES, depends, union
+from gesp_evo.experiment.config.stopper_base import StopperModel
+from gesp_evo.stopping import GESP, NeverStop, NoProgress, ProgressRate, StopperError, Threshold
+from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
+
+
+class NeverConfig(StopperModel):
+    type: Literal["never"]
+    """Standard: never stop an evaluation early."""
+
+
+class GESPConfig(StopperModel):
+    type: Literal["gesp"]
+    """GESP, generalized early stopping (docs/stopping.md)."""
+    t_grace: int | None = Field(default=None, ge=0)
+    """Grace period in control steps: no stop before it (exactly one of this and grace_fraction)."""
+    grace_fraction: float | None = Field(default=None, ge=0.0, lt=1.0)
+    """Grace period as a fraction of the task's t_max (exactly one of this and t_grace)."""
+    rule: Literal["paper", "simple"] = "paper"
+    """``paper``: stop when max(f[t], f[t-g]) < min(ref[t], ref[t-g]); ``simple``: when f[t] <
+    ref[t-g], as the original code ran."""
+    k: float = Field(default=0.0, ge=0.0)
+    """Modification 2: add k*t to the objective so it is monotone (0 = off)."""
+    require_eligible: bool = True
+    """Modification 1: an evaluation GESP cut short never becomes the reference (False: the original
+    code's behaviour)."""
+
+    @model_validator(mode="after")
+    def _one_grace(self) -> GESPConfig:
+        if (self.t_grace is None) == (self.grace_fraction is None):
+            raise ValueError("give exactly one of t_grace and grace_fraction")
+        return self
+
+
+class ProgressRateConfig(StopperModel):
+    type: Literal["progress_rate"]
+    """Stop when the objective falls behind a bound moving at ``rate`` per step (the 2D world's wall
+    of death)."""
+    rate: float
+    """How fast the bound moves, objective units per step."""
+    offset: float = 0.0
+    """The bound's value at t = 0."""
+
+
+class NoProgressConfig(StopperModel):
+    type: Literal["no_progress"]
+    """Stop when the best-so-far objective has not improved for ``window`` steps."""
+    window: int = Field(gt=0)
+    """Steps without improvement that end the evaluation."""
+    min_delta: float = Field(default=0.0, ge=0.0)
+    """An improvement must exceed this to count."""
+
+
+class ThresholdConfig(StopperModel):
+    type: Literal["threshold"]
+    """Stop at the first step after ``after`` where the objective is worse than ``bound``."""
+    bound: float
+    """The objective value an evaluation must stay at or better than."""
+    after: int = Field(default=0, ge=0)
+    """Steps at the start during which the bound is not checked."""
+
+
+class NoMovementConfig(StopperModel):
+    type: Literal["no_movement"]
+    """Stop an arena robot that has stopped moving (``gesp_evo.stopping.NoMovement``)."""
+    params: dict[str, Any] = Field(default_factory=dict)
+    """Keyword arguments of NoMovement: after, max_moving_steps, min_displacement, key, window."""
+
+    def arguments(self) -> dict[str, Any]:
+        return dict(self.params)
+
+
+class _BodyStopperModel(StopperModel):
+    """A body stopper (``gesp_evo.stopping.body``): a field left out takes the class's own
+    default. The defaults live in the class signatures, not here, because the library API
+    builds these stoppers without a config and must get the same rule; a config passes on only
+    what it sets (``arguments``). Bounds are the classes' too: validating builds the stopper."""
+
+    def arguments(self) -> dict[str, Any]:
+        """The parameters the config sets (``type`` and unset fields left out)."""
+        return self.model_dump(exclude={"type"}, exclude_none=True)
+
+    @model_validator(mode="after")
+    def _builds(self) -> _BodyStopperModel:
+        try:
+            TABLES["stopper"][self.type].resolved()(**self.arguments())
+        except StopperError as exc:
+            raise ValueError(str(exc)) from None
+        return self
+
+
+class NoGainConfig(_BodyStopperModel):
+    type: Literal["no_gain"]
+    """Stop a body whose learning curve has not risen since ``round(ratio * t)``."""
+    ratio: float | None = None
+    """Where to look back, in (0, 1) (None: NoGain's default)."""
+    grace: int | None = None
+    """No decision at t <= grace (None: NoGain's default)."""
+
+
+class PercentileConfig(_BodyStopperModel):
+    type: Literal["percentile"]
+    """Stop a body worse than the q-th percentile of the earlier bodies at t."""
+    q: float
+    """The percentile, counted from the worse side, in (0, 100)."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Percentile's default)."""
+    warmup: int | None = None
+    """Decision points start after t = warmup (None: Percentile's default)."""
+    interval: int | None = None
+    """Inner evaluations between decision points (None: Percentile's default)."""
+
+
+class MedianConfig(_BodyStopperModel):
+    type: Literal["median"]
+    """Percentile with q = 50."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Median's default)."""
+    warmup: int | None = None
+    """Decision points start after t = warmup (None: Median's default)."""
+    interval: int | None = None
+    """Inner evaluations between decision points (None: Median's default)."""
+
+
+class RungsConfig(_BodyStopperModel):
+    type: Literal["rungs"]
+    """Asynchronous successive halving at t = min_resource * eta**k."""
+    min_resource: int | None = None
+    """The first rung (None: Rungs' default)."""
+    eta: int | None = None
+    """Reduction factor, an integer >= 2 (None: Rungs' default)."""
+    startup: int | None = None
+    """Finished bodies before any decision (None: Rungs' default)."""
+
+
+class AnyOfConfig(StopperModel):
+    type: Literal["any_of"]
+    """Stop as soon as any of ``stoppers`` says stop."""
+    stoppers: list[StopperModel] = Field(min_length=1)
+    """The stoppers combined (no nested any_of)."""
+
+    def leaves(self) -> Iterator[StopperModel]:
+        for s in self.stoppers:
+            yield from s.leaves()
+
+
+register_stopper("never", NeverStop, model=NeverConfig)
+register_stopper("gesp", GESP, model=GESPConfig)
+register_stopper("progress_rate", ProgressRate, model=ProgressRateConfig)
+register_stopper("no_progress", NoProgress, model=NoProgressConfig)
+register_stopper("threshold", Threshold, model=ThresholdConfig)
+register_stopper("no_movement", "gesp_evo.stopping.no_movement:NoMovement",
+                 model=NoMovementConfig)
+register_stopper("no_gain", NoGain, model=NoGainConfig, body=True)
+register_stopper("percentile", Percentile, model=PercentileConfig, body=True)
+register_stopper("median", Median, model=MedianConfig, body=True)
+register_stopper("rungs", Rungs, model=RungsConfig, body=True)
+
+
+def leaf_union() -> Any:
+    """Any registered leaf stopper's config, by its ``type``."""
+    return union("stopper")
+
+
+def stopper_union() -> Any:
+    """Any stopper config: a registered leaf, or ``any_of`` of leaves."""
+    return union("stopper", AnyOfConfig)
+
+
+depends(AnyOfConfig, "stoppers", lambda: list[leaf_union()])  # type: ignore[misc]
