@@ -176,6 +176,11 @@ def test_a_config_names_registered_kinds_and_a_run_builds_them(plugin_dir, tmp_p
     cfg = validate_experiment({**CONFIG, "direction": "minimize"}, "x")
     s = build_stopper(cfg.stopper, 50, cfg.direction)
     assert (s.patience, s.t_max, s.direction) == (5, 50, "minimize")
+    # a derived model's config pickles (a process executor sends it to its workers)
+    import pickle
+
+    assert pickle.loads(pickle.dumps(cfg.stopper)) == cfg.stopper
+    assert pickle.loads(pickle.dumps(cfg.learner)) == cfg.learner
 
 
 def test_a_wrong_field_of_a_registered_stopper_is_one_line(plugin_dir, tmp_path, capsys):

@@ -10,6 +10,7 @@ learner's ``rng`` ...) are left out, so a user writes no pydantic model unless t
 
 from __future__ import annotations
 
+import importlib
 import inspect
 import re
 import sys
@@ -23,8 +24,9 @@ from gesp_evo.experiment.config.strict import Strict
 
 
 def derive_model(name: str, cls: type, platform: tuple[str, ...], kind: str,
-                 base: type[BaseModel] = Strict) -> type[BaseModel]:
-    """The config model of ``cls`` registered as ``kind`` type ``name``.
+                 base: type[BaseModel] = Strict, origin: str | None = None) -> type[BaseModel]:
+    """The config model of ``cls`` registered as ``kind`` type ``name`` (by the module
+    ``origin``, which a worker process imports to unpickle a config of it).
 
     Raises:
         ConfigError: a parameter that cannot be a config field (``*args``, ``**kwargs``, a
@@ -50,15 +52,30 @@ def derive_model(name: str, cls: type, platform: tuple[str, ...], kind: str,
                               "'type' clashes with the config's tag")
         default = ... if p.default is p.empty else p.default
         fields[p.name] = (hints.get(p.name, Any), Field(default, description=docs.get(p.name)))
-    model = create_model(f"{cls.__name__}Config", __base__=base, __doc__=cls.__doc__,
-                         **fields)
-    # the model lives beside its class, so a config holding it pickles (to a worker process)
-    # and unpickles by importing the class's module, which registers it again
+    title = "".join(part[:1].upper() + part[1:] for part in re.split(r"[_\W]+", name))
+    model = create_model(f"{title}Config", __base__=base, __doc__=cls.__doc__, **fields)
     model.__module__ = cls.__module__
-    module = sys.modules.get(cls.__module__)
-    if module is not None and not hasattr(module, model.__name__):
-        setattr(module, model.__name__, model)
+    where = origin or cls.__module__
+
+    def reduce(self: BaseModel) -> tuple[Any, ...]:
+        # a config of a derived model pickles by name: unpickled (in a worker process) after
+        # importing the module that registered it
+        return (rebuilt, (kind, name, where, self.model_dump(by_alias=True)))
+
+    model.__reduce__ = reduce  # type: ignore[assignment, method-assign]
     return model
+
+
+def rebuilt(kind: str, name: str, origin: str, data: dict[str, Any]) -> BaseModel:
+    """A pickled config of a derived model, validated again by its registered model."""
+    from gesp_evo.experiment.config.registered import TABLES
+
+    if name not in TABLES[kind] and origin not in sys.modules:
+        try:
+            importlib.import_module(origin)
+        except ImportError:
+            pass
+    return TABLES[kind][name].model.model_validate(data)
 
 
 def _summary(cls: type) -> str | None:

@@ -23,7 +23,7 @@ def _without_tags(loc: tuple[Any, ...]) -> list[Any]:
         before = loc[i - 1] if i else None
         if isinstance(before, int) and i >= 2:
             before = loc[i - 2]  # a list of unions: stoppers.0.gesp
-        if x in known and before in holders:
+        if x in known and (i == 0 or before in holders):  # i == 0: a union validated alone
             continue
         out.append(x)
     return out

@@ -12,6 +12,7 @@ class; a genome class by its ``kind``. The shipped kinds are registered with the
 from __future__ import annotations
 
 import inspect
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -52,7 +53,8 @@ def register_stopper(name: str, cls: type[Stopper] | str, *,
         if not issubclass(target, Stopper):
             raise ConfigError(f"register_stopper: {target.__qualname__} is not a "
                               "gesp_evo.stopping.Stopper")
-        model = derive_model(name, target, STOPPER_PLATFORM, "stopper", base=StopperModel)
+        model = derive_model(name, target, STOPPER_PLATFORM, "stopper", base=StopperModel,
+                             origin=_caller())
     elif not issubclass(model, StopperModel):
         raise ConfigError(f"register_stopper: {model.__name__} must derive from "
                           "gesp_evo.experiment.config.StopperModel")
@@ -83,7 +85,8 @@ def register_learner(name: str, cls: type | str, *, model: type[BaseModel] | Non
     if model is None or genomes is None:
         target = _class(cls, "learner") if model is None or not isinstance(cls, str) else None
         if model is None:
-            model = derive_model(name, target, LEARNER_PLATFORM, "learner")  # type: ignore[arg-type]
+            model = derive_model(name, target, LEARNER_PLATFORM, "learner",  # type: ignore[arg-type]
+                                 origin=_caller())
         if genomes is None:
             genomes = target is not None and "genome_factory" in _parameters(target)
     add("learner", Entry(name, model, cls, build=build, genomes=genomes))
@@ -121,6 +124,12 @@ def register_genome(cls: type, kind: str | None = None) -> None:
         raise ConfigError(f"register_genome: genome kind {kind!r} is already registered "
                           f"({old.__module__}:{old.__qualname__})")
     GENOMES[kind] = cls
+
+
+def _caller() -> str | None:
+    """The module that called ``register_*`` (two frames up): what a worker imports."""
+    name = sys._getframe(2).f_globals.get("__name__")
+    return name if isinstance(name, str) else None
 
 
 def _class(cls: Any, kind: str) -> type:
