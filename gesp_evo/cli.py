@@ -32,6 +32,9 @@ def cmd_run(args: argparse.Namespace) -> None:
     if args.workers is not None:
         overrides.update({"executor.type": "process", "executor.workers": args.workers})
     cfg, raw = load_experiment(args.config, overrides)
+    extra = [m for m in args.plugin if m not in cfg.plugins]
+    if extra:  # recorded in the run's config, so a resume imports them too
+        cfg, raw = load_experiment(args.config, {**overrides, "plugins": [*cfg.plugins, *extra]})
     out = Path(args.out) if args.out else Path("runs") / cfg.name
     s = _interruptible(out, lambda: run_experiment(cfg, out, raw=raw, progress=not args.quiet))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} simulated steps, "

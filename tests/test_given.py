@@ -189,3 +189,85 @@ def test_resuming_with_another_rule_is_refused():
     with pytest.raises(ConfigError, match="ran under its config's stopper"):
         resolve({}, {"stopper": NoGain()}, "out")
     assert resolve(recorded, {}, "out")["body_stopper"].ratio == 0.5
+
+
+class RandomSearch:
+    """A learner of the test's own, given from Python as a partial: Gaussian samples around the
+    best so far."""
+
+    def __init__(self, n_params: int, rng: Any, *, popsize: int = 4, sigma: float = 0.5) -> None:
+        import numpy as np
+
+        self.np, self.n, self.rng, self.popsize, self.sigma = np, n_params, rng, popsize, sigma
+        self._asked: list[Any] | None = None
+        self._best: tuple[Any, float] | None = None
+
+    done = False
+
+    @property
+    def best(self) -> tuple[Any, float] | None:
+        return self._best
+
+    def ask(self) -> list[Any]:
+        if self._asked is None:
+            centre = self.np.zeros(self.n) if self._best is None else self._best[0]
+            self._asked = [centre + self.sigma * self.rng.standard_normal(self.n)
+                           for _ in range(self.popsize)]
+        return self._asked
+
+    def tell(self, candidates: Any, evaluations: Any) -> None:
+        for x, ev in zip(candidates, evaluations, strict=True):
+            if ev.eligible and (self._best is None or ev.fitness > self._best[1]):
+                self._best = (x, float(ev.fitness))
+        self._asked = None
+
+    def state_dict(self) -> dict[str, Any]:
+        best = None if self._best is None else [self._best[0].tolist(), self._best[1]]
+        return {"rng": self.rng.bit_generator.state, "best": best}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]
+        best = state["best"]
+        self._best = None if best is None else (self.np.asarray(best[0]), best[1])
+
+
+_GYM = {"name": "given_learner", "seed": 4,
+        "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 40},
+        "learner": {"type": "cmaes", "popsize": 4},
+        "stopper": {"type": "gesp", "grace_fraction": 0.2}, "budget": {"generations": 4}}
+
+
+def _learner_child(out: str, kill_after: int | None) -> None:
+    import functools
+
+    from gesp_evo.experiment import validate_experiment
+    from gesp_evo.experiment.store import Store
+
+    if kill_after is not None:
+        real = Store.write_generation
+
+        def write(self: Any, generation: int, *args: Any, **kwargs: Any) -> None:
+            real(self, generation, *args, **kwargs)
+            if generation == kill_after:
+                os.kill(os.getpid(), signal.SIGKILL)
+
+        Store.write_generation = write  # type: ignore[method-assign]
+    run_experiment(validate_experiment(_GYM, "gym"), out, progress=False,
+                   learner=functools.partial(RandomSearch, popsize=3))
+
+
+def test_a_learner_given_from_python_is_recorded_and_rebuilt_at_resume(tmp_path):
+    for name, kill in (("whole", None), ("cut", 1)):
+        p = mp.get_context("fork").Process(target=_learner_child, args=(str(tmp_path / name), kill))
+        p.start()
+        p.join(300)
+        assert p.exitcode == (0 if kill is None else -signal.SIGKILL)
+    given = json.loads(sqlite3.connect(tmp_path / "cut" / "run.db").execute(
+        "SELECT value FROM meta WHERE key = 'given'").fetchone()[0])
+    assert {k: v for k, v in given["learner"].items() if k != "sys_path"} == {
+        "object": "tests.test_given:RandomSearch", "factory": True, "args": [],
+        "kwargs": {"popsize": 3}}
+    assert main(["resume", str(tmp_path / "cut"), "--quiet"]) == 0
+    whole = dump(tmp_path / "whole" / "run.db")
+    assert dump(tmp_path / "cut" / "run.db") == whole
+    assert len(whole["evaluations"]) == 4 * 3  # popsize 3: the partial's, not the config's 4

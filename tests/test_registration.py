@@ -195,6 +195,27 @@ def test_a_wrong_field_of_a_registered_stopper_is_one_line(plugin_dir, tmp_path,
     assert not (tmp_path / "runs").exists()
 
 
+def test_a_run_given_plugin_flag_records_it_and_resume_imports_it(plugin_dir, tmp_path):
+    import sqlite3
+    import sys
+
+    out = tmp_path / "run"
+    cfg_path = _write(tmp_path / "exp.yaml", CONFIG)
+    assert main(["run", str(cfg_path), "--out", str(out), "--quiet", "--plugin", "gx_plugin"]) == 0
+    conn = sqlite3.connect(out / "run.db")
+    raw = json.loads(conn.execute("SELECT value FROM meta WHERE key = 'raw_config'").fetchone()[0])
+    with conn:
+        conn.execute("UPDATE meta SET value = ? WHERE key = 'status'", (json.dumps("running"),))
+    conn.close()
+    assert raw["plugins"] == ["gx_plugin"]
+    sys.modules.pop("gx_plugin")  # a fresh process: nothing registered but the store's plugins
+    for kind, name in (("stopper", "patience"), ("learner", "random_search")):
+        registered.TABLES[kind].pop(name)
+    registered._rebuild()
+    assert main(["resume", str(out), "--quiet"]) == 0
+    assert "patience" in registered.TABLES["stopper"]
+
+
 def test_schema_shows_a_plugins_fields(plugin_dir, capsys):
     assert main(["schema", "--plugin", "gx_plugin"]) == 0
     schema = json.loads(capsys.readouterr().out)

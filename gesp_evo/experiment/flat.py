@@ -18,7 +18,7 @@ from gesp_evo.experiment import config as C
 from gesp_evo.experiment import seeds
 from gesp_evo.experiment.loop import gesps
 from gesp_evo.experiment.problems import EvalTask, get_problem
-from gesp_evo.experiment.registry import build_learner, build_stopper
+from gesp_evo.experiment.registry import build_learner, build_stopper, construct_learner
 from gesp_evo.experiment.speculative import Speculator, check_replayable
 from gesp_evo.experiment.state import RunState
 from gesp_evo.stopping import NeverStop, Stopper
@@ -35,13 +35,16 @@ class FlatLevel:
     #: a flat run has no false-stop audit
     audit_steps = 0
 
-    def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None) -> None:
+    def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None,
+                 learner: Callable[..., Any] | None = None) -> None:
         self.cfg = cfg
         self.task = cfg.task
         self.problem = get_problem(self.task, cfg.direction)
-        self.learner = build_learner(cfg.learner, self.problem.n_params,
-                                     seeds.learner_rng(cfg.seed), cfg.direction,
-                                     self.problem.genome_factory)
+        self.learner = (
+            build_learner(cfg.learner, self.problem.n_params, seeds.learner_rng(cfg.seed),
+                          cfg.direction, self.problem.genome_factory) if learner is None else
+            construct_learner(learner, self.problem.n_params, seeds.learner_rng(cfg.seed),
+                              cfg.direction, self.problem.genome_factory))
         self.stopper: Stopper = (custom if custom is not None else
                                  build_stopper(cfg.stopper, self.problem.t_max, cfg.direction))
         if cfg.output.shadow:  # never stop; the configured stopper is replayed offline

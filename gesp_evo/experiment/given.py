@@ -1,11 +1,13 @@
-"""What a run was given from Python (a stopper, a body stopper): recorded, and rebuilt at resume.
+"""What a run was given from Python (a stopper, a body stopper, a learner): recorded, rebuilt.
 
 An object handed to ``run_experiment`` in place of the config's rule is recorded in the store's
 meta as its import path (``module:Class``) and the arguments it was constructed with (a stopper
 captures them itself: ``Stopper.constructor_args``), so ``gesp-evo resume`` rebuilds the same
 rule and the resumed generations run under it, as Gymnasium's ``RecordConstructorArgs`` lets an
 environment be rebuilt. Arguments must be JSON data; an argument that is itself such an object
-(the stoppers of an ``AnyOf``) is recorded the same way, nested.
+(the stoppers of an ``AnyOf``) is recorded the same way, nested. A learner is given as a
+factory, a class or a ``functools.partial`` of one (the platform passes it the run's ``rng``,
+``n_params`` ...), recorded as the class and the partial's arguments.
 
 What cannot be rebuilt (a class defined in ``__main__``, a class that is not reachable by its
 name, arguments that are not data) is still recorded, with the reason: resuming such a run
@@ -15,7 +17,9 @@ an object other than the one recorded is refused too: one store, one rule.
 
 from __future__ import annotations
 
+import functools
 import importlib
+import inspect
 import json
 import math
 import sys
@@ -25,7 +29,7 @@ from typing import Any
 from gesp_evo.errors import ConfigError
 
 #: the keys of ``run_experiment`` whose objects are recorded, in the order they are checked
-GIVEN = ("stopper", "body_stopper")
+GIVEN = ("stopper", "body_stopper", "learner")
 
 _OBJECT = "object"
 
@@ -36,14 +40,18 @@ class _NotData(Exception):
 
 def describe(obj: Any) -> dict[str, Any]:
     """The record of ``obj``: ``{"object": "module:Qualname", "args": [...], "kwargs": {...},
-    "sys_path": DIR}``, plus ``"refused": why`` when it cannot be rebuilt from the record."""
-    cls = type(obj)
+    "sys_path": DIR}`` (and ``"factory": true`` for a class or a partial of one), plus
+    ``"refused": why`` when it cannot be rebuilt from the record."""
+    factory = inspect.isclass(obj) or isinstance(obj, functools.partial)
+    cls = (obj.func if isinstance(obj, functools.partial) else obj) if factory else type(obj)
     record: dict[str, Any] = {_OBJECT: f"{cls.__module__}:{cls.__qualname__}"}
+    if factory:
+        record["factory"] = True
     root = _import_root(cls.__module__)
     if root is not None:
         record["sys_path"] = root
     try:
-        args, kwargs = _constructor_args(obj)
+        args, kwargs = _factory_args(obj) if factory else _constructor_args(obj)
         record["args"] = [_data(a, f"argument {i}") for i, a in enumerate(args)]
         record["kwargs"] = {k: _data(v, f"argument {k!r}") for k, v in kwargs.items()}
     except _NotData as exc:
@@ -54,6 +62,14 @@ def describe(obj: Any) -> dict[str, Any]:
     elif "<locals>" in cls.__qualname__:
         record["refused"] = f"{cls.__qualname__} is defined inside a function"
     return record
+
+
+def _factory_args(obj: Any) -> tuple[tuple[Any, ...], dict[str, Any]]:
+    if isinstance(obj, functools.partial):
+        if not inspect.isclass(obj.func):
+            raise _NotData(f"the partial wraps {obj.func!r}, not a class")
+        return tuple(obj.args), dict(obj.keywords)
+    return (), {}
 
 
 def _constructor_args(obj: Any) -> tuple[tuple[Any, ...], dict[str, Any]]:
@@ -129,6 +145,8 @@ def _build(record: dict[str, Any]) -> Any:
         cls = getattr(cls, part)
     args = [_value(a) for a in record.get("args", [])]
     kwargs = {k: _value(v) for k, v in record.get("kwargs", {}).items()}
+    if record.get("factory"):
+        return functools.partial(cls, *args, **kwargs) if args or kwargs else cls
     return cls(*args, **kwargs)
 
 
@@ -143,6 +161,10 @@ def _value(data: Any) -> Any:
 def refusal(record: dict[str, Any], key: str, out: str | Path, why: str) -> str:
     """The one-line refusal to resume ``out`` without the ``key`` object it was given."""
     name = str(record[_OBJECT]).rpartition(":")[2]
+    if record.get("factory"):
+        return (f"{out}: the run was given {key}={name} from Python, which cannot be rebuilt "
+                f"({why}); resume it from Python with the same one: "
+                f"run_experiment(..., resume=True, {key}={name})")
     return (f"{out}: the run was given {key}={name}(...) from Python, which cannot be rebuilt "
             f"({why}); resume it from Python with the same object: "
             f"run_experiment(..., resume=True, {key}={name}(...))")
@@ -154,8 +176,8 @@ def same(record: dict[str, Any], obj: Any) -> bool:
 
 
 def _canonical(record: dict[str, Any]) -> str:
-    return json.dumps({k: record.get(k) for k in (_OBJECT, "args", "kwargs")}, sort_keys=True,
-                      default=repr)
+    return json.dumps({k: record.get(k) for k in (_OBJECT, "args", "kwargs", "factory")},
+                      sort_keys=True, default=repr)
 
 
 def resolve(recorded: dict[str, Any], passed: dict[str, Any], out: str | Path
@@ -172,7 +194,7 @@ def resolve(recorded: dict[str, Any], passed: dict[str, Any], out: str | Path
         record, obj = recorded.get(key), passed.get(key)
         if record is None and obj is not None:
             raise ConfigError(f"{out}: the run ran under its config's {key}; resuming it with "
-                              f"{key}={type(obj).__name__}(...) would put two rules in one store")
+                              f"{key}={_shown(describe(obj))} would put two rules in one store")
         if record is None:
             continue
         if obj is None:

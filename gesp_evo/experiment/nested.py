@@ -35,7 +35,7 @@ from gesp_evo.evolvers.base import HasLineage
 from gesp_evo.experiment import config as C
 from gesp_evo.experiment import seeds
 from gesp_evo.experiment.problems import ControlledBody, Problem, get_problem
-from gesp_evo.experiment.registry import build_learner, build_stopper
+from gesp_evo.experiment.registry import build_learner, build_stopper, construct_learner
 from gesp_evo.experiment.speculative import Speculator
 from gesp_evo.experiment.state import RunState, usable
 from gesp_evo.stopping import (
@@ -263,14 +263,18 @@ class NestedLevel:
     speculator: Speculator | None = None
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None,
-                 custom_body: Stopper | None = None) -> None:
+                 custom_body: Stopper | None = None,
+                 learner: Callable[..., Any] | None = None) -> None:
         assert cfg.nested is not None
         self.cfg, self.nested = cfg, cfg.nested
         self.sign = 1.0 if cfg.direction == "maximize" else -1.0
         self.task = cfg.task
         self.problem = get_problem(self.task, cfg.direction)
-        self.learner = build_learner(cfg.learner, None, seeds.learner_rng(cfg.seed),
-                                     cfg.direction, self.problem.genome_factory)
+        self.learner = (  # the outer learner: the config's, or the caller's factory
+            build_learner(cfg.learner, None, seeds.learner_rng(cfg.seed), cfg.direction,
+                          self.problem.genome_factory) if learner is None else
+            construct_learner(learner, None, seeds.learner_rng(cfg.seed), cfg.direction,
+                              self.problem.genome_factory))
         body_stopper = self.nested.body_stopper
         #: a body's inner step limit under ``nested.budget.share`` (None: none)
         self.step_limit = self.nested.share_steps(cfg.budget.steps)

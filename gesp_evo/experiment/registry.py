@@ -105,18 +105,31 @@ def _generic_learner(entry: Entry, cfg: Any, n_params: int | None, rng: np.rando
                      direction: Direction, genome_factory: Any, x0: np.ndarray | None) -> Any:
     """A registered learner without a builder: its class built from the config's fields and
     the platform's values its constructor takes."""
-    cls = _target(entry, "learner")
-    params = _parameters(cls)
-    if "n_params" in params and n_params is None:
-        raise ConfigError(f"learner.type={entry.name} needs a task with a parameter vector")
-    if "genome_factory" in params and genome_factory is None:
-        raise ConfigError(f"learner.type={entry.name} needs a task with a genome (e.g. "
-                          "modular2d)")
     arguments = {k: getattr(cfg, k) for k in type(cfg).model_fields if k != "type"}
-    platform = {"n_params": n_params, "rng": rng, "direction": direction,
+    return construct_learner(_target(entry, "learner"), n_params, rng, direction,
+                             genome_factory, x0, arguments=arguments,
+                             what=f"learner.type={entry.name}")
+
+
+def construct_learner(factory: Callable[..., Any], n_params: int | None,
+                      rng: np.random.Generator, direction: str, genome_factory: Any = None,
+                      x0: np.ndarray | None = None, *, arguments: dict[str, Any] | None = None,
+                      what: str = "learner") -> Any:
+    """``factory(**arguments, ...)`` given whichever of ``n_params``, ``rng``, ``direction``,
+    ``genome_factory`` and ``x0`` it takes (a learner class, or a partial of one).
+
+    Raises:
+        ConfigError: it needs what the task does not give, or its constructor refuses.
+    """
+    params = _parameters(factory)
+    if "n_params" in params and n_params is None:
+        raise ConfigError(f"{what} needs a task with a parameter vector")
+    if "genome_factory" in params and genome_factory is None:
+        raise ConfigError(f"{what} needs a task with a genome (e.g. modular2d)")
+    platform = {"n_params": n_params, "rng": rng, "direction": as_direction(direction),
                 "genome_factory": genome_factory, "x0": x0}
     try:
-        return cls(**arguments, **{k: v for k, v in platform.items() if k in params})
+        return factory(**(arguments or {}), **{k: v for k, v in platform.items() if k in params})
     except TypeError as exc:
         raise ConfigError(f"learner: {exc}") from None
 

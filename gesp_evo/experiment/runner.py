@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,14 +72,15 @@ def run_label(cfg: C.ExperimentConfig) -> str:
 
 
 def make_level(cfg: C.ExperimentConfig, stopper: Stopper | None = None,
-               body_stopper: Stopper | None = None) -> Level:
+               body_stopper: Stopper | None = None,
+               learner: Callable[..., Any] | None = None) -> Level:
     """The run's level: nested when the config has a ``nested:`` section, else flat."""
     if cfg.nested is not None:
-        return NestedLevel(cfg, stopper, body_stopper)
+        return NestedLevel(cfg, stopper, body_stopper, learner)
     if body_stopper is not None:
         raise ConfigError("body_stopper: watches a body's learning curve, so it needs a nested "
                           "run (a nested: section); a flat run has no bodies")
-    return FlatLevel(cfg, stopper)
+    return FlatLevel(cfg, stopper, learner)
 
 
 def resume_hint(out: str | Path) -> str:
@@ -107,6 +108,7 @@ def run_experiment(
     resume: bool = False,
     stopper: Stopper | None = None,
     body_stopper: Stopper | None = None,
+    learner: Callable[..., Any] | None = None,
 ) -> RunSummary:
     """Run (or resume) one experiment into ``out_dir/run.db``.
 
@@ -127,10 +129,14 @@ def run_experiment(
             Ray executors.
         body_stopper: any ``Stopper`` in place of the config's ``nested.body_stopper``: it
             watches each body's learning curve (a nested run only).
+        learner: a learner class, or a ``functools.partial`` of one, in place of the config's
+            ``learner`` (in a nested run: the outer one); it is called with whichever of
+            ``n_params``, ``rng`` (the run's), ``direction``, ``genome_factory`` and ``x0`` it
+            takes.
 
-    The store records a given ``stopper`` / ``body_stopper`` as its import path and
-    constructor arguments (``gesp_evo.experiment.given``), and a resume rebuilds it from there,
-    never the config's rule in its place.
+    The store records a given ``stopper`` / ``body_stopper`` / ``learner`` as its import path
+    and constructor arguments (``gesp_evo.experiment.given``), and a resume rebuilds it from
+    there, never the config's in its place.
 
     Returns:
         The run's summary (counts, best fitness, wall time, why it ended early if it did).
@@ -143,7 +149,8 @@ def run_experiment(
     if isinstance(out_dir, Mapping):  # the older form: (cfg, raw, out_dir)
         raw, out_dir = dict(out_dir), legacy_out[0]
     out = Path(out_dir)
-    passed = {"stopper": stopper, "body_stopper": body_stopper}
+    passed: dict[str, Any] = {"stopper": stopper, "body_stopper": body_stopper,
+                              "learner": learner}
     if resume:
         cfg, raw, passed = _resumed(cfg, raw, out, passed)
     elif cfg is None:
@@ -154,8 +161,8 @@ def run_experiment(
 
 
 def _resumed(cfg: C.ExperimentConfig | None, raw: dict[str, Any] | None, out: Path,
-             passed: dict[str, Stopper | None]
-             ) -> tuple[C.ExperimentConfig, dict[str, Any], dict[str, Stopper | None]]:
+             passed: dict[str, Any]
+             ) -> tuple[C.ExperimentConfig, dict[str, Any], dict[str, Any]]:
     """What a resumed run continues with: its config (the store's, unless given) and the
     objects it was given from Python, rebuilt or checked (nothing is written here)."""
     with Store.open(out) as store:
@@ -170,9 +177,9 @@ def _resumed(cfg: C.ExperimentConfig | None, raw: dict[str, Any] | None, out: Pa
 
 def _run(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path,
          labels: dict[str, str] | None, progress: bool, resume: bool,
-         passed: dict[str, Stopper | None]) -> RunSummary:
+         passed: dict[str, Any]) -> RunSummary:
     stopper, body_stopper = passed["stopper"], passed["body_stopper"]
-    level = make_level(cfg, stopper, body_stopper)
+    level = make_level(cfg, stopper, body_stopper, passed["learner"])
     label = "standard" if cfg.output.shadow else run_label(cfg) if stopper is None else stopper.name
     if body_stopper is not None:
         label = label.split("+body_")[0] + "+body_" + body_stopper.name
