@@ -1,0 +1,134 @@
+"""The example plugin package (examples/plugins/: an Optuna-pruner body stopper and the OpenAI-ES
+learner) installed into a fresh venv and used from a directory outside the checkout.
+
+Installed, it is found through its ``gesp_evo.plugins`` entry point alone: its config runs a
+nested evolution (OpenAI-ES inside, GESP on the inner evaluations, MedianPruner on the bodies'
+learning curves); the serial store equals the process(2) store (its configs pickle into spawned
+workers), a run killed and resumed equals the uninterrupted one, ``gesp-evo schema`` shows its
+fields, and a wrong field, an unknown plugin and a plugin that raises are one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+from tests.test_resilience import dump
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "examples" / "plugins"
+
+
+def _venv(tmp: Path) -> Path:
+    """A venv that sees the test environment's packages (a .pth, as tests/test_wheel.py does)
+    and the plugin package installed into it (a copy: nothing is read from the checkout)."""
+    venv = tmp / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    site = subprocess.run([str(python), "-c", "import sysconfig; "
+                           "print(sysconfig.get_paths()['purelib'])"],
+                          check=True, capture_output=True, text=True).stdout.strip()
+    paths = sysconfig.get_paths()
+    dirs = sorted({paths["purelib"], paths["platlib"]})
+    # addsitedir, not a bare path: the directories' own .pth files (gesp-evo's editable
+    # install) are read too
+    (Path(site) / "gesp_evo_test_dependencies.pth").write_text(
+        "".join(f"import site; site.addsitedir({d!r})\n" for d in dirs))
+    # with its dependencies: optuna comes from the registry where the test environment lacks it
+    r = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-build-isolation",
+                        str(PACKAGE)], cwd=tmp, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    return python
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("plugin")
+    python = _venv(tmp)
+    elsewhere = tmp / "elsewhere"
+    elsewhere.mkdir()
+    config = subprocess.run(
+        [str(python), "-c", "import gesp_evo_extras, pathlib; print(pathlib.Path("
+         "gesp_evo_extras.__file__).parent / 'configs' / 'lsystem_es_optuna.yaml')"],
+        cwd=elsewhere, check=True, capture_output=True, text=True).stdout.strip()
+    assert not Path(config).is_relative_to(ROOT), config  # the installed copy
+    return python, elsewhere, config
+
+
+def _cli(installed, *args: str, env: dict[str, str] | None = None
+         ) -> subprocess.CompletedProcess[str]:
+    python, elsewhere, _ = installed
+    environ = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",
+                                                                "GESP_EVO_TEST_FAULTS")}
+    return subprocess.run([str(python), "-m", "gesp_evo.cli", *args], cwd=elsewhere,
+                          env={**environ, **(env or {})}, capture_output=True, text=True,
+                          timeout=600)
+
+
+def test_its_config_runs_serial_and_process_alike(installed):
+    _, elsewhere, config = installed
+    for out, extra in (("serial", []), ("process", ["--workers", "2"])):
+        r = _cli(installed, "run", config, "--out", out, "--quiet", *extra)
+        assert r.returncode == 0, r.stderr
+    serial = dump(elsewhere / "serial" / "run.db")
+    assert serial == dump(elsewhere / "process" / "run.db")
+    outcomes = {row[5] for row in serial["evaluations"]}
+    stopped_by = {row[6] for row in serial["evaluations"]}
+    assert "stopped" in outcomes and "optuna" in stopped_by  # bodies the pruner halted
+
+
+def test_killed_and_resumed_it_writes_the_uninterrupted_store(installed):
+    _, elsewhere, config = installed
+    whole = elsewhere / "whole"
+    assert _cli(installed, "run", config, "--out", str(whole), "--quiet").returncode == 0
+    once = elsewhere / "once"
+    once.mkdir()
+    faults = {"GESP_EVO_TEST_FAULTS": json.dumps({"kill_every": 5, "once_dir": str(once)})}
+    cut = elsewhere / "cut"
+    r = _cli(installed, "run", config, "--out", str(cut), "--quiet", env=faults)
+    assert r.returncode == -9, r.stderr
+    for _ in range(20):  # every inner seed = 0 mod 5 kills once
+        r = _cli(installed, "resume", str(cut), "--quiet", env=faults)
+        if r.returncode == 0:
+            break
+        assert r.returncode == -9, r.stderr
+    assert r.returncode == 0
+    assert len(list(once.iterdir())) >= 2
+    assert dump(cut / "run.db") == dump(whole / "run.db")
+
+
+def test_schema_shows_its_fields_without_a_flag(installed):
+    r = _cli(installed, "schema")
+    assert r.returncode == 0, r.stderr
+    defs = json.loads(r.stdout)["$defs"]
+    assert defs["OptunaConfig"]["properties"]["pruner"]["default"] == "MedianPruner"
+    assert defs["OpenaiEsConfig"]["properties"]["popsize"]["multipleOf"] == 2
+
+
+def test_a_wrong_field_an_unknown_plugin_and_a_raising_one_are_one_line(installed):
+    _, elsewhere, config = installed
+    (elsewhere / "broken_plugin.py").write_text("import optuna\nraise ImportError('half')\n")
+    cases = [
+        (["run", config, "--set", "nested.learner.popsize=many"],
+         "nested.learner.popsize: Input should be a valid integer, unable to parse string as "
+         "an integer"),
+        (["run", config, "--set", "nested.learner.popsize=3"],
+         "nested.learner.popsize: Input should be a multiple of 2"),
+        (["run", config, "--plugin", "gesp_evo_nowhere"],
+         "--plugin: no module named 'gesp_evo_nowhere'"),
+        (["run", config, "--plugin", "broken_plugin"],
+         "--plugin: broken_plugin raised on import: ImportError: half"),
+    ]
+    for args, says in cases:
+        r = _cli(installed, *args, "--quiet", env={"PYTHONPATH": str(elsewhere)})
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("gesp-evo: error: "), r.stderr
+        assert lines[0].endswith(says), lines[0]
+    assert not (elsewhere / "runs").exists()
