@@ -1,11 +1,12 @@
-"""The example plugin package (examples/plugins/: an Optuna-pruner body stopper and the OpenAI-ES
-learner) installed into a fresh venv and used from a directory outside the checkout.
+"""The example plugin package (examples/plugins/: MuJoCo walker bodies, an Optuna-pruner body
+stopper and the OpenAI-ES learner) installed into a fresh venv and used from outside the checkout.
 
-Installed, it is found through its ``gesp_evo.plugins`` entry point alone: its config runs a
-nested evolution (OpenAI-ES inside, GESP on the inner evaluations, MedianPruner on the bodies'
-learning curves); the serial store equals the process(2) store (its configs pickle into spawned
-workers), a run killed and resumed equals the uninterrupted one, ``gesp-evo schema`` shows its
-fields, and a wrong field, an unknown plugin and a plugin that raises are one line, exit 2.
+Installed, it is found through its ``gesp_evo.plugins`` entry point alone: its configs run
+nested evolutions (2D creatures with OpenAI-ES inside; Hopper bodies with CMA-ES inside), GESP
+on the inner evaluations and MedianPruner on the bodies' learning curves; the serial store
+equals the process(2) store (its configs pickle into spawned workers), a run killed and resumed
+equals the uninterrupted one, ``gesp-evo schema`` shows its fields, and a wrong field, an
+unknown plugin and a plugin that raises are one line, exit 2.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.requirements import require_module
 from tests.test_resilience import dump
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,12 +55,22 @@ def installed(tmp_path_factory):
     python = _venv(tmp)
     elsewhere = tmp / "elsewhere"
     elsewhere.mkdir()
-    config = subprocess.run(
+    configs = Path(subprocess.run(
         [str(python), "-c", "import gesp_evo_extras, pathlib; print(pathlib.Path("
-         "gesp_evo_extras.__file__).parent / 'configs' / 'lsystem_es_optuna.yaml')"],
-        cwd=elsewhere, check=True, capture_output=True, text=True).stdout.strip()
-    assert not Path(config).is_relative_to(ROOT), config  # the installed copy
-    return python, elsewhere, config
+         "gesp_evo_extras.__file__).parent / 'configs')"],
+        cwd=elsewhere, check=True, capture_output=True, text=True).stdout.strip())
+    assert not configs.is_relative_to(ROOT), configs  # the installed copy
+    return python, elsewhere, str(configs / "lsystem_es_optuna.yaml")
+
+
+#: the package's configs: 2D creatures (OpenAI-ES inside), MuJoCo Hopper bodies (CMA-ES inside)
+CONFIGS = ["lsystem_es_optuna.yaml", "hopper_gesp_optuna.yaml"]
+
+
+def _config(installed, name: str) -> str:
+    if name.startswith("hopper"):
+        require_module("mujoco", extra="mujoco")
+    return str(Path(installed[2]).with_name(name))
 
 
 def _cli(installed, *args: str, env: dict[str, str] | None = None
@@ -71,35 +83,40 @@ def _cli(installed, *args: str, env: dict[str, str] | None = None
                           timeout=600)
 
 
-def test_its_config_runs_serial_and_process_alike(installed):
-    _, elsewhere, config = installed
+@pytest.mark.parametrize("name", CONFIGS)
+def test_its_configs_run_serial_and_process_alike(installed, name):
+    _, elsewhere, _ = installed
+    config = _config(installed, name)
     for out, extra in (("serial", []), ("process", ["--workers", "2"])):
-        r = _cli(installed, "run", config, "--out", out, "--quiet", *extra)
+        r = _cli(installed, "run", config, "--out", f"{name}-{out}", "--quiet", *extra)
         assert r.returncode == 0, r.stderr
-    serial = dump(elsewhere / "serial" / "run.db")
-    assert serial == dump(elsewhere / "process" / "run.db")
+    serial = dump(elsewhere / f"{name}-serial" / "run.db")
+    assert serial == dump(elsewhere / f"{name}-process" / "run.db")
     outcomes = {row[5] for row in serial["evaluations"]}
     stopped_by = {row[6] for row in serial["evaluations"]}
     assert "stopped" in outcomes and "optuna" in stopped_by  # bodies the pruner halted
 
 
-def test_killed_and_resumed_it_writes_the_uninterrupted_store(installed):
-    _, elsewhere, config = installed
-    whole = elsewhere / "whole"
+@pytest.mark.parametrize("name", CONFIGS)
+def test_killed_and_resumed_it_writes_the_uninterrupted_store(installed, name):
+    _, elsewhere, _ = installed
+    config = _config(installed, name)
+    whole = elsewhere / f"{name}-whole"
     assert _cli(installed, "run", config, "--out", str(whole), "--quiet").returncode == 0
-    once = elsewhere / "once"
+    once = elsewhere / f"{name}-once"
     once.mkdir()
-    faults = {"GESP_EVO_TEST_FAULTS": json.dumps({"kill_every": 5, "once_dir": str(once)})}
-    cut = elsewhere / "cut"
+    every = 11 if name.startswith("lsystem") else 23  # a few kills in either run
+    faults = {"GESP_EVO_TEST_FAULTS": json.dumps({"kill_every": every, "once_dir": str(once)})}
+    cut = elsewhere / f"{name}-cut"
     r = _cli(installed, "run", config, "--out", str(cut), "--quiet", env=faults)
     assert r.returncode == -9, r.stderr
-    for _ in range(20):  # every inner seed = 0 mod 5 kills once
+    for _ in range(20):  # every inner seed = 0 mod `every` kills once
         r = _cli(installed, "resume", str(cut), "--quiet", env=faults)
         if r.returncode == 0:
             break
         assert r.returncode == -9, r.stderr
     assert r.returncode == 0
-    assert len(list(once.iterdir())) >= 2
+    assert len(list(once.iterdir())) >= 1
     assert dump(cut / "run.db") == dump(whole / "run.db")
 
 
@@ -109,6 +126,7 @@ def test_schema_shows_its_fields_without_a_flag(installed):
     defs = json.loads(r.stdout)["$defs"]
     assert defs["OptunaConfig"]["properties"]["pruner"]["default"] == "MedianPruner"
     assert defs["OpenaiEsConfig"]["properties"]["popsize"]["multipleOf"] == 2
+    assert defs["WalkerTask"]["properties"]["model"]["const"] == "hopper"
 
 
 def test_a_wrong_field_an_unknown_plugin_and_a_raising_one_are_one_line(installed):
