@@ -250,3 +250,15 @@ def test_an_unknown_or_raising_plugin_is_one_line_and_exit_2(how, plugin_dir, tm
         assert main(args) == 2
         assert capsys.readouterr().err == f"gesp-evo: error: {where}: {says}\n"
     assert not (tmp_path / "runs").exists()
+
+
+def test_an_entry_point_that_raises_is_one_line_and_said_again(plugin_dir, capsys):
+    dist = plugin_dir / "gx_broken-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: gx-broken\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text("[gesp_evo.plugins]\nbroken = gx_raises\n")
+    for _ in range(2):
+        assert main(["schema"]) == 2
+        assert capsys.readouterr().err == (
+            "gesp-evo: error: entry point 'broken' (gesp_evo.plugins: gx_raises) raised on "
+            "import: RuntimeError: no licence for the simulator\n")

@@ -9,6 +9,7 @@ cannot be found, or that raises while it is imported, is a one-line ``ConfigErro
 from __future__ import annotations
 
 import importlib
+import sys
 from collections.abc import Iterable
 from importlib.metadata import entry_points
 
@@ -17,8 +18,10 @@ from gesp_evo.errors import ConfigError
 #: the entry-point group installed packages declare their plugins in
 GROUP = "gesp_evo.plugins"
 
-#: the entry points already loaded in this process (each is loaded once)
+#: the entry points already loaded in this process (each is loaded once), and the import paths
+#: already scanned for them (a path added later, a package installed into it, is scanned anew)
 _LOADED: set[str] = set()
+_SCANNED: set[tuple[str, ...]] = set()
 
 
 def load_plugins(modules: Iterable[str], source: str) -> None:
@@ -44,20 +47,24 @@ def load_plugins(modules: Iterable[str], source: str) -> None:
 
 def load_entry_points() -> None:
     """Load the plugins installed packages declare (group ``gesp_evo.plugins``), once each."""
+    path = tuple(sys.path)
+    if path in _SCANNED:  # every config a suite expands validates: scan once per sys.path
+        return
     for ep in entry_points(group=GROUP):
         key = f"{ep.name}={ep.value}"
         if key in _LOADED:
             continue
-        _LOADED.add(key)
         try:
             loaded = ep.load()
             if callable(loaded):
                 loaded()
+            _LOADED.add(key)
         except ConfigError as exc:
             raise ConfigError(f"entry point {ep.name!r} ({GROUP}): {exc}") from None
         except Exception as exc:
             raise ConfigError(f"entry point {ep.name!r} ({GROUP}: {ep.value}) raised on "
                               f"import: {_one_line(exc)}") from None
+    _SCANNED.add(path)  # only once every entry point loaded: a failure is said again
 
 
 def _one_line(exc: BaseException) -> str:
