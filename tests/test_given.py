@@ -157,6 +157,16 @@ def test_a_class_in_main_is_refused_at_resume_in_one_line_and_the_store_is_untou
     status = sqlite3.connect(out / "run.db").execute(
         "SELECT value FROM meta WHERE key = 'status'").fetchone()[0]
     assert json.loads(status) == "running"
+    # the call the message names resumes it: the same class, given again from Python
+    (tmp_path / "again.py").write_text(_MAIN_SCRIPT.replace(
+        "run_experiment(cfg, sys.argv[1], progress=False, stopper=Never())",
+        "run_experiment(None, sys.argv[1], progress=False, resume=True, stopper=Never())"))
+    r = subprocess.run([sys.executable, str(tmp_path / "again.py"), str(out)], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    status = sqlite3.connect(out / "run.db").execute(
+        "SELECT value FROM meta WHERE key = 'status'").fetchone()[0]
+    assert json.loads(status) == "done"
 
 
 def test_nested_objects_are_recorded_and_arguments_that_are_not_data_are_refused():
@@ -169,6 +179,9 @@ def test_nested_objects_are_recorded_and_arguments_that_are_not_data_are_refused
     assert [type(c).__name__ for c in again.stoppers] == ["GESP", "NoGain"]
     assert again.stoppers[1].ratio == 0.25
     assert describe(_Holder(float("nan")))["refused"] == "argument 0 is nan, not JSON data"
+    import numpy as np
+
+    assert describe(_Holder((np.int64(3), np.float32(0.5))))["args"] == [[3, 0.5]]
     assert describe(_Holder({1, 2}))["refused"] == "argument 0 is a set, not JSON data"
 
 

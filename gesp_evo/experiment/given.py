@@ -82,14 +82,17 @@ def _constructor_args(obj: Any) -> tuple[tuple[Any, ...], dict[str, Any]]:
 
 
 def _data(value: Any, what: str) -> Any:
-    """``value`` as JSON data (a nested recordable object as its record)."""
+    """``value`` as JSON data (a nested recordable object as its record; a tuple as a list, a
+    numpy scalar as its Python value)."""
+    if hasattr(value, "item") and type(value).__module__ == "numpy" and not hasattr(value, "__len__"):
+        value = value.item()
     if value is None or isinstance(value, (bool, int, str)):
         return value
     if isinstance(value, float):
         if not math.isfinite(value):
             raise _NotData(f"{what} is {value}, not JSON data")
         return value
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):
         return [_data(v, what) for v in value]
     if isinstance(value, dict) and all(isinstance(k, str) for k in value):
         if _OBJECT in value:
