@@ -150,3 +150,20 @@ def test_a_wrong_field_an_unknown_plugin_and_a_raising_one_are_one_line(installe
         assert len(lines) == 1 and lines[0].startswith("gesp-evo: error: "), r.stderr
         assert lines[0].endswith(says), lines[0]
     assert not (elsewhere / "runs").exists()
+
+
+def test_the_best_walkers_gif(installed):
+    _, elsewhere, _ = installed
+    config = _config(installed, "hopper_gesp_optuna.yaml")
+    run = elsewhere / "gif-run"
+    assert _cli(installed, "run", config, "--out", str(run), "--quiet",
+                "--set", "budget.generations=1").returncode == 0
+    python = installed[0]
+    r = subprocess.run([str(python), "-m", "gesp_evo_extras.gif", str(run), "--out", "best.gif",
+                        "--steps", "40"], cwd=elsewhere, capture_output=True, text=True,
+                       timeout=300, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    with Image.open(elsewhere / "best.gif") as gif:
+        assert gif.n_frames >= 2 and gif.size == (320, 240)
