@@ -284,3 +284,29 @@ def test_a_learner_given_from_python_is_recorded_and_rebuilt_at_resume(tmp_path)
     whole = dump(tmp_path / "whole" / "run.db")
     assert dump(tmp_path / "cut" / "run.db") == whole
     assert len(whole["evaluations"]) == 4 * 3  # popsize 3: the partial's, not the config's 4
+
+
+@pytest.mark.parametrize(("key", "record", "why"), [
+    ("stopper", {"object": "os:system", "args": ["touch {marker}"]},
+     "os:system is not a gesp_evo.stopping.Stopper class"),
+    ("stopper", {"object": "subprocess:Popen", "args": [["touch", "{marker}"]]},
+     "subprocess:Popen is not a gesp_evo.stopping.Stopper class"),
+    ("stopper", {"object": "gesp_evo.stopping:AnyOf",
+                 "args": [{"object": "subprocess:Popen", "args": [["touch", "{marker}"]]}]},
+     "subprocess:Popen is not a gesp_evo.stopping.Stopper class"),
+    ("learner", {"object": "subprocess:Popen", "factory": True,
+                 "args": [["touch", "{marker}"]]},
+     "subprocess:Popen is not a learner class (ask, tell, state_dict, load_state_dict)"),
+], ids=["function", "class", "nested", "learner"])
+def test_a_crafted_record_cannot_make_resume_call_anything_else(tmp_path, key, record, why):
+    """A store may come from someone else: its record names the class, and only a class of
+    the record's kind is ever called."""
+    from gesp_evo.errors import ConfigError
+
+    marker = tmp_path / "ran"
+    crafted = json.loads(json.dumps(record).replace("{marker}", str(marker)))
+    with pytest.raises(ConfigError) as err:
+        rebuild(crafted, key, "out")
+    assert f"which cannot be rebuilt ({why})" in str(err.value), err.value
+    assert "\n" not in str(err.value)
+    assert not marker.exists()  # nothing ran

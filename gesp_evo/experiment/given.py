@@ -9,6 +9,12 @@ environment be rebuilt. Arguments must be JSON data; an argument that is itself 
 factory, a class or a ``functools.partial`` of one (the platform passes it the run's ``rng``,
 ``n_params`` ...), recorded as the class and the partial's arguments.
 
+A record is a store's word, and a store may come from someone else: it is rebuilt only into a
+class of its kind (a ``Stopper`` subclass for a stopper, body stopper or a stopper among their
+arguments; a class with ``ask``, ``tell``, ``state_dict`` and ``load_state_dict`` for a
+learner), checked before anything is called, so a crafted record cannot make ``resume`` call
+``os:system``. Its module is imported to find the class, as a config's ``plugins:`` are.
+
 What cannot be rebuilt (a class defined in ``__main__``, a class that is not reachable by its
 name, arguments that are not data) is still recorded, with the reason: resuming such a run
 without the object is refused in one line that names the Python call resuming it. Resuming with
@@ -27,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from gesp_evo.errors import ConfigError
+from gesp_evo.stopping import Stopper
 
 #: the keys of ``run_experiment`` whose objects are recorded, in the order they are checked
 GIVEN = ("stopper", "body_stopper", "learner")
@@ -127,13 +134,29 @@ def rebuild(record: dict[str, Any], key: str, out: str | Path) -> Any:
     if "refused" in record:
         raise ConfigError(refusal(record, key, out, record["refused"]))
     try:
-        return _build(record)
+        return _build(record, "learner" if key == "learner" else "stopper")
     except (ImportError, AttributeError, TypeError, ValueError) as exc:
         why = " ".join(str(exc).split()) or type(exc).__name__
         raise ConfigError(refusal(record, key, out, why)) from None
 
 
-def _build(record: dict[str, Any]) -> Any:
+#: what each kind of recorded object must be before it is called: a store names the class, and
+#: a store someone sent must not make ``resume`` call anything else (``os:system`` ...)
+_LEARNER_METHODS = ("ask", "tell", "state_dict", "load_state_dict")
+
+
+def _check_kind(cls: Any, kind: str, name: str) -> None:
+    """Refuse (``TypeError``) a recorded object that is not a class of its kind."""
+    if kind == "stopper":
+        if not (inspect.isclass(cls) and issubclass(cls, Stopper)):
+            raise TypeError(f"{name} is not a gesp_evo.stopping.Stopper class")
+    elif not (inspect.isclass(cls) and all(callable(getattr(cls, m, None))
+                                           for m in _LEARNER_METHODS)):
+        raise TypeError(f"{name} is not a learner class (ask, tell, state_dict, "
+                        "load_state_dict)")
+
+
+def _build(record: dict[str, Any], kind: str) -> Any:
     module, _, qualname = str(record[_OBJECT]).partition(":")
     try:
         mod = importlib.import_module(module)
@@ -146,6 +169,7 @@ def _build(record: dict[str, Any]) -> Any:
     cls: Any = mod
     for part in qualname.split("."):
         cls = getattr(cls, part)
+    _check_kind(cls, kind, str(record[_OBJECT]))
     args = [_value(a) for a in record.get("args", [])]
     kwargs = {k: _value(v) for k, v in record.get("kwargs", {}).items()}
     if record.get("factory"):
@@ -157,7 +181,8 @@ def _value(data: Any) -> Any:
     if isinstance(data, list):
         return [_value(v) for v in data]
     if isinstance(data, dict):
-        return _build(data) if _OBJECT in data else {k: _value(v) for k, v in data.items()}
+        return (_build(data, "stopper") if _OBJECT in data  # an argument recorded as an object
+                else {k: _value(v) for k, v in data.items()})
     return data
 
 
