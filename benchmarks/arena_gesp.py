@@ -31,8 +31,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from gesp_evo.analysis.report import mann_whitney, median_iqr, summarize_panel
 from gesp_evo.analysis.runs import RunData, load_runs
+from gesp_evo.analysis.stats import mann_whitney, median_iqr
+from gesp_evo.analysis.summary import summarize_panel
 from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.suite import run_suite
 

@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from gesp_evo.analysis.report import mann_whitney, summarize_panel
 from gesp_evo.analysis.runs import load_runs
+from gesp_evo.analysis.stats import mann_whitney
+from gesp_evo.analysis.summary import summarize_panel
 from gesp_evo.experiment.suite import run_suite
 
 ROOT = Path(__file__).resolve().parents[1]

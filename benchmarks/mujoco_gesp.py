@@ -32,8 +32,9 @@ from pathlib import Path  # noqa: E402
 
 import yaml  # noqa: E402
 
-from gesp_evo.analysis.report import mann_whitney, median_iqr, summarize_panel  # noqa: E402
 from gesp_evo.analysis.runs import load_runs  # noqa: E402
+from gesp_evo.analysis.stats import mann_whitney, median_iqr  # noqa: E402
+from gesp_evo.analysis.summary import summarize_panel  # noqa: E402
 from gesp_evo.experiment.suite import run_suite  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,14 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gesp_evo.analysis.report import (
-    attainment_figure,
-    counted_evaluations,
-    group_runs,
-    summarize_panel,
-    write_report,
-)
+from gesp_evo.analysis.figures import attainment_figure
+from gesp_evo.analysis.report import write_report
 from gesp_evo.analysis.runs import RunData, load_runs
+from gesp_evo.analysis.summary import counted_evaluations, group_runs, summarize_panel
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 

@@ -22,7 +22,7 @@ import yaml
 from scipy.stats import mannwhitneyu
 
 from gesp_evo.analysis.html import markdown_to_html
-from gesp_evo.analysis.report import mann_whitney, median_iqr, pointwise_pvalues
+from gesp_evo.analysis.stats import mann_whitney, median_iqr, pointwise_pvalues
 from gesp_evo.cli import main
 from tests.requirements import require_program
 

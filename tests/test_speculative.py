@@ -81,8 +81,9 @@ def test_speculative_stores_equal_the_sequential_serial_store(tmp_path, world):
     if world == "modular2d":
         assert spec["reruns"] >= 1  # both replay cases happen
     # the report shows the extra steps apart from the ones the budget counts
-    from gesp_evo.analysis.report import markdown_table, summarize_panel
     from gesp_evo.analysis.runs import load_runs
+    from gesp_evo.analysis.summary import summarize_panel
+    from gesp_evo.analysis.tables import markdown_table
 
     (run,) = load_runs([tmp_path / "process"])
     assert run.speculative_steps == spec["speculative_steps"]

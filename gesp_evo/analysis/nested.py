@@ -23,8 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from gesp_evo.analysis.arms import best_run
 from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.analysis.runs import RunData
+from gesp_evo.analysis.stats import median_iqr
+from gesp_evo.analysis.summary import counted_evaluations
 from gesp_evo.experiment.store import Store
 from gesp_evo.stopping import STOPPED
 
@@ -72,8 +75,6 @@ class RunBodies:
 def run_bodies(r: RunData, budget: float) -> RunBodies:
     """A run's counted bodies (those within the budget, and at least its first generation, as
     the report's tables count them) and what they did, from the store alone."""
-    from gesp_evo.analysis.report import counted_evaluations
-
     n = counted_evaluations(r, budget)
     s = Store.open(r.path)
     try:
@@ -173,8 +174,6 @@ def nested_table(panel: str, variants: dict[str, list[RunData]], budget: float) 
     """The body-stopper panel: compute per body (bodies and inner evaluations per million
     simulated steps), what the body stopper halted, the false-stop audit, the best body's
     re-evaluated fitness and the retraining, one row per arm."""
-    from gesp_evo.analysis.report import median_iqr
-
     lines = [f"### {panel}: nested runs at {budget:,.0f} simulated steps", "",
              "| arm | runs | body stopper | bodies / M steps | inner evaluations / M steps | "
              "bodies halted by the body stopper | inner evaluations stopped | false-stop rate "
@@ -254,14 +253,9 @@ def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | 
     bodies a PNG of the body beside the arena with its visited cells instead."""
     from gesp_evo.experiment.replay import replay
 
-    def best(r: RunData) -> float:
-        ok = r.eligible & np.isfinite(r.fitness)
-        return float(r.sign * r.fitness[ok].max()) if ok.any() else -np.inf
-
-    candidates = [r for r in runs if np.isfinite(best(r))]
-    if not candidates:
+    top = best_run(runs)
+    if top is None:
         return None
-    top = max(candidates, key=best)
     try:
         task = _task_of(top.path)
         if task.get("type") == "arena":  # a wheeled body: a picture with its coverage grid
