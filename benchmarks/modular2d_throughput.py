@@ -46,6 +46,7 @@ import numpy as np
 
 import gesp_evo.environments  # noqa: F401  (registers the envs)
 import gesp_evo.environments.modular2d.env as env_mod
+import gesp_evo.environments.modular2d.servo as servo_mod
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.random_bodies import random_body
 from gesp_evo.evaluation import rollout
@@ -86,17 +87,17 @@ class _TimingOn(NeverStop):
 def _timed_rollout(env, frames: int):
     """One rollout with the physics step timed from inside: by the compiled loop's own clock
     when it runs (it calls cpSpaceStep from C), else by wrapping the env's raw step call."""
-    if env.unwrapped.use_compiled and env_mod._COMPILED:
+    if env.unwrapped.use_compiled and env_mod.COMPILED_LOOP:
         ev = rollout(env, None, _TimingOn(env), frames, keep_curve=False)
         servo = env.unwrapped._servo
         return ev, servo.step_seconds, servo.step_calls
-    raw = env_mod._SPACE_STEP
+    raw = servo_mod.SPACE_STEP
     timed = _TimedStep(raw)
-    env_mod._SPACE_STEP = timed
+    servo_mod.SPACE_STEP = timed
     try:
         ev = rollout(env, None, NeverStop(), frames, keep_curve=False)
     finally:
-        env_mod._SPACE_STEP = raw
+        servo_mod.SPACE_STEP = raw
     return ev, timed.seconds, timed.calls
 
 
@@ -140,7 +141,7 @@ def measure(
         shares.append(seconds * ev.steps / max(calls, 1) / ev2.wall_seconds)
     inside = float(np.median(shares)) * wall
     stepped_wall = python_wall = math.nan
-    if env.unwrapped.use_compiled and env_mod._COMPILED:
+    if env.unwrapped.use_compiled and env_mod.COMPILED_LOOP:
         # the same body frame by frame, then on the Python loop
         stepped_wall = _best_wall_with(env, "run_in_chunks", frames, repeats, ev.fitness)
         python_wall = _best_wall_with(env, "use_compiled", frames, repeats, ev.fitness)
@@ -224,7 +225,7 @@ def main() -> None:
     print(f"solver iterations {iters}, {args.frames} frames x {args.bodies} bodies per size, "
           f"terrain {args.terrain}, empty stopper, test mode, "
           f"{'direct env' if args.direct else 'gym.make'}, "
-          f"{'compiled' if Modular2DEnv.use_compiled and env_mod._COMPILED else 'Python'} servo loop")
+          f"{'compiled' if Modular2DEnv.use_compiled and env_mod.COMPILED_LOOP else 'Python'} servo loop")
     head = (f"{'modules':>7} {'frames':>8} {'seconds':>8} {'frames/s':>9} {'us/frame':>9} "
             f"{'us step':>8} {'in step':>8} {'py us':>6} {'boosted':>8} {'vs Python loop':>14} "
             f"{'vs 1 by 1':>9}")

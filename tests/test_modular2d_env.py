@@ -20,10 +20,11 @@ from gesp_evo.environments.modular2d.body import (
     ModuleParams,
     Node,
     Oscillator,
+    default_body,
     single_module_body,
 )
 from gesp_evo.environments.modular2d.builder import PhysicsParams
-from gesp_evo.environments.modular2d.env import Modular2DEnv, body_counts, default_body
+from gesp_evo.environments.modular2d.env import Modular2DEnv, body_counts
 from gesp_evo.environments.modular2d.random_bodies import random_body
 from gesp_evo.evaluation import rollout
 from gesp_evo.stopping import FAILED, ProgressRate

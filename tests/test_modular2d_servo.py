@@ -20,7 +20,7 @@ from gesp_evo.environments.modular2d.random_bodies import random_body
 
 def test_compiled_loop_is_built_and_used():
     """pip install builds it; if this fails the world silently runs ~1.7x slower."""
-    assert env_mod._COMPILED, "gesp_evo/environments/modular2d/_servo.c was not compiled"
+    assert env_mod.COMPILED_LOOP, "gesp_evo/environments/modular2d/_servo.c was not compiled"
     env = Modular2DEnv(random_body(np.random.default_rng(0), 5), "flat")
     env.reset()
     assert env._servo is not None

@@ -15,11 +15,11 @@ import pytest
 
 import gesp_evo  # noqa: F401  (registers the envs)
 from gesp_evo.encodings import reference_initial_population
-from gesp_evo.environments.modular2d.env import _COMPILED, Modular2DEnv
+from gesp_evo.environments.modular2d.env import COMPILED_LOOP, Modular2DEnv
 from gesp_evo.evaluation import _frame_runner, rollout
 from gesp_evo.stopping import GESP, NeverStop, ProgressRate, Threshold
 
-pytestmark = pytest.mark.skipif(not _COMPILED, reason="the compiled servo loop is not built")
+pytestmark = pytest.mark.skipif(not COMPILED_LOOP, reason="the compiled servo loop is not built")
 
 DATA = Path(__file__).parent / "data" / "reference_initpop_seeds4-33.csv"
 

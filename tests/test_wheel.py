@@ -131,10 +131,11 @@ def test_the_installed_wheel_runs_the_compiled_loop(tmp_path: Path):
 
 
 def test_the_python_fallback_says_so_once_per_process(monkeypatch, caplog):
+    from gesp_evo.environments.modular2d import chipmunk, servo
     from gesp_evo.environments.modular2d import env as world
 
-    monkeypatch.setattr(world, "_COMPILED", False)  # as in an install built without a compiler
-    monkeypatch.setattr(world, "_FALLBACK_WARNED", False)
+    monkeypatch.setattr(servo, "COMPILED", False)  # as in an install built without a compiler
+    monkeypatch.setattr(chipmunk, "_FALLBACK_WARNED", False)
     for seed in (0, 1):
         e = world.Modular2DEnv(t_max=5)
         e.reset(seed=seed)

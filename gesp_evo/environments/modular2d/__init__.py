@@ -16,6 +16,7 @@ from gesp_evo.environments.modular2d.body import (
     ModuleParams,
     Node,
     Oscillator,
+    default_body,
     single_module_body,
 )
 from gesp_evo.environments.modular2d.terrain import (
@@ -29,7 +30,6 @@ _LAZY = {
     "Modular2DEnv": "env",
     "COMPILED_LOOP": "env",
     "body_counts": "env",
-    "default_body": "env",
     "PhysicsParams": "builder",
     "BuiltBody": "builder",
     "build_body": "builder",
@@ -55,6 +55,7 @@ __all__ = [
     "Terrain",
     "TerrainError",
     "available_terrains",
+    "default_body",
     "load_terrain",
     "single_module_body",
     *_LAZY,

@@ -260,3 +260,39 @@ class BodySpec:
 def single_module_body(module: ModuleParams | None = None) -> BodySpec:
     """A body of one module (the root) with an idle oscillator."""
     return BodySpec((Node(module or ModuleParams()),), (Oscillator(),))
+
+
+def default_body() -> BodySpec:
+    """A small three-module creature (a torso with two legs in anti-phase), used when no body
+    is given so that ``gym.make("gesp_evo/Modular2D-v0")`` works out of the box."""
+    torso = ModuleParams("rect", width=0.5, height=0.5, angle=math.pi / 2)
+    leg = ModuleParams("rect", width=0.2, height=0.8, angle=math.pi / 2)
+    return BodySpec(
+        (
+            Node(torso),
+            Node(leg, parent=0, site="left", oscillator=1),
+            Node(leg, parent=0, site="right", oscillator=2),
+        ),
+        (
+            Oscillator(),
+            Oscillator(amplitude=0.8, phase=0.0, frequency=0.1, offset=0.0),
+            Oscillator(amplitude=0.8, phase=math.pi, frequency=0.1, offset=0.0),
+        ),
+    )
+
+
+def coerce_body(body: BodySpec | dict | str | Path | None) -> BodySpec:
+    """A BodySpec from a spec, a mapping, a JSON string or a JSON file path (None: default)."""
+    if body is None:
+        return default_body()
+    if isinstance(body, BodySpec):
+        return body
+    if isinstance(body, dict):
+        return BodySpec.from_dict(body)
+    if isinstance(body, str) and body.lstrip().startswith("{"):
+        return BodySpec.from_json(body)
+    if isinstance(body, str | Path):
+        return BodySpec.load(body)
+    raise BodySpecError(
+        f"body must be a BodySpec, a mapping, JSON or a path, got {type(body).__name__}"
+    )

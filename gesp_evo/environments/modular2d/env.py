@@ -21,14 +21,11 @@ Control:
     joint targets (rad, relative to the attach pose) and the observation is the joint angles
     followed by the joint speeds, for learned controllers.
 
-Hot loop: per frame the oscillators advance, the servo reads every body's angle and sets every
-joint's motor rate, Chipmunk steps and the landing pass runs. Done from Python that costs as
-much as the physics step itself, so it runs in the compiled ``_servo.c`` when the install built
-it (``Modular2DEnv.use_compiled``), leaving a few us of Python per frame (env.step, wrappers,
-rollout). An open-loop body's rollout takes even that out: after the first frame,
+Hot loop: the servo drivers (:mod:`servo`) run each frame in the compiled ``_servo.c`` when
+the install built it (``Modular2DEnv.use_compiled``), else in Python, with the same results. An
+open-loop body's rollout takes even the Python of ``env.step`` out: after the first frame,
 ``run_frames`` runs its frames in chunks in the same C code, and the rollout only hands each
-frame's objective to the stopper. The Python loops below remain as the fallback and as the
-reference the tests hold the compiled loop to, bit for bit.
+frame's objective to the stopper.
 
 Step order: Box2D solves velocities and then moves bodies, while Chipmunk moves bodies with
 the previous velocities first and then solves. Both detect contacts at the same positions, so
@@ -37,69 +34,13 @@ behind what Box2D would report. The world therefore reads every position one upd
 (``x + vx*dt``, ``angle + w*dt``, the values the next step starts from): the objective, the
 joint angles fed to the servo and the observations are the ones the original would have seen.
 
-Where large creatures parted from the original, and what the world does about it (each cause
-has its scene in ``tests/test_modular2d_fidelity.py``, with Box2D 2.3.10's numbers):
-
-- Landings. Box2D's continuous collision stops a module that would sink more than three linear
-  slops into the ground at its time of impact and solves its contacts there; Chipmunk let it
-  sink (a dropped box 0.04 m deeper than in Box2D) and solved the contact at that pose, so
-  every creature already parted from the original in the frame it landed. The landing pass of
-  :mod:`landing` (``PhysicsParams.continuous_landing``) rebuilds Box2D's pass.
-- Joint limits. Box2D stops a joint only once it is at or past a limit and pulls it back only
-  beyond 2 deg (its angular slop), with no velocity; Chipmunk's limit pushed joints back to the
-  limit with velocity, and the speculative cap this world had instead stopped them exactly on
-  it. A creature lying on its limits then rocked on one corner and crept (robots of 30+ bodies
-  slid off the terrain backwards at up to 2 m/s where the original's rest). The servo now
-  clamps the motor the way Box2D's limit acts (``speculative_limits`` with ``limit_slop``),
-  and Chipmunk's own limit sits at the slop's edge for loads beyond the motor's torque.
-- Solver convergence. Box2D ran 180 velocity + 60 position iterations: converged. Gauss-Seidel
-  needs more sweeps the more joints it couples; at a fixed 30 the joint motors of a 30-module
-  creature miss their rates by 0.5 rad/s RMS, and large creatures creep off the terrain: of the
-  original's initial-population robots with 16-30 / 31+ modules, 27% / 39% end early (x < 0)
-  where the original's 14% / 13% did. So iterations scale with the joint count
-  (``iterations_per_joint = 4``, at least 30, at most Box2D's 180: 36 for 10 modules), which
-  keeps a random body's state within ~0.15-0.25 m of the converged run at every size. Lower
-  rates were measured on the 600 robots of ``benchmarks/reference_robots.py`` and on the
-  resting scenes of ``tests/test_modular2d_fidelity.py``: 2 per joint keeps the population
-  checks (early ends 15.5% / 10.4%, KS p >= 0.26 in every bin) at half the frame cost of 30-40
-  modules, but creatures lying on their limits creep again (robot 6/13 moves 1.9 m where the
-  original's moves 0.2 m); at 3 per joint the population checks match 4 per joint's and 6/13
-  moves 0.17 m (0.007 m at 4 per joint), past the scene's 0.05 m bound; 1.5 per joint fails
-  the early-end share (25% / 22%). The resting scenes are what binds.
-- Sub-stepping (measured, off by default): ``substeps`` Chipmunk steps of ``dt / substeps``
-  per frame with ``substep_iterations`` each, the servo's rates held over the frame (as the
-  original holds its commands), from ``substep_min_joints`` joints on. Each Chipmunk step pays
-  collision detection and constraint set-up again (about a third of a us per module), and at
-  equal sweeps per frame sub-steps converged no better here: 2 x 15 fails the early-end check
-  (25% / 33%) and costs about what 1 x 50 does. Reversing the pivots' solve order, or a second,
-  reversed pivot sweep per iteration, did not help either.
-- An exact joint solve (measured on a prototype, not kept). Every pivot, motor and limit of
-  the creature was solved at once per iteration by a linear-time factorisation of the joint
-  tree (Baraff 1996). The motors at their torque cap and the limits were handled as an
-  active set. It ran inside Chipmunk's step, with the contacts left to Chipmunk. A frame of
-  a 37-module robot then cost a quarter at 10 iterations, but the robots lying on their
-  limits crept 1.2-1.8 m, and 6/13 still crept 1.3 m at 150 iterations. Per iteration, the
-  tree solve cost twice a Gauss-Seidel sweep. Giving the ground contacts the articulated
-  effective mass in Chipmunk's one-contact-at-a-time pass diverged: several modules' contacts
-  each pushed the whole creature. What binds is the contacts of a many-module body. Box2D
-  also spends its 180 iterations on them. A cheaper converged step needs the contacts solved
-  together with the tree, not another setting.
-- Sleeping. Box2D lets bodies at rest sleep; its motors wake jointed bodies every frame, so only
-  a lone module ever sleeps there. Here a creature without joints gets Chipmunk's sleeping with
-  Box2D's thresholds (``lone_sleep_time`` 0.5 s below ``lone_sleep_speed`` 0.01 m/s): it rests
-  at x = 5.0 as before (its x moves by less than 1e-10 m) and a frame costs about a quarter
-  (0.5 us instead of 2).
-- Not causes (measured): restitution (0 in both), friction (the
-  Box2D mix 0.5: a box on a 30 deg slope slides as in Box2D, to 1%), joint error correction and
-  contact bias (changing them moved nothing at the population level).
-
-Hard landings still get ``impact_iterations`` (120) for that one step: Chipmunk has no two-point
-block solver, and the extra sweeps keep a dropped box from sliding sideways.
+Where large creatures parted from the original (landings, joint limits, solver convergence,
+sub-stepping, sleeping), what was measured and what the world does about it: docs/modular2d.md,
+"Where large creatures parted from the original: the research log".
 """
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -110,13 +51,7 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
-from gesp_evo.environments.modular2d.body import (
-    BodySpec,
-    BodySpecError,
-    ModuleParams,
-    Node,
-    Oscillator,
-)
+from gesp_evo.environments.modular2d.body import BodySpec, Oscillator, coerce_body
 from gesp_evo.environments.modular2d.builder import (
     BuiltBody,
     PhysicsParams,
@@ -125,80 +60,13 @@ from gesp_evo.environments.modular2d.builder import (
     build_body,
     make_space,
 )
-from gesp_evo.environments.modular2d.landing import CIRCLE, RECT, Ground, land
+from gesp_evo.environments.modular2d.chipmunk import COMPILED, GET_POS, GET_VEL, RAW, ahead
 from gesp_evo.environments.modular2d.oscillator import OscillatorBank
+from gesp_evo.environments.modular2d.servo import ServoDrivers
 from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
 
-try:  # Chipmunk's C accessors: ~4x cheaper per call than pymunk's Python properties.
-    from pymunk._chipmunk_cffi import lib as _cp
-
-    _GET_ANGLE = _cp.cpBodyGetAngle
-    _GET_AVEL = _cp.cpBodyGetAngularVelocity
-    _GET_POS = _cp.cpBodyGetPosition
-    _GET_VEL = _cp.cpBodyGetVelocity
-    _SET_RATE = _cp.cpSimpleMotorSetRate
-    _SPACE_STEP = _cp.cpSpaceStep
-    _RAW = True
-except (ImportError, AttributeError):  # pragma: no cover - other pymunk builds
-    _RAW = False
-try:  # the compiled servo loop (built by setup.py when a C compiler is there; optional)
-    from pymunk._chipmunk_cffi import ffi as _ffi
-
-    from gesp_evo.environments.modular2d._servo import ServoLoop as _ServoLoop
-
-    _COMPILED = _RAW
-except ImportError:  # pragma: no cover - installs without a compiler
-    _COMPILED = False
-#: True when this install carries the compiled servo loop (``_servo.c``) and the world runs it;
-#: False when every episode runs the Python fallback (same results, slower: docs/benchmarks.md).
-COMPILED_LOOP: bool = _COMPILED
-_FALLBACK_WARNED = False
-
-
-def _warn_fallback_once() -> None:
-    """Say once per process that the slow loop runs, and how to get the fast one."""
-    global _FALLBACK_WARNED
-    if not _FALLBACK_WARNED:
-        _FALLBACK_WARNED = True
-        logging.getLogger(__name__).warning(
-            "the 2D world runs its Python servo loop (same results, several times slower): "
-            "install a binary wheel of gesp-evo, or reinstall with a C compiler on PATH")
-
-try:  # one C call that reads every body's angle and spin (pymunk >= 6.6)
-    from pymunk import batch as _batch
-
-    _SPIN_FIELDS = _batch.BodyFields.ANGLE | _batch.BodyFields.ANGULAR_VELOCITY
-    _BATCH = _RAW
-except (ImportError, AttributeError):  # pragma: no cover
-    _BATCH = False
-
-def _address(x: Any) -> int:
-    """A cffi pointer as the integer the compiled loop takes."""
-    return int(_ffi.cast("uintptr_t", x))
-
-
-_SERVO_FUNCTIONS: list[int] = []
-
-
-def _servo_functions() -> list[int]:
-    """The Chipmunk entry points the compiled loop calls, looked up once per process."""
-    if not _SERVO_FUNCTIONS:
-        _SERVO_FUNCTIONS.extend(_address(_ffi.addressof(_cp, name)) for name in (
-            "cpSpaceStep", "cpBodyGetAngle", "cpBodyGetAngularVelocity", "cpBodyGetPosition",
-            "cpBodyGetVelocity", "cpSimpleMotorSetRate", "cpBodySetPosition", "cpBodySetAngle",
-            "cpBodySetVelocity", "cpBodySetAngularVelocity", "cpSpaceSetIterations"))
-    return _SERVO_FUNCTIONS
-
-
-#: Look-ahead of one step (see the module docstring, "Step order").
-_DT = 1.0 / 50.0
-
-
-def _ahead(body, dt: float = _DT) -> float:
-    """A body's angle as Box2D would report it at this point of the step (angle + w*dt)."""
-    return body.angle + body.angular_velocity * dt
-
-
+#: True when this install carries the compiled servo loop (see :mod:`chipmunk`).
+COMPILED_LOOP: bool = COMPILED
 #: Observation bounds in closed loop: joint angles (rad, limits are +-pi/2) and joint speeds
 #: (rad/s; the servo asks for at most ~9); values beyond are clipped.
 OBS_MAX_ANGLE = math.pi
@@ -209,46 +77,11 @@ MODES = ("train", "test")
 CONTROLS = ("open_loop", "closed_loop")
 
 
-def default_body() -> BodySpec:
-    """A small three-module creature (a torso with two legs in anti-phase), used when no body
-    is given so that ``gym.make("gesp_evo/Modular2D-v0")`` works out of the box."""
-    torso = ModuleParams("rect", width=0.5, height=0.5, angle=math.pi / 2)
-    leg = ModuleParams("rect", width=0.2, height=0.8, angle=math.pi / 2)
-    return BodySpec(
-        (
-            Node(torso),
-            Node(leg, parent=0, site="left", oscillator=1),
-            Node(leg, parent=0, site="right", oscillator=2),
-        ),
-        (
-            Oscillator(),
-            Oscillator(amplitude=0.8, phase=0.0, frequency=0.1, offset=0.0),
-            Oscillator(amplitude=0.8, phase=math.pi, frequency=0.1, offset=0.0),
-        ),
-    )
-
-
-def coerce_body(body: BodySpec | dict | str | Path | None) -> BodySpec:
-    """A BodySpec from a spec, a mapping, a JSON string or a JSON file path (None: default)."""
-    if body is None:
-        return default_body()
-    if isinstance(body, BodySpec):
-        return body
-    if isinstance(body, dict):
-        return BodySpec.from_dict(body)
-    if isinstance(body, str) and body.lstrip().startswith("{"):
-        return BodySpec.from_json(body)
-    if isinstance(body, str | Path):
-        return BodySpec.load(body)
-    raise BodySpecError(
-        f"body must be a BodySpec, a mapping, JSON or a path, got {type(body).__name__}"
-    )
-
 #: what an open-loop step with the compiled loop passes as joint targets (it reads none)
 _NO_TARGETS: list[float] = []
 
 
-class Modular2DEnv(gym.Env):
+class Modular2DEnv(ServoDrivers, gym.Env):
     """The 2D modular-creature world as a gymnasium environment (see the module docstring)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -364,6 +197,24 @@ class Modular2DEnv(gym.Env):
         if options and "body" in options:
             self.set_body(options["body"])
         self._drop_world()
+        built = self._build_world()
+        used = [j.oscillator for j in built.joints]
+        oscillators = tuple(self.body.oscillators)
+        if len(oscillators) <= max(used, default=0):  # a body without oscillators: idle joints
+            oscillators += (Oscillator(),) * (max(used, default=0) + 1 - len(oscillators))
+        self._bank = OscillatorBank(oscillators, used)
+        self._t = 0
+        root = built.root
+        self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
+        # the original's fitness: 0 until a frame's x is positive, then the last positive x
+        self._last_positive = self._x if self._x > 0.0 else 0.0
+        self._first_step = True
+        self._kill = self.mode == "train"
+        self._setup_drivers(oscillators)
+        return self._observe(), {"objective": self._x}
+
+    def _build_world(self) -> BuiltBody:
+        """A fresh space with the ground and the creature, its solver schedule set."""
         space, boost = make_space(self.params)
         self._boost = boost
         if self.reuse_ground:
@@ -385,115 +236,7 @@ class Modular2DEnv(gym.Env):
             boost.high = max(boost.high, iters)
         self.space = space
         self.built = built
-        used = [j.oscillator for j in built.joints]
-        oscillators = tuple(self.body.oscillators)
-        if len(oscillators) <= max(used, default=0):  # a body without oscillators: idle joints
-            oscillators += (Oscillator(),) * (max(used, default=0) + 1 - len(oscillators))
-        self._bank = OscillatorBank(oscillators, used)
-        self._t = 0
-        root = built.root
-        self._x = float(root.position.x)  # at rest at spawn, so no look-ahead needed
-        # the original's fitness: 0 until a frame's x is positive, then the last positive x
-        self._last_positive = self._x if self._x > 0.0 else 0.0
-        self._first_step = True
-        if _RAW:
-            self._hbodies = [b._body for b in built.bodies]
-            self._hroot = root._body
-            self._hspace = space._space
-            self._jtab = [
-                (j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints
-            ]
-        else:  # pragma: no cover
-            self._jtab = [(j.parent, j.child, j.ref, j.oscillator, j.motor) for j in built.joints]
-        if self.control == "closed_loop":  # target k drives joint k
-            self._jtab = [(p, c, ref, k, m) for k, (p, c, ref, _o, m) in enumerate(self._jtab)]
-        self._gain = self.params.p_gain
-        self._dt = self.params.dt / substeps  # one (sub-)step: the look-ahead and step length
-        self._idt = 1.0 / self.params.dt  # the servo's rates act over the whole frame
-        self._lim = self.params.joint_limit if self.params.speculative_limits else math.inf
-        self._capw = (self._lim + self.params.limit_slop) * self._idt
-        self._kill = self.mode == "train"
-        self._land_events = 0
-        self._land: tuple[Ground, float, float, float] | None = None
-        if self.params.continuous_landing:
-            p = self.params
-            self._land = (self._ground(), p.landing_friction(self.terrain.friction),
-                          p.collision_slop, self._dt)
-            self._land_tab = []
-            for body, k in zip(built.bodies, built.node_of_body, strict=True):
-                m = self.body.nodes[k].module
-                if m.kind == "rect":
-                    row = (RECT, 0.5 * m.width, 0.5 * m.height, p.skin + p.ground_skin)
-                else:
-                    row = (CIRCLE, m.radius, m.radius, m.radius + p.ground_skin)
-                self._land_tab.append((body, *row, body.mass, body.moment))
-        self._servo = self._compiled_loop(oscillators) if self.use_compiled and _COMPILED else None
-        if not _COMPILED:
-            _warn_fallback_once()
-        # the Python fallbacks: numpy on one batched read for big bodies, else per-body calls
-        self._vec = (self._servo is None and _BATCH
-                     and len(self._jtab) >= self.VECTOR_MIN_JOINTS)
-        if self._vec:
-            cols = list(zip(*self._jtab, strict=True))
-            self._vp = np.array(cols[0], dtype=np.intp)
-            self._vc = np.array(cols[1], dtype=np.intp)
-            self._vref = np.array(cols[2], dtype=np.float64)
-            self._vosc = np.array(cols[3], dtype=np.intp)
-            self._vmotors = list(cols[4])
-            self._vbuf = _batch.Buffer()
-            ids = _batch.Buffer()
-            _batch.get_space_bodies(space, _batch.BodyFields.BODY_ID, ids)
-            order = list(memoryview(ids.int_buf()).cast("P"))  # the static body comes last
-            if order[: len(built.bodies)] != [b.id for b in built.bodies]:  # pragma: no cover
-                self._vec = False
-        return self._observe(), {"objective": self._x}
-
-    def _compiled_loop(self, oscillators: tuple[Oscillator, ...]) -> Any:
-        """The C loop over this world's Chipmunk objects (it keeps the space and body alive)."""
-        address = _address
-        functions = _servo_functions()
-        land: dict[str, Any] = {}
-        if self._land is not None:
-            g, mu, slop, _dt = self._land
-            land = {"ground": (g.xs, g.ys, g.k, g.nx, g.ny), "mu": mu, "linear_slop": slop,
-                    "shapes": [tuple(float(v) for v in row[1:]) for row in self._land_tab]}
-        jtab = self._jtab
-        assert self.built is not None  # reset() builds the world before the loop
-        if self._open:
-            params = [(o.amplitude, o.phase, o.frequency, o.offset) for o in oscillators]
-            active = list(self._bank.active)
-        else:  # closed loop: target k drives joint k, no oscillators run
-            params = [(0.0, 0.0, 0.0, 0.0)] * len(jtab)
-            active = []
-        bodies = self.built.bodies
-        return _ServoLoop(
-            keepalive=(self.space, self.built),
-            space=address(self._hspace),
-            functions=functions,
-            bodies=[address(h) for h in self._hbodies],
-            parent=[row[0] for row in jtab],
-            child=[row[1] for row in jtab],
-            ref=[row[2] for row in jtab],
-            osc=[row[3] for row in jtab],
-            motors=[address(row[4]) for row in jtab],
-            oscillators=params,
-            active=active,
-            gain=self.params.p_gain,
-            dt=self.params.dt,
-            limit=self._lim,
-            slop=self.params.limit_slop,
-            root=next(i for i, b in enumerate(bodies) if b is self.built.root),
-            substeps=self._substeps,
-            iterations=self._iterations,
-            **land,
-        )
-
-    def _ground(self) -> Ground:
-        """The terrain as the landing pass reads it (built once per terrain object)."""
-        cached = getattr(self, "_ground_cache", None)
-        if cached is None or cached[0] is not self.terrain:
-            cached = self._ground_cache = (self.terrain, Ground(self.terrain.points))
-        return cached[1]
+        return built
 
     def _observe(self) -> Any:
         if self.control == "open_loop":
@@ -504,7 +247,7 @@ class Modular2DEnv(gym.Env):
         obs = np.empty(2 * n, dtype=np.float32)
         for k, j in enumerate(self.built.joints):
             p, c = bodies[j.parent], bodies[j.child]
-            obs[k] = _ahead(c, self._dt) - _ahead(p, self._dt) - j.ref
+            obs[k] = ahead(c, self._dt) - ahead(p, self._dt) - j.ref
             obs[n + k] = c.angular_velocity - p.angular_velocity
         return np.clip(obs, -self._obs_high, self._obs_high, out=obs)
 
@@ -529,36 +272,13 @@ class Modular2DEnv(gym.Env):
             x = servo.frame() if open_loop else servo.frame_with(targets)
             if boost is not None and boost.boosted:
                 boost.restore()
-        elif _RAW and not self._first_step:
+        elif RAW and not self._first_step:
             if self._vec:
                 self._drive_vectorised(targets, gain)
             elif jtab:
-                ga = _GET_ANGLE
-                gw = _GET_AVEL
-                dt = self._dt
-                ang = [ga(h) + gw(h) * dt for h in self._hbodies]
-                sr = _SET_RATE
-                lim = self._lim
-                capw = self._capw
-                idt = self._idt
-                for pk, ck, ref, oi, m in jtab:
-                    a = ang[ck] - ang[pk] - ref
-                    r = gain * (a - targets[oi])
-                    if a >= lim:  # at a limit: no further in, back to within the slop
-                        f = a * idt - capw
-                        if f < 0.0:
-                            f = 0.0
-                        if r < f:
-                            r = f
-                    elif a <= -lim:
-                        c = a * idt + capw
-                        if c > 0.0:
-                            c = 0.0
-                        if r > c:
-                            r = c
-                    sr(m, r)
+                self._drive_per_body(jtab, targets, gain)
             self._physics(boost, False)
-            x = _GET_POS(self._hroot).x + _GET_VEL(self._hroot).x * self._dt
+            x = GET_POS(self._hroot).x + GET_VEL(self._hroot).x * self._dt
         else:
             if servo is None:
                 self._slow_drive(jtab, targets, gain)
@@ -618,94 +338,6 @@ class Modular2DEnv(gym.Env):
             return fs, 2
         return fs, 0
 
-    def _physics(self, boost: Any, public: bool) -> None:
-        """One frame of physics in Python, as the compiled loop's ``physics_step`` does it:
-        ``substeps`` Chipmunk steps of ``dt / substeps`` with the motor rates held, each
-        followed by the landing pass; an impact boost lasts the one sub-step it fired in.
-        ``public``: the first step goes through pymunk's ``space.step``, which flushes its
-        pending checks once per episode."""
-        assert self.space is not None  # set with self.built by reset()
-        h = self._dt
-        many = self._substeps > 1
-        for s in range(self._substeps):
-            if public and s == 0 or not _RAW:
-                self.space.step(h)
-            else:
-                _SPACE_STEP(self._hspace, h)
-            if many and boost is not None and boost.boosted:
-                self.space.iterations = boost.base  # (boosted stays set: one boost a frame)
-            if self._land is not None:
-                self._land_pass()
-        if boost is not None and boost.boosted:
-            boost.restore()
-
-    def _land_pass(self) -> int:
-        """The landing (TOI) pass of :mod:`landing` over every module, in Python (the compiled
-        loop runs the same arithmetic in C after its own steps); how many modules landed."""
-        assert self._land is not None  # callers check it
-        g, mu, slop, dt = self._land
-        before = self._land_events
-        for body, kind, hx, hy, rad, mass, moment in self._land_tab:
-            p = body.position
-            v = body.velocity
-            out = land(g, kind, hx, hy, rad, mass, moment, mu, slop, dt,
-                       p.x, p.y, body.angle, v.x, v.y, body.angular_velocity)
-            if out is not None:
-                body.position = (out[0], out[1])
-                body.angle = out[2]
-                body.velocity = (out[3], out[4])
-                body.angular_velocity = out[5]
-                self._land_events += 1
-        return self._land_events - before
-
-    @property
-    def runs_compiled(self) -> bool:
-        """Whether this episode's frames run in the compiled servo loop (after ``reset``)."""
-        return self._servo is not None
-
-    @property
-    def land_events(self) -> int:
-        """Modules put back to their time of impact since the last reset (landing pass)."""
-        if self._servo is not None:
-            return self._land_events + self._servo.land_events
-        return self._land_events
-
-    def _drive_vectorised(self, targets: list[float], gain: float) -> None:
-        assert self.space is not None  # set by reset()
-        buf = self._vbuf
-        buf.clear()
-        _batch.get_space_bodies(self.space, _SPIN_FIELDS, buf)
-        f = np.frombuffer(buf.float_buf(), dtype=np.float64)
-        ang = f[0::2] + f[1::2] * self._dt
-        a = ang[self._vc] - ang[self._vp] - self._vref
-        r = gain * (a - np.array(targets)[self._vosc])
-        s = a * self._idt
-        f = s - self._capw
-        f = np.where(f < 0.0, 0.0, f)
-        c = s + self._capw
-        c = np.where(c > 0.0, 0.0, c)
-        r = np.where(a >= self._lim, np.where(r < f, f, r),
-                     np.where(a <= -self._lim, np.where(r > c, c, r), r))
-        sr = _SET_RATE
-        for m, v in zip(self._vmotors, r.tolist(), strict=True):
-            sr(m, v)
-
-    def _slow_drive(self, jtab: list, targets: list[float], gain: float) -> None:
-        assert self.built is not None  # set by reset()
-        bodies = self.built.bodies
-        idt, lim, capw = self._idt, self._lim, self._capw
-        for pk, ck, ref, oi, m in jtab:
-            a = _ahead(bodies[ck], self._dt) - _ahead(bodies[pk], self._dt) - ref
-            r = gain * (a - targets[oi])
-            if a >= lim:
-                r = max(r, max(a * idt - capw, 0.0))
-            elif a <= -lim:
-                r = min(r, min(a * idt + capw, 0.0))
-            if _RAW:
-                _SET_RATE(m, r)
-            else:  # pragma: no cover
-                m.rate = r
-
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
@@ -751,7 +383,7 @@ class Modular2DEnv(gym.Env):
         b = self.built.bodies
         dt = self._dt
         return np.array(
-            [_ahead(b[j.child], dt) - _ahead(b[j.parent], dt) - j.ref for j in self.built.joints]
+            [ahead(b[j.child], dt) - ahead(b[j.parent], dt) - j.ref for j in self.built.joints]
         )
 
     def body_states(self) -> np.ndarray:

@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from bisect import bisect_left
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     import numpy as np
@@ -135,11 +135,20 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
             hi = mid
         else:
             lo = mid
-    xa = x + lo * dx
-    ya = y + lo * dy
+    xa, ya = _push_out(g, kind, hx, hy, rad, x + lo * dx, y + lo * dy, a + lo * da, slop)
     aa = a + lo * da
-    # Box2D's TOI position pass: push out (75 % of the overlap past one slop per pass, along
-    # the deepest point's normal) until the overlap is within 1.5 slops
+    contacts = _contacts(g, kind, hx, hy, rad, xa, ya, aa)
+    vx, vy, w = _solve_contacts(contacts, 1.0 / mass, 1.0 / moment, mu, vx, vy, w)
+    rest = (1.0 - lo) * dt
+    # Chipmunk's next position update adds v*dt: start from where that lands at pose + rest*v
+    return (xa + rest * vx - dt * vx, ya + rest * vy - dt * vy, aa + rest * w - dt * w,
+            vx, vy, w)
+
+
+def _push_out(g: Ground, kind: int, hx: float, hy: float, rad: float,
+              xa: float, ya: float, aa: float, slop: float) -> tuple[float, float]:
+    """Box2D's TOI position pass: push out (75 % of the overlap past one slop per pass, along
+    the deepest point's normal) until the overlap is within 1.5 slops; the new (x, y)."""
     for _ in range(PUSH_STEPS):
         d, i = deepest(g, kind, hx, hy, rad, xa, ya, aa)
         if d <= 1.5 * slop or i < 0:
@@ -147,7 +156,12 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
         push = 0.75 * (d - slop)
         xa += push * g.nx[i]
         ya += push * g.ny[i]
-    # contacts at the TOI pose: lever arm (rx, ry) and ground normal (nx, ny)
+    return xa, ya
+
+
+def _contacts(g: Ground, kind: int, hx: float, hy: float, rad: float,
+              xa: float, ya: float, aa: float) -> list[tuple[float, float, float, float]]:
+    """The contacts at the TOI pose: lever arm (rx, ry) and ground normal (nx, ny) of each."""
     contacts: list[tuple[float, float, float, float]] = []
     if kind == CIRCLE:
         d, i = _vertex_overlap(g, xa, ya, rad)
@@ -162,8 +176,13 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
             d, i = _vertex_overlap(g, px, py, rad)
             if d > 0.0:
                 contacts.append((px - xa, py - ya, g.nx[i], g.ny[i]))
-    im = 1.0 / mass
-    ii = 1.0 / moment
+    return contacts
+
+
+def _solve_contacts(contacts: list[tuple[float, float, float, float]], im: float, ii: float,
+                    mu: float, vx: float, vy: float, w: float) -> tuple[float, float, float]:
+    """Sequential impulses on the module's ground contacts (friction first, as Box2D does;
+    two points with Box2D's block solver); the solved (vx, vy, w)."""
     n = len(contacts)
     jn = [0.0] * n
     jt = [0.0] * n
@@ -178,42 +197,13 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
         det = k11 * k22 - k12 * k12
         block = k11 * k11 < 1000.0 * det
     for _ in range(SOLVE_STEPS):
-        for j, (rx, ry, nx, ny) in enumerate(contacts):  # friction first, as Box2D does
-            tx = ny
-            ty = -nx
-            rt = rx * ty - ry * tx
-            vt = (vx - w * ry) * tx + (vy + w * rx) * ty
-            lam = -vt / (im + rt * rt * ii)
-            lim = mu * jn[j]
-            new = jt[j] + lam
-            if new > lim:
-                new = lim
-            elif new < -lim:
-                new = -lim
-            lam = new - jt[j]
-            jt[j] = new
-            vx += lam * tx * im
-            vy += lam * ty * im
-            w += lam * rt * ii
+        vx, vy, w = _friction(contacts, jn, jt, im, ii, mu, vx, vy, w)
         if block:
             a1 = jn[0]
             a2 = jn[1]
             bx = (vx - w * r1y) * n1x + (vy + w * r1x) * n1y - (k11 * a1 + k12 * a2)
             by = (vx - w * r2y) * n2x + (vy + w * r2x) * n2y - (k12 * a1 + k22 * a2)
-            x1 = -(k22 * bx - k12 * by) / det
-            x2 = -(k11 * by - k12 * bx) / det
-            if not (x1 >= 0.0 and x2 >= 0.0):
-                x1 = -bx / k11
-                x2 = 0.0
-                if not (x1 >= 0.0 and k12 * x1 + by >= 0.0):
-                    x1 = 0.0
-                    x2 = -by / k22
-                    if not (x2 >= 0.0 and k12 * x2 + bx >= 0.0):
-                        x1 = 0.0
-                        x2 = 0.0
-                        if not (bx >= 0.0 and by >= 0.0):
-                            x1 = a1  # no solution: leave the impulses (Box2D gives up too)
-                            x2 = a2
+            x1, x2 = _block_impulses(a1, a2, bx, by, k11, k12, k22, det)
             d1 = x1 - a1
             d2 = x2 - a2
             jn[0] = x1
@@ -234,7 +224,81 @@ def land(g: Ground, kind: int, hx: float, hy: float, rad: float, mass: float, mo
             vx += lam * nx * im
             vy += lam * ny * im
             w += lam * rn * ii
-    rest = (1.0 - lo) * dt
-    # Chipmunk's next position update adds v*dt: start from where that lands at pose + rest*v
-    return (xa + rest * vx - dt * vx, ya + rest * vy - dt * vy, aa + rest * w - dt * w,
-            vx, vy, w)
+    return vx, vy, w
+
+
+def _friction(contacts: list[tuple[float, float, float, float]], jn: list[float],
+              jt: list[float], im: float, ii: float, mu: float,
+              vx: float, vy: float, w: float) -> tuple[float, float, float]:
+    """One friction sweep over the contacts (Coulomb, capped at ``mu`` times the normal
+    impulse); updates ``jt`` and returns the new (vx, vy, w)."""
+    for j, (rx, ry, nx, ny) in enumerate(contacts):
+        tx = ny
+        ty = -nx
+        rt = rx * ty - ry * tx
+        vt = (vx - w * ry) * tx + (vy + w * rx) * ty
+        lam = -vt / (im + rt * rt * ii)
+        lim = mu * jn[j]
+        new = jt[j] + lam
+        if new > lim:
+            new = lim
+        elif new < -lim:
+            new = -lim
+        lam = new - jt[j]
+        jt[j] = new
+        vx += lam * tx * im
+        vy += lam * ty * im
+        w += lam * rt * ii
+    return vx, vy, w
+
+
+def _block_impulses(a1: float, a2: float, bx: float, by: float, k11: float, k12: float,
+                    k22: float, det: float) -> tuple[float, float]:
+    """Box2D's two-point block solve: the new normal impulses from the old (a1, a2)."""
+    x1 = -(k22 * bx - k12 * by) / det
+    x2 = -(k11 * by - k12 * bx) / det
+    if not (x1 >= 0.0 and x2 >= 0.0):
+        x1 = -bx / k11
+        x2 = 0.0
+        if not (x1 >= 0.0 and k12 * x1 + by >= 0.0):
+            x1 = 0.0
+            x2 = -by / k22
+            if not (x2 >= 0.0 and k12 * x2 + bx >= 0.0):
+                x1 = 0.0
+                x2 = 0.0
+                if not (bx >= 0.0 and by >= 0.0):
+                    x1 = a1  # no solution: leave the impulses (Box2D gives up too)
+                    x2 = a2
+    return x1, x2
+
+def landing_table(built: Any, spec: Any, p: Any) -> list[tuple]:
+    """One row per built body for :func:`land_all`: the body, its kind, half extents, skin
+    plus the ground's, mass and moment (``built`` a ``BuiltBody`` of ``spec``, ``p`` its
+    ``PhysicsParams``)."""
+    table = []
+    for body, k in zip(built.bodies, built.node_of_body, strict=True):
+        m = spec.nodes[k].module
+        if m.kind == "rect":
+            row = (RECT, 0.5 * m.width, 0.5 * m.height, p.skin + p.ground_skin)
+        else:
+            row = (CIRCLE, m.radius, m.radius, m.radius + p.ground_skin)
+        table.append((body, *row, body.mass, body.moment))
+    return table
+
+
+def land_all(table: list[tuple], g: Ground, mu: float, slop: float, dt: float) -> int:
+    """The landing pass over every module of a :func:`landing_table`, in Python, after one
+    Chipmunk step (the compiled loop runs the same arithmetic in C); how many landed."""
+    landed = 0
+    for body, kind, hx, hy, rad, mass, moment in table:
+        p = body.position
+        v = body.velocity
+        out = land(g, kind, hx, hy, rad, mass, moment, mu, slop, dt,
+                   p.x, p.y, body.angle, v.x, v.y, body.angular_velocity)
+        if out is not None:
+            body.position = (out[0], out[1])
+            body.angle = out[2]
+            body.velocity = (out[3], out[4])
+            body.angular_velocity = out[5]
+            landed += 1
+    return landed
