@@ -46,7 +46,6 @@ import numpy as np
 
 import gesp_evo.environments  # noqa: F401  (registers the envs)
 import gesp_evo.environments.modular2d.env as env_mod
-import gesp_evo.environments.modular2d.servo as servo_mod
 from gesp_evo.environments.modular2d.env import Modular2DEnv
 from gesp_evo.environments.modular2d.random_bodies import random_body
 from gesp_evo.evaluation import rollout
@@ -91,6 +90,8 @@ def _timed_rollout(env, frames: int):
         ev = rollout(env, None, _TimingOn(env), frames, keep_curve=False)
         servo = env.unwrapped._servo
         return ev, servo.step_seconds, servo.step_calls
+    import gesp_evo.environments.modular2d.servo as servo_mod  # (not in --plain: older trees)
+
     raw = servo_mod.SPACE_STEP
     timed = _TimedStep(raw)
     servo_mod.SPACE_STEP = timed
