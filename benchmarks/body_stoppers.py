@@ -94,6 +94,7 @@ from gesp_evo.errors import StoreError
 from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.suite import run_suite
 from gesp_evo.stopping import STOPPED
+from gesp_evo.stopping import sign as direction_sign
 
 ROOT = Path(__file__).resolve().parents[1]
 AUDIT_EVERY = 4
@@ -243,7 +244,7 @@ def best_at(f: RunFacts, budget: float) -> float:
 
 def steps_to(f: RunFacts, target: float, budget: float) -> float:
     """The cum_steps of the first best row at or above ``target`` within the budget (inf: never)."""
-    sign = 1.0 if f.direction == "maximize" else -1.0
+    sign = direction_sign(f.direction)
     for c, v in f.best_rows:
         if c > budget:
             break
@@ -338,7 +339,7 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
         if not audits:
             continue
         s = false_stop_rate(audits, by[k][0].direction)
-        sign = 1.0 if by[k][0].direction == "maximize" else -1.0
+        sign = direction_sign(by[k][0].direction)
         known = [a for a in audits if a["best_known"] is not None and a["fitness"] is not None]
         false_t = sorted(a["halted_at"] for a in known
                          if sign * (a["fitness"] - a["best_known"]) > 0)

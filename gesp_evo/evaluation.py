@@ -24,6 +24,7 @@ from gesp_evo.stopping import (
     Outcome,
     Stopper,
     StopperError,
+    sign,
 )
 
 Policy = Callable[[Any], Any]
@@ -86,7 +87,7 @@ class Evaluation:
         Returns:
             An ``Evaluation`` with ``outcome == "failed"``.
         """
-        worst = -math.inf if direction == "maximize" else math.inf
+        worst = -sign(direction) * math.inf
         return cls(worst, steps, FAILED, eligible=False, curve=curve, wall_seconds=wall_seconds,
                    error=error, extra={} if extra is None else extra)
 

@@ -150,7 +150,7 @@ def test_censoring_decides_which_genome_survives_as_elite(censoring, elite):
 def test_learner_rejects_a_foreign_batch():
     learner = NEAT(2, 1, np.random.default_rng(0), population=4)
     pop = learner.ask()
-    with pytest.raises(ValueError, match="population"):
+    with pytest.raises(ValueError, match=r"the batch that ask\(\) returned, in order"):
         learner.tell(list(reversed(pop)), [ev(0.0)] * 4)
 
 

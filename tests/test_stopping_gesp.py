@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gesp_evo.stopping import GESP, StopperError
+from gesp_evo.stopping import sign as direction_sign
 
 
 @dataclass
@@ -222,7 +223,7 @@ def test_matches_the_literal_rule(ref, cand, data):
     g = data.draw(st.integers(0, t_max - 1))
     rule = data.draw(st.sampled_from(["paper", "simple"]))
     direction = data.draw(st.sampled_from(["maximize", "minimize"]))
-    sign = 1.0 if direction == "maximize" else -1.0
+    sign = direction_sign(direction)
     stopper = GESP(t_max, t_grace=g, rule=rule, direction=direction)
     complete(stopper, ref, outcome="terminated" if len(ref) < t_max else "completed")
     got = stop_step(stopper, cand)

@@ -19,6 +19,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from gesp_evo.stopping import sign as direction_sign
+
 #: the normal quantile of a two-sided 95 % interval
 Z95 = 1.959963984540054
 
@@ -61,7 +63,7 @@ class AuditSummary:
 def false_stop_rate(audits: Sequence[Mapping[str, Any]], direction: str = "maximize"
                     ) -> AuditSummary:
     """The false-stop rate and regret of ``audits`` (rows of ``Store.audits``)."""
-    sign = 1.0 if direction == "maximize" else -1.0
+    sign = direction_sign(direction)
     regrets = []
     for a in audits:
         known = a["best_known"]

@@ -14,6 +14,7 @@ import numpy as np
 
 from gesp_evo.errors import StoreError
 from gesp_evo.experiment.store import DB_NAME, Store
+from gesp_evo.stopping import sign as direction_sign
 
 
 @dataclass
@@ -47,7 +48,7 @@ class RunData:
 
     @property
     def sign(self) -> float:
-        return 1.0 if self.direction == "maximize" else -1.0
+        return direction_sign(self.direction)
 
     def best_so_far(self) -> np.ndarray:
         """Best eligible fitness after each evaluation (NaN before the first eligible one)."""

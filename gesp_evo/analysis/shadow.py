@@ -38,7 +38,8 @@ import numpy as np
 
 from gesp_evo.errors import ConfigError, MissingExtraError, StoreError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import FAILED, STOPPED, Stopper
+from gesp_evo.stopping import FAILED, STOPPED, Stopper, usable
+from gesp_evo.stopping import sign as direction_sign
 from gesp_evo.stopping.base import as_outcome
 
 log = logging.getLogger(__name__)
@@ -68,7 +69,7 @@ class ShadowRun:
 
     @property
     def sign(self) -> float:
-        return 1.0 if self.direction == "maximize" else -1.0
+        return direction_sign(self.direction)
 
     @property
     def panel(self) -> str:
@@ -197,14 +198,20 @@ def _one(run: ShadowRun, i: int, frozen: Stopper) -> tuple[Decision, Evaluation]
     return d, Evaluation(d.fitness, n, outcome, None, d.eligible, curve=curve)
 
 
-def _best(sign: float, fitness: Sequence[float] | np.ndarray, eligible: Sequence[bool] | np.ndarray,
-          outcome: Sequence[str] | np.ndarray) -> tuple[int | None, float]:
-    """Index and value of the first best eligible evaluation."""
+def _best(sign: float, evaluations: Sequence[Decision]) -> tuple[int | None, float]:
+    """Index and value of the first best usable evaluation."""
     best_i, best_v = None, -math.inf
-    for i, (f, ok, o) in enumerate(zip(fitness, eligible, outcome, strict=True)):
-        if ok and o != FAILED and math.isfinite(f) and sign * f > best_v:
-            best_i, best_v = i, sign * f
+    for i, d in enumerate(evaluations):
+        if usable(d) and sign * d.fitness > best_v:
+            best_i, best_v = i, sign * d.fitness
     return best_i, sign * best_v
+
+
+def _as_run(run: ShadowRun, k: int | None = None) -> list[Decision]:
+    """The shadow run's first ``k`` evaluations (all: None) as they ended, no stopper replayed."""
+    n = len(run.fitness) if k is None else k
+    return [Decision(float(run.fitness[i]), int(run.steps[i]), str(run.outcome[i]), None,
+                     bool(run.eligible[i])) for i in range(n)]
 
 
 @dataclass
@@ -223,13 +230,12 @@ def proportions(run: ShadowRun, decisions: Sequence[Decision]) -> Proportions:
     replay's best is at least as good as the shadow run's best at equal compute (the shadow
     run's evaluations that fit in the replay's total steps)."""
     s = run.sign
-    base_i, _ = _best(s, run.fitness, run.eligible, run.outcome)
-    rep_i, rep_v = _best(s, [d.fitness for d in decisions], [d.eligible for d in decisions],
-                         [d.outcome for d in decisions])
+    base_i, _ = _best(s, _as_run(run))
+    rep_i, rep_v = _best(s, decisions)
     used = int(sum(d.steps for d in decisions))
     total = int(run.steps.sum())
     k = int(np.searchsorted(np.cumsum(run.steps), used, side="right"))
-    _, base_at = _best(s, run.fitness[:k], run.eligible[:k], run.outcome[:k])
+    _, base_at = _best(s, _as_run(run, k))
     improves = rep_i is not None and (not math.isfinite(base_at) or s * rep_v >= s * base_at)
     stopped = sum(d.outcome == STOPPED for d in decisions)
     return Proportions(best_not_missed=rep_i == base_i, steps_computed=used / max(total, 1),

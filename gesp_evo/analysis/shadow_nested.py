@@ -42,7 +42,8 @@ import numpy as np
 from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.errors import ConfigError, StoreError
 from gesp_evo.evaluation import Evaluation
-from gesp_evo.stopping import FAILED, STOPPED, Outcome, Stopper
+from gesp_evo.stopping import FAILED, STOPPED, Outcome, Stopper, usable
+from gesp_evo.stopping import sign as direction_sign
 from gesp_evo.stopping.base import as_outcome
 
 
@@ -86,7 +87,7 @@ class NestedRun:
 
     @property
     def sign(self) -> float:
-        return 1.0 if self.direction == "maximize" else -1.0
+        return direction_sign(self.direction)
 
 
 def load_nested(path: str | Path) -> NestedRun:
@@ -250,8 +251,7 @@ def replay_bodies(run: NestedRun, stopper: Stopper, sync: int | None = -1) -> li
             for d, ev in chunk:  # end in submission order, after the chunk, as the loop does
                 stopper.end(ev)
                 out.append(d)
-                if (d.eligible and d.outcome != FAILED and math.isfinite(d.fitness)
-                        and (known is None or run.sign * d.fitness > run.sign * known)):
+                if usable(d) and (known is None or run.sign * d.fitness > run.sign * known):
                     known = d.fitness
         lo = hi
     return out
@@ -326,7 +326,7 @@ def _best_index(run: NestedRun) -> int | None:
     """The stored run's first best usable body."""
     best, at = -math.inf, None
     for i, b in enumerate(run.bodies):
-        if b.eligible and b.outcome != FAILED and math.isfinite(b.fitness) and run.sign * b.fitness > best:
+        if usable(b) and run.sign * b.fitness > best:
             best, at = run.sign * b.fitness, i
     return at
 

@@ -21,6 +21,7 @@ are not eligible (GESP's stops, Modification 1) and failed ones, whatever the po
 from __future__ import annotations
 
 import math
+import operator
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, Literal, Protocol, get_args, runtime_checkable
@@ -29,7 +30,7 @@ import numpy as np
 
 from gesp_evo.encodings import genome_from_dict
 from gesp_evo.errors import LearnerError
-from gesp_evo.stopping.base import FAILED, STOPPED, Direction, Outcome
+from gesp_evo.stopping.base import FAILED, STOPPED, Direction, Outcome, sign, usable
 
 Censoring = Literal["value_at_stop", "rank_below_completed"]
 #: the policy names, read off the Literal (one list)
@@ -153,6 +154,66 @@ def decode_record(rec: Mapping[str, Any]) -> Record:
 GenomeFactory = Callable[[np.random.Generator], Any]
 
 
+def check_tell(name: str, pending: Sequence[Any] | None, candidates: Sequence[Any],
+               evaluations: Sequence[Any],
+               same: Callable[[Any, Any], bool] = operator.is_) -> None:
+    """The ask/tell contract's checks, for every learner: a batch is pending, ``candidates`` are
+    that batch in order (``same`` compares two candidates: identity for genomes, equal values
+    for vectors), and there is one evaluation per candidate.
+
+    Raises:
+        LearnerError: one line, naming the learner.
+    """
+    if pending is None:
+        raise LearnerError(f"{name}: tell() without a pending ask()")
+    if len(candidates) != len(pending) or any(
+        not same(a, b) for a, b in zip(candidates, pending, strict=False)
+    ):
+        raise LearnerError(f"{name}: tell() must receive the batch that ask() returned, in order")
+    if len(evaluations) != len(candidates):
+        raise LearnerError(f"{name}: {len(candidates)} candidates but {len(evaluations)} evaluations")
+
+
+def same_vector(a: Any, b: Any) -> bool:
+    """Two parameter vectors hold the same values (what ``check_tell`` compares for them)."""
+    return bool(np.array_equal(np.asarray(a, dtype=float), b))
+
+
+class BestSoFar:
+    """The best usable candidate a learner was told of (``gesp_evo.stopping.usable``: never a
+    GESP-stopped or failed evaluation, Modification 1), its fitness and its record; a later
+    candidate replaces it only when strictly better."""
+
+    def __init__(self, sign: float, keep: Callable[[Any], Any] = lambda c: c) -> None:
+        self.sign = sign
+        #: what is kept of a candidate (a copy of a vector; a genome as it is)
+        self.keep = keep
+        self.candidate: Any = None
+        self.fitness: float | None = None
+        self.record: Record | None = None
+
+    def consider(self, candidate: Any, evaluation: Scored) -> None:
+        if not usable(evaluation):
+            return
+        if self.fitness is None or self.sign * evaluation.fitness > self.sign * self.fitness:
+            self.candidate = self.keep(candidate)
+            self.fitness = float(evaluation.fitness)
+            self.record = record_of(evaluation)
+
+    def restore(self, candidate: Any, fitness: float | None, record: Record | None = None) -> None:
+        """Set from a checkpoint (``candidate`` None: no best yet)."""
+        self.candidate = candidate
+        self.fitness = None if candidate is None or fitness is None else float(fitness)
+        self.record = record
+
+    @property
+    def best(self) -> tuple[Any, float] | None:
+        """``(candidate, fitness)``, None before any usable evaluation."""
+        if self.candidate is None or self.fitness is None:
+            return None
+        return self.candidate, self.fitness
+
+
 class Learner(ABC):
     """Base class: batch bookkeeping, the best-so-far, censoring and checkpoints.
 
@@ -195,13 +256,13 @@ class Learner(ABC):
         self.generations = generations
         self.censoring = check_censoring(censoring)
         self.direction: Direction = direction
-        self.sign = 1.0 if direction == "maximize" else -1.0
+        self.sign = sign(direction)
         self._initial = list(initial_population) if initial_population is not None else None
         #: Batches told so far; batch 0 is the initial population.
         self.generation = 0
         self.evaluations = 0
         self._pending: list[Any] | None = None
-        self._best: tuple[Any, Record] | None = None
+        self._best = BestSoFar(self.sign)
         #: the parent of each pending candidate (None for a fresh one), set by ``_next_batch``
         self._lineage: list[Any] | None = None
 
@@ -214,9 +275,7 @@ class Learner(ABC):
     @property
     def best(self) -> tuple[Any, float] | None:
         """The best eligible candidate told so far and its fitness (None before any)."""
-        if self._best is None:
-            return None
-        return self._best[0], self._best[1]["fitness"]
+        return self._best.best
 
     def parent_of(self, index: int) -> Any | None:
         """The genome the pending candidate ``index`` was mutated from (None for a fresh one):
@@ -228,7 +287,8 @@ class Learner(ABC):
     @property
     def best_record(self) -> Record | None:
         """Fitness, outcome, eligibility and steps of ``best``'s evaluation."""
-        return None if self._best is None else dict(self._best[1])
+        record = self._best.record
+        return None if record is None else dict(record)
 
     def ask(self) -> list[Any]:
         if self._pending is None:
@@ -243,19 +303,10 @@ class Learner(ABC):
         return list(self._pending)
 
     def tell(self, candidates: Sequence[Any], evaluations: Sequence[Scored]) -> None:
-        if self._pending is None:
-            raise LearnerError(f"{self.name}: tell() without a pending ask()")
-        if len(candidates) != len(self._pending) or any(
-            a is not b for a, b in zip(candidates, self._pending, strict=False)
-        ):
-            raise LearnerError(f"{self.name}: tell() must receive the batch that ask() returned")
-        if len(evaluations) != len(candidates):
-            raise LearnerError(
-                f"{self.name}: {len(candidates)} candidates but {len(evaluations)} evaluations"
-            )
+        check_tell(self.name, self._pending, candidates, evaluations)
         records = [record_of(ev) for ev in evaluations]
-        for cand, rec in zip(candidates, records, strict=True):
-            self._consider_best(cand, rec)
+        for cand, ev in zip(candidates, evaluations, strict=True):
+            self._best.consider(cand, ev)
         self._absorb(list(candidates), records)
         self._pending = None
         self.generation += 1
@@ -264,12 +315,6 @@ class Learner(ABC):
     # -- helpers for subclasses --------------------------------------------------------------
     def key(self, rec: Record) -> tuple[int, float]:
         return rank_key(rec, self.censoring, self.sign)
-
-    def _consider_best(self, cand: Any, rec: Record) -> None:
-        if not rec["eligible"] or rec["outcome"] == FAILED or math.isnan(rec["fitness"]):
-            return
-        if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]["fitness"]:
-            self._best = (cand, rec)
 
     def _fresh(self, n: int) -> list[Any]:
         if self._initial is not None:
@@ -302,8 +347,9 @@ class Learner(ABC):
             "generations": self.generations,
             "pending": None if self._pending is None else [g.to_dict() for g in self._pending],
             "best": None
-            if self._best is None
-            else {"genome": self._best[0].to_dict(), "record": encode_record(self._best[1])},
+            if self._best.record is None
+            else {"genome": self._best.candidate.to_dict(),
+                  "record": encode_record(self._best.record)},
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -314,16 +360,15 @@ class Learner(ABC):
         self.evaluations = int(state["evaluations"])
         self.censoring = check_censoring(state["censoring"])
         self.direction = state["direction"]
-        self.sign = 1.0 if self.direction == "maximize" else -1.0
+        self.sign = sign(self.direction)
         self.generations = state["generations"]
         pending = state.get("pending")
         self._pending = None if pending is None else [genome_from_dict(g) for g in pending]
         best = state.get("best")
-        self._best = (
-            None
-            if best is None
-            else (genome_from_dict(best["genome"]), decode_record(best["record"]))
-        )
+        self._best = BestSoFar(self.sign)
+        if best is not None:
+            record = decode_record(best["record"])
+            self._best.restore(genome_from_dict(best["genome"]), record["fitness"], record)
 
 
 def tournament(

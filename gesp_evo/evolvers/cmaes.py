@@ -21,10 +21,9 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.errors import LearnerError
-from gesp_evo.evolvers.base import Censoring, check_censoring, ranks
+from gesp_evo.evolvers.base import BestSoFar, Censoring, check_censoring, check_tell, ranks, same_vector
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
-from gesp_evo.stopping.base import FAILED
+from gesp_evo.stopping.base import sign
 
 log = logging.getLogger(__name__)
 
@@ -98,13 +97,12 @@ class CMAES:
         self.sigma0 = float(sigma0)
         self.popsize = popsize
         self.censoring = check_censoring(censoring)
-        self.sign = 1.0 if direction == "maximize" else -1.0
+        self.sign = sign(direction)
         start = np.zeros(n_params) if x0 is None else np.asarray(x0, dtype=float)
         self._es = self._new_es(start)
         self.generation = 0
         self.restarts = 0
-        self.best_candidate: np.ndarray | None = None
-        self.best_fitness: float | None = None
+        self._best = BestSoFar(self.sign, keep=lambda x: np.array(x, dtype=float))
         self._pending: list[np.ndarray] | None = None
 
     def _new_es(self, x0: np.ndarray) -> cma.CMAEvolutionStrategy:
@@ -121,9 +119,17 @@ class CMAES:
     @property
     def best(self) -> tuple[np.ndarray, float] | None:
         """Best eligible candidate seen and its fitness (None before any)."""
-        if self.best_candidate is None or self.best_fitness is None:
-            return None
-        return self.best_candidate, self.best_fitness
+        return self._best.best
+
+    @property
+    def best_candidate(self) -> np.ndarray | None:
+        """The best usable candidate's vector (None before any)."""
+        return self._best.candidate
+
+    @property
+    def best_fitness(self) -> float | None:
+        """The best usable candidate's fitness (None before any)."""
+        return self._best.fitness
 
     def ask(self) -> list[np.ndarray]:
         """The next generation of parameter vectors. Idempotent until ``tell``: asking twice
@@ -135,22 +141,10 @@ class CMAES:
 
     def tell(self, candidates: Sequence[np.ndarray], evaluations: Sequence[Any]) -> None:
         """Rank the generation (censoring policy applied) and update the distribution."""
-        if self._pending is None:
-            raise LearnerError("cmaes: tell() without a pending ask()")
-        if len(candidates) != len(self._pending) or any(
-            not np.array_equal(np.asarray(c, dtype=float), p)
-            for c, p in zip(candidates, self._pending, strict=False)
-        ):
-            raise LearnerError("cmaes: tell() must receive the candidates of the last ask(), in order")
-        if len(evaluations) != len(candidates):
-            raise LearnerError(
-                f"cmaes: {len(candidates)} candidates but {len(evaluations)} evaluations"
-            )
+        check_tell("cmaes", self._pending, candidates, evaluations, same_vector)
+        assert self._pending is not None  # check_tell raised otherwise
         for x, ev in zip(candidates, evaluations, strict=True):
-            if ev.eligible and ev.outcome != FAILED and math.isfinite(ev.fitness):
-                if self.best_fitness is None or self.sign * ev.fitness > self.sign * self.best_fitness:
-                    self.best_fitness = float(ev.fitness)
-                    self.best_candidate = np.array(x, dtype=float)
+            self._best.consider(x, ev)
         r = ranks(evaluations, self.censoring, self.sign)
         self._es.tell(list(self._pending), r)
         self._pending = None
@@ -181,6 +175,6 @@ class CMAES:
         self.generation = int(state["generation"])
         self.restarts = int(state["restarts"])
         bc = state.get("best_candidate")
-        self.best_candidate = None if bc is None else np.asarray(bc, dtype=float)
-        self.best_fitness = state.get("best_fitness")
+        self._best.restore(None if bc is None else np.asarray(bc, dtype=float),
+                           state.get("best_fitness"))
         self._pending = None

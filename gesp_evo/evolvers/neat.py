@@ -44,13 +44,15 @@ from gesp_evo.encodings.neat import (
 )
 from gesp_evo.errors import LearnerError
 from gesp_evo.evolvers.base import (
+    BestSoFar,
     Censoring,
     check_censoring,
+    check_tell,
     rank_key,
     ranks,
     record_of,
 )
-from gesp_evo.stopping.base import FAILED
+from gesp_evo.stopping import sign
 
 
 @dataclass
@@ -143,13 +145,13 @@ class NEAT:
         self.reset_on_extinction = bool(reset_on_extinction)
         self.mutation = mutation or MutationSettings()
         self.censoring = check_censoring(censoring)
-        self.sign = 1.0 if direction == "maximize" else -1.0
+        self.sign = sign(direction)
         self.generation = 0
         self.next_node_id = self.n_inputs + self.n_outputs
         self.next_species_id = 1
         self.species: dict[int, Species] = {}
         self.population = self._fresh_population()
-        self._best: tuple[NEATGenome, float] | None = None
+        self._best = BestSoFar(self.sign)
         self._speciate()
 
     # -- the contract ------------------------------------------------------------------------
@@ -162,14 +164,7 @@ class NEAT:
     def best(self) -> tuple[NEATGenome, float] | None:
         """The best eligible genome told so far and its fitness (None before any): a GESP-stopped
         or failed evaluation never qualifies (Modification 1)."""
-        return self._best
-
-    def _consider_best(self, genome: NEATGenome, ev: Any) -> None:
-        rec = record_of(ev)
-        if not rec["eligible"] or rec["outcome"] == FAILED or rec["fitness"] != rec["fitness"]:
-            return
-        if self._best is None or self.sign * rec["fitness"] > self.sign * self._best[1]:
-            self._best = (genome, float(rec["fitness"]))
+        return self._best.best
 
     def ask(self) -> list[NEATGenome]:
         """The population to evaluate (the same list until ``tell``)."""
@@ -177,13 +172,9 @@ class NEAT:
 
     def tell(self, candidates: Sequence[NEATGenome], evaluations: Sequence[Any]) -> None:
         """Score the generation by rank, then breed and speciate the next one."""
-        if len(candidates) != len(self.population) or any(
-                a is not b for a, b in zip(candidates, self.population, strict=False)):
-            raise LearnerError("neat: tell() must receive the population that ask() returned")
-        if len(evaluations) != len(candidates):
-            raise LearnerError("neat: tell() needs one evaluation per candidate")
+        check_tell("neat", self.population, candidates, evaluations)
         for genome, ev in zip(candidates, evaluations, strict=True):
-            self._consider_best(genome, ev)
+            self._best.consider(genome, ev)
         n = len(candidates)
         scores = [float(n - 1) - r for r in ranks(evaluations, self.censoring, self.sign)]
         keys = [rank_key(record_of(ev), self.censoring, self.sign) for ev in evaluations]
@@ -307,6 +298,7 @@ class NEAT:
     # -- checkpoints -------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         """JSON-safe state; with ``load_state_dict`` the run continues identically."""
+        best = self._best.best
         return {
             "learner": self.name, "rng": self.rng.bit_generator.state,
             "generation": self.generation, "next_node_id": self.next_node_id,
@@ -315,8 +307,8 @@ class NEAT:
             "species": [sp.to_json() for sp in self.species.values()],
             "mutation": {**asdict(self.mutation),
                          "activation_options": list(self.mutation.activation_options)},
-            "best": None if self._best is None else {"genome": self._best[0].to_dict(),
-                                                     "fitness": _enc(self._best[1])},
+            "best": None if best is None else {"genome": best[0].to_dict(),
+                                                "fitness": _enc(best[1])},
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -328,8 +320,9 @@ class NEAT:
         self.next_species_id = int(state["next_species_id"])
         self.population = [NEATGenome.from_dict(g) for g in state["population"]]
         best = state.get("best")
-        self._best = (None if best is None else
-                      (NEATGenome.from_dict(best["genome"]), float(best["fitness"])))
+        self._best = BestSoFar(self.sign)
+        if best is not None:
+            self._best.restore(NEATGenome.from_dict(best["genome"]), float(best["fitness"]))
         self.species = {}
         for d in state["species"]:
             sp = Species.from_json(d)

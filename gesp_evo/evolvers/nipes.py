@@ -85,11 +85,19 @@ import cma
 import numpy as np
 
 from gesp_evo.errors import LearnerError
-from gesp_evo.evolvers.base import Censoring, check_censoring, rank_key, record_of
+from gesp_evo.evolvers.base import (
+    BestSoFar,
+    Censoring,
+    check_censoring,
+    check_tell,
+    rank_key,
+    record_of,
+    same_vector,
+)
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.evolvers.cmaes import GeneratorRandn, pycma_options
 from gesp_evo.evolvers.novelty import NoveltyArchive, effective_k
-from gesp_evo.stopping.base import FAILED
+from gesp_evo.stopping.base import FAILED, sign
 
 log = logging.getLogger(__name__)
 
@@ -183,7 +191,7 @@ class NIPES:
         self.elitist_restart = bool(elitist_restart)
         self.censoring = check_censoring(censoring)
         self.direction = direction
-        self.sign = 1.0 if direction == "maximize" else -1.0
+        self.sign = sign(direction)
         self.x0 = np.array(self.rng.uniform(-1.0, 1.0, self.n_params) if x0 is None else x0,
                            dtype=float)
         if self.x0.shape != (self.n_params,):
@@ -201,8 +209,7 @@ class NIPES:
         self.restarts = 0
         #: why each restart happened: (generation, reason)
         self.restart_log: list[tuple[int, str]] = []
-        self.best_candidate: np.ndarray | None = None
-        self.best_fitness: float | None = None
+        self._best = BestSoFar(self.sign, keep=lambda x: np.array(x, dtype=float))
         self._pending: list[np.ndarray] | None = None
         self._es = self._new_es(self.x0)
 
@@ -229,9 +236,17 @@ class NIPES:
     def best(self) -> tuple[np.ndarray, float] | None:
         """Best eligible candidate seen and its fitness (None before any): a GESP-stopped or a
         failed evaluation never qualifies (Modification 1)."""
-        if self.best_candidate is None or self.best_fitness is None:
-            return None
-        return self.best_candidate, self.best_fitness
+        return self._best.best
+
+    @property
+    def best_candidate(self) -> np.ndarray | None:
+        """The best usable candidate's vector (None before any)."""
+        return self._best.candidate
+
+    @property
+    def best_fitness(self) -> float | None:
+        """The best usable candidate's fitness (None before any)."""
+        return self._best.fitness
 
     def ask(self) -> list[np.ndarray]:
         """The next generation (lambda vectors). Idempotent until ``tell``."""
@@ -242,20 +257,11 @@ class NIPES:
     def tell(self, candidates: Sequence[np.ndarray], evaluations: Sequence[Any]) -> None:
         """Novelty, ranking value, CMA-ES update, stagnation tests and a restart if due."""
         pending = self._pending
-        if pending is None:
-            raise LearnerError("nipes: tell() without a pending ask()")
-        if len(candidates) != len(pending) or any(
-            not np.array_equal(np.asarray(c, dtype=float), p)
-            for c, p in zip(candidates, pending, strict=False)
-        ):
-            raise LearnerError("nipes: tell() must receive the candidates of the last ask(), in order")
-        if len(evaluations) != len(candidates):
-            raise LearnerError(
-                f"nipes: {len(candidates)} candidates but {len(evaluations)} evaluations"
-            )
+        check_tell("nipes", pending, candidates, evaluations, same_vector)
+        assert pending is not None  # check_tell raised otherwise
         records = [record_of(ev) for ev in evaluations]
-        for x, rec in zip(pending, records, strict=True):
-            self._consider_best(x, rec)
+        for x, ev in zip(pending, evaluations, strict=True):
+            self._best.consider(x, ev)
         descriptors = [self._descriptor(ev, rec) for ev, rec in zip(evaluations, records, strict=True)]
         novelty = self.archive.sparseness(descriptors, effective_k(self.k, len(pending)))
         self.archive.update(descriptors, novelty)
@@ -282,13 +288,6 @@ class NIPES:
             return None
         arr = np.asarray(d, dtype=float).ravel()
         return arr if arr.size and np.isfinite(arr).all() else None
-
-    def _consider_best(self, x: np.ndarray, rec: dict[str, Any]) -> None:
-        if not rec["eligible"] or rec["outcome"] == FAILED or not math.isfinite(rec["fitness"]):
-            return
-        if self.best_fitness is None or self.sign * rec["fitness"] > self.sign * self.best_fitness:
-            self.best_fitness = float(rec["fitness"])
-            self.best_candidate = np.array(x, dtype=float)
 
     def cma_values(self, records: Sequence[dict[str, Any]], novelty: Sequence[float] | np.ndarray,
                    r: float) -> list[float]:
@@ -390,5 +389,5 @@ class NIPES:
         pending = state.get("pending")
         self._pending = None if pending is None else [np.asarray(x, dtype=float) for x in pending]
         bc = state.get("best_candidate")
-        self.best_candidate = None if bc is None else np.asarray(bc, dtype=float)
-        self.best_fitness = state.get("best_fitness")
+        self._best.restore(None if bc is None else np.asarray(bc, dtype=float),
+                           state.get("best_fitness"))

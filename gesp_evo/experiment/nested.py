@@ -37,7 +37,7 @@ from gesp_evo.experiment import seeds
 from gesp_evo.experiment.problems import ControlledBody, Problem, get_problem
 from gesp_evo.experiment.registry import build_learner, build_stopper, construct_learner
 from gesp_evo.experiment.speculative import Speculator
-from gesp_evo.experiment.state import RunState, usable
+from gesp_evo.experiment.state import RunState
 from gesp_evo.stopping import (
     COMPLETED,
     FAILED,
@@ -47,7 +47,9 @@ from gesp_evo.stopping import (
     Outcome,
     Stopper,
     StopperError,
+    usable,
 )
+from gesp_evo.stopping import sign as direction_sign
 
 #: what a failed body's record carries (an empty inner run)
 _NO_INNER: dict[str, Any] = {"inner": [], "controller": None, "inner_evaluations": 0}
@@ -122,7 +124,7 @@ def learn_body(t: BodyTask) -> Evaluation:
 
 
 def _jointless(t: BodyTask, problem: Problem, body: Any, space: Any, t0: float) -> Evaluation:
-    sign = 1.0 if t.direction == "maximize" else -1.0
+    sign = direction_sign(t.direction)
     worst = -math.inf * sign
     ev = problem.evaluate_controller(body, space, np.zeros(0), None,
                                      seeds.inner_eval_seed(t.seed, t.key, 0, 0))
@@ -142,7 +144,7 @@ class _InnerRun:
         from gesp_evo.experiment.loop import gesps
 
         self.t, self.problem, self.body, self.space = t, problem, body, space
-        self.sign = 1.0 if t.direction == "maximize" else -1.0
+        self.sign = direction_sign(t.direction)
         self.worst = -math.inf * self.sign
         n_params, sigma = space.size, t.nested.vector_sigma
 
@@ -267,7 +269,7 @@ class NestedLevel:
                  learner: Callable[..., Any] | None = None) -> None:
         assert cfg.nested is not None
         self.cfg, self.nested = cfg, cfg.nested
-        self.sign = 1.0 if cfg.direction == "maximize" else -1.0
+        self.sign = direction_sign(cfg.direction)
         self.task = cfg.task
         self.problem = get_problem(self.task, cfg.direction)
         self.learner = (  # the outer learner: the config's, or the caller's factory

@@ -9,7 +9,6 @@ their states.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +16,7 @@ from typing import Any
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.stopping import FAILED
+from gesp_evo.stopping import usable as usable  # re-exported: the runner imports it from here
 
 #: a run ends (cleanly, status ``done``) after this many generations in a row in which every
 #: evaluation failed: nothing is being learned, and failures that simulate no step would never
@@ -24,9 +24,6 @@ from gesp_evo.stopping import FAILED
 FAILED_GENERATIONS_LIMIT = 3
 
 
-def usable(ev: Evaluation) -> bool:
-    """Whether an evaluation may be a run's best: eligible, not failed, a finite fitness."""
-    return ev.eligible and ev.outcome != FAILED and math.isfinite(ev.fitness)
 
 
 @dataclass

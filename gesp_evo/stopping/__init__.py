@@ -15,6 +15,8 @@ from gesp_evo.stopping.base import (
     NeverStop,
     Outcome,
     Stopper,
+    sign,
+    usable,
 )
 from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
 from gesp_evo.stopping.compose import AnyOf
@@ -44,4 +46,6 @@ __all__ = [
     "StopperError",
     "Threshold",
     "resolve_grace",
+    "sign",
+    "usable",
 ]

@@ -19,6 +19,7 @@ stoppers are environment-agnostic.
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Iterator, Mapping
 from typing import Any, Final, Literal, Protocol, Self, get_args, runtime_checkable
 
@@ -58,12 +59,39 @@ class FinishedEvaluation(Protocol):
     curve: Any  # sequence of f[1..steps], or None
 
 
-def _sign(direction: str) -> float:
+def sign(direction: str) -> float:
+    """``1.0`` for ``"maximize"``, ``-1.0`` for ``"minimize"``: ``sign * f`` is larger for the
+    better of two fitness values whichever the direction (the one place that says so).
+
+    Raises:
+        StopperError: for any other direction (a typo must not minimise).
+    """
     if direction == "maximize":
         return 1.0
     if direction == "minimize":
         return -1.0
     raise StopperError(f"direction must be 'maximize' or 'minimize', got {direction!r}")
+
+
+class Scored(Protocol):
+    """What :func:`usable` reads of an evaluation (an ``Evaluation``, a learner's or a store's
+    record)."""
+
+    @property
+    def fitness(self) -> float: ...
+
+    @property
+    def outcome(self) -> str: ...
+
+    @property
+    def eligible(self) -> bool: ...
+
+
+def usable(evaluation: Scored) -> bool:
+    """Whether an evaluation may be the best of a run, a learner or an archive: eligible (no
+    GESP stop, Modification 1), not failed, and with a finite fitness."""
+    return (evaluation.eligible and evaluation.outcome != FAILED
+            and math.isfinite(evaluation.fitness))
 
 
 class Stopper:
@@ -95,7 +123,7 @@ class Stopper:
 
     def __init__(self, direction: Direction = "maximize") -> None:
         self.direction = direction
-        self._s = _sign(direction)
+        self._s = sign(direction)
 
     def begin(self) -> None:
         """A new evaluation starts."""
