@@ -14,26 +14,23 @@ offspring generations (``generations=101``), at most 100 + 101 * 100 evaluations
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from gesp_evo.encodings import genome_from_dict
 from gesp_evo.evolvers.base import (
     Censoring,
     Direction,
     GenomeFactory,
-    Learner,
     LearnerError,
     Record,
-    decode_record,
-    encode_record,
     tournament,
 )
+from gesp_evo.evolvers.population import PopulationLearner
 
 
-class GenerationalEA(Learner):
+class GenerationalEA(PopulationLearner):
     """Generational EA with tournament selection and no elitism (docs/learners.md).
 
     Args:
@@ -56,6 +53,8 @@ class GenerationalEA(Learner):
     """
 
     name = "generational"
+    members_key = "population"
+    size_fields = ("population_size", "tournament_size")
 
     def __init__(
         self,
@@ -77,8 +76,11 @@ class GenerationalEA(Learner):
             raise LearnerError("population and tournament must be >= 1")
         self.population_size = population
         self.tournament_size = tournament
-        self.population: list[Any] = []
-        self.records: list[Record] = []
+
+    @property
+    def population(self) -> list[Any]:
+        """The generation last evaluated."""
+        return self.members
 
     def _initial_batch(self) -> list[Any]:
         return self._fresh(self.population_size)
@@ -89,26 +91,8 @@ class GenerationalEA(Learner):
         return tournament(keys, self.rng, self.population_size, self.tournament_size)
 
     def _next_batch(self) -> list[Any]:
-        self._lineage = [self.population[i] for i in self.select()]
-        return [parent.mutate(self.rng) for parent in self._lineage]
+        return self._offspring([self.members[i] for i in self.select()])
 
     def _absorb(self, candidates: list[Any], records: list[Record]) -> None:
-        self.population = candidates
+        self.members = candidates
         self.records = records
-
-    def state_dict(self) -> dict[str, Any]:
-        state = super().state_dict()
-        state.update(
-            population_size=self.population_size,
-            tournament_size=self.tournament_size,
-            population=[g.to_dict() for g in self.population],
-            records=[encode_record(r) for r in self.records],
-        )
-        return state
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        super().load_state_dict(state)
-        self.population_size = int(state["population_size"])
-        self.tournament_size = int(state["tournament_size"])
-        self.population = [genome_from_dict(g) for g in state["population"]]
-        self.records = [decode_record(r) for r in state["records"]]

@@ -12,25 +12,16 @@ evaluation ranks below every non-stopped one in it. Failed evaluations rank last
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from gesp_evo.encodings import genome_from_dict
-from gesp_evo.evolvers.base import (
-    Censoring,
-    Direction,
-    GenomeFactory,
-    Learner,
-    LearnerError,
-    Record,
-    decode_record,
-    encode_record,
-)
+from gesp_evo.evolvers.base import Censoring, Direction, GenomeFactory, LearnerError, Record
+from gesp_evo.evolvers.population import PopulationLearner
 
 
-class MuPlusLambda(Learner):
+class MuPlusLambda(PopulationLearner):
     """(mu + lambda) ES with mutation only.
 
     Args:
@@ -48,6 +39,8 @@ class MuPlusLambda(Learner):
     """
 
     name = "mu_plus_lambda"
+    members_key = "parents"
+    size_fields = ("mu", "lambda_")
 
     def __init__(
         self,
@@ -69,39 +62,24 @@ class MuPlusLambda(Learner):
             raise LearnerError("mu and lambda_ must be >= 1")
         self.mu = mu
         self.lambda_ = lambda_
-        self.parents: list[Any] = []
-        self.records: list[Record] = []
+
+    @property
+    def parents(self) -> list[Any]:
+        """The ``mu`` survivors, best first."""
+        return self.members
 
     def _initial_batch(self) -> list[Any]:
         return self._fresh(self.mu)
 
     def _next_batch(self) -> list[Any]:
-        picks = self.rng.integers(0, len(self.parents), size=self.lambda_)
-        self._lineage = [self.parents[int(i)] for i in picks]
-        return [parent.mutate(self.rng) for parent in self._lineage]
+        picks = self.rng.integers(0, len(self.members), size=self.lambda_)
+        return self._offspring([self.members[int(i)] for i in picks])
 
     def _absorb(self, candidates: list[Any], records: list[Record]) -> None:
-        pool = self.parents + candidates
+        pool = self.members + candidates
         pool_records = self.records + records
         # Python's sort is stable: among equal keys, parents (listed first) stay first.
         order = sorted(range(len(pool)), key=lambda i: self.key(pool_records[i]), reverse=True)
         keep = order[: self.mu]
-        self.parents = [pool[i] for i in keep]
+        self.members = [pool[i] for i in keep]
         self.records = [pool_records[i] for i in keep]
-
-    def state_dict(self) -> dict[str, Any]:
-        state = super().state_dict()
-        state.update(
-            mu=self.mu,
-            lambda_=self.lambda_,
-            parents=[g.to_dict() for g in self.parents],
-            records=[encode_record(r) for r in self.records],
-        )
-        return state
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        super().load_state_dict(state)
-        self.mu = int(state["mu"])
-        self.lambda_ = int(state["lambda_"])
-        self.parents = [genome_from_dict(g) for g in state["parents"]]
-        self.records = [decode_record(r) for r in state["records"]]
