@@ -23,7 +23,7 @@ log = logging.getLogger(__name__)
 def best_run(runs: list[RunData]) -> RunData | None:
     """The run whose best eligible fitness is the best of the arm (None if none has one)."""
     def best(r: RunData) -> float:
-        ok = r.eligible & np.isfinite(r.fitness)
+        ok = r.usable
         return float(r.sign * r.fitness[ok].max()) if ok.any() else -np.inf
 
     candidates = [r for r in runs if np.isfinite(best(r))]
@@ -44,21 +44,10 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
         return None
     task: dict[str, Any] = meta["config"]["task"]
     problem: Any = get_problem(task, meta.get("direction", "maximize"))
-    candidate = problem.from_json(best[1])
-    policy = problem._elman(candidate, **problem._shape)
-    env = problem.env
-    obs, info = env.reset(seed=REEVAL_SEED_BASE)
-    if hasattr(policy, "reset"):
-        policy.reset()
-    points = [info["position"]]
-    for _ in range(problem.t_max):
-        obs, _r, terminated, truncated, info = env.step(policy(obs))
-        points.append(info["position"])
-        if terminated or truncated:
-            break
+    points, info = problem.drive(problem.from_json(best[1]), REEVAL_SEED_BASE)
     title = (f"{run.name}: best controller, f = {info['objective']:.3f} "
              f"({len(points) - 1} steps, no stopping)")
-    return render_arena_png(task["arena"], path, np.asarray(points),
+    return render_arena_png(task["arena"], path, points,
                             visited=np.asarray(info["descriptor"]), title=title, dpi=90)
 
 

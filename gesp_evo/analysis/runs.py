@@ -14,6 +14,7 @@ import numpy as np
 
 from gesp_evo.errors import StoreError
 from gesp_evo.experiment.store import DB_NAME, Store
+from gesp_evo.stopping import FAILED
 from gesp_evo.stopping import sign as direction_sign
 
 
@@ -50,9 +51,15 @@ class RunData:
     def sign(self) -> float:
         return direction_sign(self.direction)
 
+    @property
+    def usable(self) -> np.ndarray:
+        """Per evaluation, whether it may be the run's best (``gesp_evo.stopping.usable`` over
+        the arrays: eligible, not failed, a finite fitness)."""
+        return self.eligible & (self.outcome != FAILED) & np.isfinite(self.fitness)
+
     def best_so_far(self) -> np.ndarray:
         """Best eligible fitness after each evaluation (NaN before the first eligible one)."""
-        vals = np.where(self.eligible & np.isfinite(self.fitness), self.sign * self.fitness, -np.inf)
+        vals = np.where(self.usable, self.sign * self.fitness, -np.inf)
         best = np.maximum.accumulate(vals) if len(vals) else vals
         out = self.sign * best
         out[~np.isfinite(best)] = np.nan

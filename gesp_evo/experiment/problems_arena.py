@@ -76,6 +76,23 @@ class ArenaProblem(Problem):
         return rollout(self.env, policy, stopper, t_max or self.t_max, seed=seed,
                        keep_curve=keep_curve, trace=trace)
 
+    def drive(self, candidate: Any, seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        """A flat ``candidate``'s controller driven for ``t_max`` steps without stopping: the
+        robot's positions (the start first, then one per step) and the last step's info (what
+        the report's trajectory picture draws)."""
+        policy = self._elman(candidate, **self._shape)
+        env = self.env
+        obs, info = env.reset(seed=seed)
+        if hasattr(policy, "reset"):
+            policy.reset()
+        points = [info["position"]]
+        for _ in range(self.t_max):
+            obs, _r, terminated, truncated, info = env.step(policy(obs))
+            points.append(info["position"])
+            if terminated or truncated:
+                break
+        return np.asarray(points), info
+
     # -- nested runs: a body and its controller apart --------------------------------------
     def decode_body(self, genome: Any) -> Any:
         """The ``RobotSpec`` a body genome encodes, checked against the arena's start pose.
