@@ -2,6 +2,12 @@
 
 ``rollout`` is the only place the project steps a simulator on behalf of a learner, so every
 compute figure (``Evaluation.steps``) comes from here and counts exactly the ``env.step`` calls made.
+
+Chunks: an open-loop body in an environment with ``run_frames`` (the 2D world's compiled loop)
+runs its frames after the first in chunks, the stopper still asked after every frame with the
+objective ``step`` would have given: the same evaluation, bit for bit, with less Python per
+frame. A stop inside a chunk leaves the frames after it simulated but never counted. The
+per-step loop of ``rollout`` stays one function: it is the hot loop of every evaluation.
 """
 
 from __future__ import annotations
@@ -191,10 +197,7 @@ def rollout(
     stopper was asked, and ``extra["descriptors"]``, the behaviour descriptor after every step
     when the environment reports one.
 
-    An open-loop body in an environment with ``run_frames`` (the 2D world's compiled loop)
-    runs its frames after the first in chunks, the stopper still asked after every frame with
-    the objective ``step`` would have given: the same evaluation, bit for bit, with less Python
-    per frame. A stop inside a chunk leaves the frames after it simulated but never counted.
+    Chunks: see the module docstring.
     """
     if t_max < 1:
         raise ValueError(f"t_max must be >= 1, got {t_max}")
@@ -215,17 +218,7 @@ def rollout(
 
     try:
         obs, info = env.reset(seed=seed)
-        act: Policy
-        if policy is None:
-            const = null_action(env.action_space)
-
-            def act(_obs: Any) -> Any:
-                return const
-        else:
-            reset = getattr(policy, "reset", None)
-            if reset is not None:
-                reset()
-            act = policy
+        act = _actor(env, policy)
         # only floating-point observations can be NaN: decide once, not every step
         check = check_obs and (isinstance(obs, float) or (
             isinstance(obs, np.ndarray) and obs.dtype.kind == "f"))
@@ -275,6 +268,29 @@ def rollout(
         raise
     except Exception as exc:  # a broken simulation is a result, not a crash
         return failed(f"{type(exc).__name__}: {exc}")
+    return _record(stopper, outcome, f, t, values if keep_curve else None, info, start,
+                   {"asked": asked, "descriptors": descriptors} if trace else {})
+
+
+def _actor(env: gym.Env, policy: Policy | None) -> Policy:
+    """What sends the actions: the policy (its ``reset`` called once), or the fixed null action
+    of an open-loop body."""
+    if policy is None:
+        const = null_action(env.action_space)
+
+        def act(_obs: Any) -> Any:
+            return const
+
+        return act
+    reset = getattr(policy, "reset", None)
+    if reset is not None:
+        reset()
+    return policy
+
+
+def _record(stopper: Stopper, outcome: Outcome, f: float, t: int, values: list[float] | None,
+            info: Any, start: float, extra: dict[str, Any]) -> Evaluation:
+    """The record of a rollout that ended as ``outcome`` after ``t`` steps (not failed)."""
     stopped_by = None
     eligible = True
     if outcome == STOPPED:
@@ -288,8 +304,8 @@ def rollout(
         outcome=outcome,
         stopped_by=stopped_by,
         eligible=eligible,
-        curve=np.asarray(values, dtype=np.float64) if keep_curve else None,
+        curve=np.asarray(values, dtype=np.float64) if values is not None else None,
         descriptor=None if descriptor is None else np.asarray(descriptor, dtype=np.float32),
         wall_seconds=time.perf_counter() - start,
-        extra={"asked": asked, "descriptors": descriptors} if trace else {},
+        extra=extra,
     )

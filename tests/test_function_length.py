@@ -1,13 +1,21 @@
-"""A function of the platform fits on a screen: none in ``gesp_evo/experiment/`` is longer than
-80 lines (a long one is a missing part: a level, a phase or a helper wants its own name)."""
+"""A function of the platform fits on a screen: none in ``gesp_evo/`` is longer than 80 lines (a
+long one is a missing part: a level, a phase or a helper wants its own name), save the per-step
+hot loop that a split would slow (``HOT_LOOPS``)."""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
-EXPERIMENT = Path(__file__).resolve().parents[1] / "gesp_evo" / "experiment"
+PACKAGE = Path(__file__).resolve().parents[1] / "gesp_evo"
 LIMIT = 80
+#: functions that may be longer, and why
+HOT_LOOPS = {
+    # every evaluation's per-step loop: one function, so a step pays no extra call
+    "evaluation.py:rollout",
+    # the command line's parser: the public-face issue splits cli.py (then this entry goes)
+    "cli.py:build_parser",
+}
 
 
 def long_functions(root: Path, limit: int = LIMIT) -> list[str]:
@@ -31,8 +39,11 @@ def long_functions(root: Path, limit: int = LIMIT) -> list[str]:
     return sorted(found)
 
 
-def test_no_function_in_the_experiment_package_is_longer_than_80_lines():
-    assert long_functions(EXPERIMENT) == []
+def test_no_function_in_the_package_is_longer_than_80_lines():
+    found = long_functions(PACKAGE)
+    assert [f for f in found if f.split(" (")[0] not in HOT_LOOPS] == []
+    # an exception that is no longer needed goes from the list
+    assert sorted({f.split(" (")[0] for f in found}) == sorted(HOT_LOOPS)
 
 
 def test_the_rule_reports_a_long_function_by_name(tmp_path):
