@@ -1,10 +1,12 @@
 """Small Pendulum runs of the experiment platform, shared by the test files of its modules
 (platform end to end, config, store, executors): the shipped GESP config at a budget of seconds,
-and a store's evaluations table."""
+a store's evaluations table, and the Pendulum run the resilience and executor tests kill and
+compare (``GYM``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -32,3 +34,14 @@ def table(db: Path) -> dict[str, np.ndarray]:
         return s.evaluations()
     finally:
         s.close()
+
+
+GYM: dict[str, Any] = {
+    "name": "kill_gym", "seed": 3,
+    "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 100, "policy": {"type": "linear"}},
+    "learner": {"type": "cmaes", "sigma0": 1.0, "popsize": 6},
+    "stopper": {"type": "gesp", "grace_fraction": 0.2},
+    "budget": {"generations": 8},
+    "reevaluate": {"each_generation": True, "final_episodes": 2},
+    "output": {"checkpoint_every": 2},
+}

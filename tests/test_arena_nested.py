@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -41,6 +40,7 @@ from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from tests.cli_checks import assert_run_refused, edited
+from tests.store_dumps import result_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "arena_obstacles_gesp_two_level.yaml"
@@ -266,22 +266,6 @@ def _run(tmp_path: Path, config: Path, name: str, **over: object) -> Path:
     return tmp_path / name / "run.db"
 
 
-def _dump(db: Path) -> dict[str, list[tuple]]:
-    conn = sqlite3.connect(db)
-    try:
-        return {
-            "evaluations": conn.execute(
-                "SELECT generation, idx, fitness, steps, cum_steps, outcome, stopped_by, eligible"
-                " FROM evaluations ORDER BY id").fetchall(),
-            "bodies": conn.execute("SELECT evaluation_id, inner_evaluations, genome, controller,"
-                                   " learning_curve FROM bodies ORDER BY evaluation_id").fetchall(),
-            "inner": conn.execute("SELECT * FROM inner_evaluations ORDER BY rowid").fetchall(),
-            "genomes": conn.execute("SELECT * FROM genomes ORDER BY id").fetchall(),
-        }
-    finally:
-        conn.close()
-
-
 def test_a_tiny_nested_arena_run_end_to_end(tmp_path):
     db = _run(tmp_path, TWO_LEVEL, "a", **{"nested.body_stopper.grace_fraction": 0.34})
     s = Store.open(db)
@@ -307,7 +291,9 @@ def test_a_tiny_nested_arena_run_end_to_end(tmp_path):
     assert len(final) == 1 and final[0]["fitness"] == best[0]
 
 
-def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path, monkeypatch):
+@pytest.fixture
+def body_tasks(monkeypatch) -> list:
+    """Every ``BodyTask`` the nested level makes during the test, in order."""
     from gesp_evo.experiment import nested
 
     made: list = []
@@ -319,6 +305,11 @@ def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path
         return t
 
     monkeypatch.setattr(nested, "BodyTask", spy)
+    return made
+
+
+def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path, body_tasks):
+    made = body_tasks
     db = _run(tmp_path, ARCHIVE, "archive", **{"budget.generations": 3})
     s = Store.open(db)
     try:
@@ -347,12 +338,12 @@ def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path
 
 @pytest.mark.slow
 def test_archive_runs_are_identical_for_serial_and_two_processes(tmp_path):
-    serial = _dump(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 2}))
-    procs = _dump(_run(tmp_path, ARCHIVE, "process", **{
+    serial = result_rows(_run(tmp_path, ARCHIVE, "serial", **{"budget.generations": 2}))
+    procs = result_rows(_run(tmp_path, ARCHIVE, "process", **{
         "budget.generations": 2, "executor.type": "process", "executor.workers": 2}))
     assert serial["bodies"] and serial["inner"]
     assert serial == procs
-    plain = _dump(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 2,
+    plain = result_rows(_run(tmp_path, ARCHIVE, "random", **{"budget.generations": 2,
                                                         "nested.init": "random"}))
     assert plain["evaluations"][:2] == serial["evaluations"][:2]  # generation 0: no archive yet
     assert plain != serial  # later bodies started elsewhere
@@ -498,7 +489,7 @@ def test_an_interrupted_archive_run_resumes_to_the_uninterrupted_store(tmp_path,
         run_experiment(cfg, raw, tmp_path / "cut", progress=False)
     monkeypatch.setattr(nested, "learn_body", real)
     run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
-    assert _dump(tmp_path / "cut" / "run.db") == _dump(tmp_path / "full" / "run.db")
+    assert result_rows(tmp_path / "cut" / "run.db") == result_rows(tmp_path / "full" / "run.db")
 
 
 def test_mu_plus_lambda_learns_the_controllers_instead_of_nipes(tmp_path):
@@ -517,18 +508,8 @@ def test_mu_plus_lambda_learns_the_controllers_instead_of_nipes(tmp_path):
         assert max(abs(v) for v in b["controller"]) <= 1.0  # the (mu + lambda) box
 
 
-def test_inherit_maps_the_parent_s_controller_onto_the_child(tmp_path, monkeypatch):
-    from gesp_evo.experiment import nested
-
-    made: list = []
-    real = nested.BodyTask
-
-    def spy(*args, **kwargs):
-        t = real(*args, **kwargs)
-        made.append(t)
-        return t
-
-    monkeypatch.setattr(nested, "BodyTask", spy)
+def test_inherit_maps_the_parent_s_controller_onto_the_child(tmp_path, body_tasks):
+    made = body_tasks
     db = _run(tmp_path, TWO_LEVEL, "inherit", **{"nested.init": "inherit",
                                                   "nested.body_stopper": None})
     s = Store.open(db)

@@ -4,7 +4,6 @@ elitism, censoring policies, the eligible best, checkpoints and determinism."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -15,33 +14,7 @@ from gesp_evo.errors import LearnerError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.evolvers.base import rank_key, tournament
 from gesp_evo.evolvers.generational import GenerationalEA
-
-
-@dataclass(frozen=True)
-class Toy:
-    """A one-number genome: its fitness is its value; mutation adds ``step``."""
-
-    kind = "toy"
-    value: float
-    step: float = -1.0
-
-    @classmethod
-    def random(cls, rng: np.random.Generator) -> Toy:
-        return cls(float(rng.integers(0, 100)))
-
-    def mutate(self, rng: np.random.Generator) -> Toy:
-        return Toy(self.value + self.step, self.step)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"kind": "toy", "value": self.value, "step": self.step}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Toy:
-        return cls(d["value"], d["step"])
-
-
-def ev(f: float, outcome: str = "completed", eligible: bool = True) -> Evaluation:
-    return Evaluation(fitness=f, steps=10, outcome=outcome, eligible=eligible)
+from tests.learners_kit import Toy, ev
 
 
 class FixedAspirants:

@@ -10,7 +10,7 @@ import pytest
 from gesp_evo.encodings import DirectGenome
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.evolvers.mu_lambda import MuPlusLambda
-from tests.test_evolvers_generational import Toy, ev
+from tests.learners_kit import Toy, ev
 
 
 def tell_all(learner: MuPlusLambda, fitness) -> list:

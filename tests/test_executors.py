@@ -15,9 +15,9 @@ from gesp_evo.experiment.config import load_experiment, validate_experiment
 from gesp_evo.experiment.executors import WORKER_DIED
 from gesp_evo.experiment.faults import ENV_VAR
 from gesp_evo.experiment.runner import eval_seed, run_experiment
-from tests.classic_runs import small, table
+from tests.classic_runs import GYM, small, table
 from tests.requirements import require_module
-from tests.test_resilience import GYM, dump
+from tests.store_dumps import resolved_rows as dump
 
 
 def test_every_executor_meets_the_executor_protocol():

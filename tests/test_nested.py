@@ -20,50 +20,12 @@ from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from tests.cli_checks import assert_run_refused, edited
+from tests.nested_runs import run, tiny
 from tests.requirements import require_module
+from tests.store_dumps import result_rows as dump
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"
-
-#: a tiny nested run: 2 outer generations of 4 bodies, 6 inner evaluations each
-TINY = {
-    "learner.mu": 2, "learner.lambda": 4, "nested.learner.popsize": 3,
-    "nested.budget.evaluations": 6, "nested.body_stopper.grace_fraction": 0.34,
-    "task.t_max": 600, "stopper.t_grace": 60, "budget.generations": 2,
-    "budget.steps": 10_000_000, "reevaluate.final_episodes": 0,
-}
-
-
-def tiny(**extra: object) -> dict[str, object]:
-    return {**TINY, **extra}
-
-
-def dump(db: Path) -> dict[str, list[tuple]]:
-    """Every table that records results, wall times left out (they are the only non-result)."""
-    conn = sqlite3.connect(db)
-    try:
-        out = {
-            "evaluations": conn.execute(
-                "SELECT generation, idx, fitness, steps, cum_steps, outcome, stopped_by, eligible,"
-                " genome_id FROM evaluations ORDER BY id").fetchall(),
-            "bodies": conn.execute(
-                "SELECT evaluation_id, generation, idx, inner_evaluations, genome, controller,"
-                " learning_curve FROM bodies ORDER BY evaluation_id").fetchall(),
-            "inner": conn.execute("SELECT * FROM inner_evaluations ORDER BY rowid").fetchall(),
-            "genomes": conn.execute("SELECT * FROM genomes ORDER BY id").fetchall(),
-            "best": conn.execute("SELECT * FROM best ORDER BY rowid").fetchall(),
-            "reference": conn.execute("SELECT * FROM reference ORDER BY rowid").fetchall(),
-            "staged": conn.execute("SELECT * FROM staged_bodies").fetchall(),
-        }
-    finally:
-        conn.close()
-    return out
-
-
-def run(tmp_path: Path, name: str, **over: object) -> Path:
-    cfg, raw = load_experiment(TWO_LEVEL, tiny(**over))
-    run_experiment(cfg, raw, tmp_path / name, progress=False)
-    return tmp_path / name / "run.db"
 
 
 def test_the_inner_loop_and_the_flat_experiment_are_the_same_function(tmp_path, monkeypatch):

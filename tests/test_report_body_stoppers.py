@@ -15,7 +15,7 @@ import numpy as np
 from gesp_evo.analysis.report import write_report
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
-from tests.test_body_stoppers_nested import run
+from tests.body_stopper_runs import run
 
 ROOT = Path(__file__).resolve().parents[1]
 MEDIAN = {"nested.body_stopper": {"type": "median", "startup": 1}, "nested.audit": {"every": 1},

@@ -36,16 +36,9 @@ from gesp_evo.experiment.faults import ENV_VAR
 from gesp_evo.experiment.problems import clear_problems
 from gesp_evo.experiment.runner import eval_seed, run_experiment
 from gesp_evo.experiment.store import Store
+from tests.classic_runs import GYM
+from tests.store_dumps import resolved_rows as dump
 
-GYM: dict[str, Any] = {
-    "name": "kill_gym", "seed": 3,
-    "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 100, "policy": {"type": "linear"}},
-    "learner": {"type": "cmaes", "sigma0": 1.0, "popsize": 6},
-    "stopper": {"type": "gesp", "grace_fraction": 0.2},
-    "budget": {"generations": 8},
-    "reevaluate": {"each_generation": True, "final_episodes": 2},
-    "output": {"checkpoint_every": 2},
-}
 MODULAR2D: dict[str, Any] = {
     "name": "kill_2d", "seed": 2,
     "task": {"type": "modular2d", "terrain": "rough_seed4", "t_max": 60, "reeval_t_max": 60,
@@ -90,47 +83,6 @@ def run_child(data: dict[str, Any], out: Path, *, resume: bool = False,
         os.kill(p.pid, signal.SIGKILL)
         p.join()
     return int(p.exitcode)
-
-
-def dump(db: Path) -> dict[str, Any]:
-    """A store's content with row ids resolved (what must equal an uninterrupted run's), after
-    checking the file is sound and holds no orphan row."""
-    conn = sqlite3.connect(db)
-    try:
-        assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        assert conn.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        orphans = {
-            "genomes": "SELECT COUNT(*) FROM genomes WHERE id NOT IN (SELECT genome_id FROM"
-                       " evaluations WHERE genome_id IS NOT NULL) AND id NOT IN (SELECT genome_id"
-                       " FROM best) AND id NOT IN (SELECT genome_id FROM reevaluations)",
-            "best": "SELECT COUNT(*) FROM best WHERE evaluation_id NOT IN (SELECT id FROM"
-                    " evaluations) OR genome_id NOT IN (SELECT id FROM genomes)",
-            "reference": "SELECT COUNT(*) FROM reference WHERE evaluation_id NOT IN"
-                         " (SELECT id FROM evaluations)",
-            "reevaluations": "SELECT COUNT(*) FROM reevaluations WHERE genome_id NOT IN"
-                             " (SELECT id FROM genomes)",
-        }
-        for table, q in orphans.items():
-            assert conn.execute(q).fetchone()[0] == 0, f"orphan rows in {table}"
-        queries = {
-            "evaluations": "SELECT e.generation, e.idx, e.fitness, e.steps, e.cum_steps,"
-                           " e.outcome, e.stopped_by, e.eligible, e.error, e.curve, g.data"
-                           " FROM evaluations e LEFT JOIN genomes g ON g.id = e.genome_id"
-                           " ORDER BY e.id",
-            "best": "SELECT e.generation, e.idx, b.cum_steps, b.fitness, g.data FROM best b"
-                    " JOIN evaluations e ON e.id = b.evaluation_id JOIN genomes g"
-                    " ON g.id = b.genome_id ORDER BY b.rowid",
-            "reference": "SELECT e.generation, e.idx, r.fitness, r.curve FROM reference r"
-                         " JOIN evaluations e ON e.id = r.evaluation_id ORDER BY r.rowid",
-            "reevaluations": "SELECT r.generation, r.kind, r.episode, r.fitness, r.steps,"
-                             " r.outcome, g.data FROM reevaluations r JOIN genomes g"
-                             " ON g.id = r.genome_id ORDER BY r.rowid",
-            "genomes": "SELECT COUNT(*) FROM genomes",
-            "checkpoint": "SELECT generation FROM checkpoints",
-        }
-        return {k: conn.execute(q).fetchall() for k, q in queries.items()}
-    finally:
-        conn.close()
 
 
 def status(out: Path) -> tuple[str, int, int | None]:

@@ -19,7 +19,7 @@ from gesp_evo.analysis import shadow_nested as N
 from gesp_evo.cli import main
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
-from tests.test_body_stoppers_nested import RULES, STOPPERS, bodies_of, run
+from tests.body_stopper_runs import RULES, STOPPERS, bodies_of, run
 
 ROOT = Path(__file__).resolve().parents[1]
 #: a first outer generation of 6 bodies in chunks of 2, so the peers' rules decide inside it

@@ -22,7 +22,7 @@ from gesp_evo.stopping import (
     StopperError,
 )
 from gesp_evo.stopping.body import percentile_of_sorted
-from tests.test_stopping_gesp import complete, stop_step
+from tests.stoppers_kit import complete, stop_step
 
 INF = math.inf
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
@@ -12,29 +11,7 @@ from hypothesis import strategies as st
 
 from gesp_evo.stopping import GESP, StopperError
 from gesp_evo.stopping import sign as direction_sign
-
-
-@dataclass
-class Rec:
-    fitness: float
-    steps: int
-    outcome: str = "completed"
-    eligible: bool = True
-    curve: np.ndarray | None = None
-
-
-def stop_step(stopper, curve) -> int | None:
-    """Feed a curve; return the 1-based step at which the stopper fires (None: never)."""
-    stopper.begin()
-    for t, f in enumerate(curve, start=1):
-        if stopper.report(t, float(f)):
-            return t
-    return None
-
-
-def complete(stopper, curve, outcome="completed", eligible=True):
-    curve = np.asarray(curve, dtype=float)
-    stopper.end(Rec(float(curve[-1]), len(curve), outcome, eligible, curve))
+from tests.stoppers_kit import Rec, complete, stop_step
 
 
 def with_reference(curve, **kw) -> GESP:

@@ -14,7 +14,7 @@ from gesp_evo.stopping import (
     StopperError,
     Threshold,
 )
-from tests.test_stopping_gesp import Rec, complete, stop_step
+from tests.stoppers_kit import Rec, complete, stop_step
 
 
 def test_never_stop():

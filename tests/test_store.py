@@ -12,7 +12,7 @@ from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from tests.classic_runs import small
-from tests.test_nested import run
+from tests.nested_runs import run
 
 
 def test_kept_curves_round_trip_through_the_store(tmp_path):
