@@ -38,12 +38,12 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
     from gesp_evo.experiment.seeds import REEVAL_SEED_BASE
 
     with Store.open(run.path) as store:
-        meta = store.meta()
+        meta = store.run_meta()
         best = store.best_genome()
     if best is None:
         return None
-    task: dict[str, Any] = meta["config"]["task"]
-    problem: Any = get_problem(task, meta.get("direction", "maximize"))
+    task: dict[str, Any] = meta.config["task"]
+    problem: Any = get_problem(task, meta.direction)
     points, info = problem.drive(problem.from_json(best[1]), REEVAL_SEED_BASE)
     title = (f"{run.name}: best controller, f = {info['objective']:.3f} "
              f"({len(points) - 1} steps, no stopping)")

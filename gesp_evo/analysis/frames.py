@@ -20,7 +20,7 @@ import numpy as np
 
 from gesp_evo.analysis.runs import find_stores, load_run
 from gesp_evo.errors import MissingExtraError
-from gesp_evo.experiment.store import Store
+from gesp_evo.experiment.store import Body, InnerEvaluations, Store
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -80,15 +80,15 @@ def _concat(pd: Any, frames: list[Any]) -> Any:
 def _run_frames(pd: Any, db: Path) -> tuple[dict[str, Any], list[str]]:
     """One run's frames, and the names of its label columns."""
     with Store.open(db) as store:
-        meta = store.meta()
+        meta = store.run_meta()
         ev = store.evaluations()
         bodies = store.bodies()
         inner = store.inner_evaluations() if bodies else None
-    labels = {str(k): str(v) for k, v in (meta.get("labels") or {}).items()}
-    run = {"run": meta.get("name", db.parent.name), "seed": int(meta.get("seed", 0)), **labels}
-    evaluations = _with_run(pd, run, {**ev, "eligible": ev["eligible"].astype(bool)})
-    best = _with_run(pd, run, {"evaluation": np.arange(len(ev["fitness"])),
-                               "cum_steps": ev["cum_steps"],
+    labels = {str(k): str(v) for k, v in meta.labels.items()}
+    run = {"run": meta.name, "seed": meta.seed, **labels}
+    evaluations = _with_run(pd, run, {**ev, "eligible": ev.eligible.astype(bool)})
+    best = _with_run(pd, run, {"evaluation": np.arange(len(ev.fitness)),
+                               "cum_steps": ev.cum_steps,
                                "best": load_run(db).best_so_far()})
     body_rows, inner_rows = _body_columns(bodies, inner)
     return {"evaluations": evaluations, "best_so_far": best,
@@ -96,23 +96,23 @@ def _run_frames(pd: Any, db: Path) -> tuple[dict[str, Any], list[str]]:
             "inner": _with_run(pd, run, inner_rows) if inner_rows else pd.DataFrame()}, list(labels)
 
 
-def _body_columns(bodies: list[dict[str, Any]], inner: dict[str, np.ndarray] | None
+def _body_columns(bodies: list[Body], inner: InnerEvaluations | None
                   ) -> tuple[dict[str, Any], dict[str, Any]]:
     """The bodies' columns (their learning curves as length and last value) and the inner
     evaluations' (each with its body's generation and idx instead of a row id)."""
-    body_rows: dict[str, Any] = {k: [b[k] for b in bodies] for k in (
+    body_rows: dict[str, Any] = {k: [getattr(b, k) for b in bodies] for k in (
         "evaluation_id", "generation", "idx", "inner_evaluations", "fitness", "steps",
         "cum_steps", "outcome", "stopped_by", "eligible")}
-    curves = [b["learning_curve"] for b in bodies]
+    curves = [b.learning_curve for b in bodies]
     body_rows["curve_length"] = [0 if c is None else len(c) for c in curves]
     body_rows["curve_end"] = [np.nan if c is None or not len(c) else float(c[-1]) for c in curves]
     if inner is None:
         return body_rows, {}
-    where = {b["evaluation_id"]: (b["generation"], b["idx"]) for b in bodies}
-    inner_rows = {"body_generation": [where[i][0] for i in inner["body_id"]],
-                  "body_idx": [where[i][1] for i in inner["body_id"]],
+    where = {b.evaluation_id: (b.generation, b.idx) for b in bodies}
+    inner_rows = {"body_generation": [where[i][0] for i in inner.body_id],
+                  "body_idx": [where[i][1] for i in inner.body_id],
                   **{k: v for k, v in inner.items() if k != "body_id"}}
-    inner_rows["eligible"] = np.asarray(inner["eligible"]).astype(bool)
+    inner_rows["eligible"] = np.asarray(inner.eligible).astype(bool)
     return body_rows, inner_rows
 
 

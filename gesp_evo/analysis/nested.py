@@ -28,18 +28,15 @@ from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.analysis.runs import RunData
 from gesp_evo.analysis.stats import median_iqr
 from gesp_evo.analysis.summary import counted_evaluations
-from gesp_evo.experiment.store import Store
+from gesp_evo.experiment.store import Audit, Retrained, Store
 from gesp_evo.stopping import STOPPED
 
 log = logging.getLogger(__name__)
 
 
 def is_nested(r: RunData) -> bool:
-    s = Store.open(r.path)
-    try:
-        return bool(s.meta().get("nested"))
-    finally:
-        s.close()
+    with Store.open(r.path) as s:
+        return s.run_meta().nested
 
 
 def body_stopper_text(config: dict[str, Any]) -> str:
@@ -65,9 +62,9 @@ class RunBodies:
     inner: int
     halted: int
     inner_stopped: int
-    #: the audits of counted bodies (``Store.audits`` rows)
-    audits: list[dict[str, Any]]
-    retrain: list[dict[str, Any]]
+    #: the audits of counted bodies
+    audits: list[Audit]
+    retrain: list[Retrained]
     #: the mean of the run's final re-evaluations of its best body (NaN: none)
     best_reevaluated: float
 
@@ -76,24 +73,21 @@ def run_bodies(r: RunData, budget: float) -> RunBodies:
     """A run's counted bodies (those within the budget, and at least its first generation, as
     the report's tables count them) and what they did, from the store alone."""
     n = counted_evaluations(r, budget)
-    s = Store.open(r.path)
-    try:
+    with Store.open(r.path) as s:
         bodies = s.bodies()[:n]
         inner = s.inner_evaluations()
         retrain = s.retrain()
         audits = s.audits()
-    finally:
-        s.close()
-    ids = {b["evaluation_id"] for b in bodies}
-    keys = {(b["generation"], b["idx"]) for b in bodies}
-    mine = np.isin(inner["body_id"], list(ids)) if ids else np.zeros(0, dtype=bool)
-    steps = int(bodies[-1]["cum_steps"]) if bodies else 0
+    ids = {b.evaluation_id for b in bodies}
+    keys = {(b.generation, b.idx) for b in bodies}
+    mine = np.isin(inner.body_id, list(ids)) if ids else np.zeros(0, dtype=bool)
+    steps = int(bodies[-1].cum_steps) if bodies else 0
     return RunBodies(
         frames=max(budget, float(steps)), steps=steps, bodies=len(bodies),
-        inner=int(sum(b["inner_evaluations"] for b in bodies)),
-        halted=sum(b["outcome"] == STOPPED for b in bodies),
-        inner_stopped=int((inner["outcome"][mine] == STOPPED).sum()) if ids else 0,
-        audits=[a for a in audits if (a["generation"], a["idx"]) in keys], retrain=retrain,
+        inner=int(sum(b.inner_evaluations for b in bodies)),
+        halted=sum(b.outcome == STOPPED for b in bodies),
+        inner_stopped=int((inner.outcome[mine] == STOPPED).sum()) if ids else 0,
+        audits=[a for a in audits if (a.generation, a.idx) in keys], retrain=retrain,
         best_reevaluated=float(np.mean(r.reeval_final)) if r.reeval_final else math.nan,
     )
 
@@ -134,7 +128,7 @@ def arm_bodies(label: str, runs: list[RunData], budget: float) -> ArmBodies:
     facts = [run_bodies(r, budget) for r in runs]
     first = min(runs, key=lambda r: r.seed)
     audits = [a for f in facts for a in f.audits]
-    phases = [(f.retrain[0]["first_fitness"], f.retrain[0]["fitness"]) for f in facts if f.retrain]
+    phases = [(f.retrain[0].first_fitness, f.retrain[0].fitness) for f in facts if f.retrain]
     return ArmBodies(
         label=label, runs=len(runs), body_stopper=body_stopper_text(first.config),
         bodies_per_m=float(np.median([f.bodies * 1e6 / f.frames if f.frames > 0 else 0.0
@@ -144,7 +138,7 @@ def arm_bodies(label: str, runs: list[RunData], budget: float) -> ArmBodies:
         bodies=sum(f.bodies for f in facts), halted=sum(f.halted for f in facts),
         inner=sum(f.inner for f in facts), inner_stopped=sum(f.inner_stopped for f in facts),
         audit=false_stop_rate(audits, first.direction) if audits else None,
-        audits=len(audits), audit_steps=int(sum(a["steps"] for a in audits)),
+        audits=len(audits), audit_steps=int(sum(a.steps for a in audits)),
         steps=sum(f.steps for f in facts),
         best_reevaluated=[f.best_reevaluated for f in facts],
         retrain=((float(np.median([a for a, _ in phases])), float(np.median([b for _, b in phases])))
@@ -205,19 +199,16 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
     fig, axes = plt.subplots(1, n, figsize=(5.0 * n, 3.8), squeeze=False)
     for ax, (label, runs) in zip(axes[0], variants.items(), strict=True):
         run = min(runs, key=lambda r: r.seed)
-        s = Store.open(run.path)
-        try:
+        with Store.open(run.path) as s:
             bodies, audits = s.bodies(), s.audits()
-        finally:
-            s.close()
-        shadow = {(a["generation"], a["idx"]): a["learning_curve"] for a in audits}
+        shadow = {(a.generation, a.idx): a.learning_curve for a in audits}
         halts = 0
         for b in bodies:
-            c = b["learning_curve"]
+            c = b.learning_curve
             if c is None or not len(c):
                 continue
             c = np.where(np.isfinite(c), c, np.nan)
-            stopped = b["outcome"] == STOPPED
+            stopped = b.outcome == STOPPED
             x = np.arange(1, len(c) + 1)
             ax.plot(x, c, color="tab:red" if stopped else "0.45",
                     alpha=0.5 if stopped else 0.35, lw=0.9)
@@ -225,7 +216,7 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
                 continue
             halts += 1
             ax.plot([x[-1]], [c[-1]], "x", color="tab:red", ms=6, mew=1.5)
-            on = shadow.get((b["generation"], b["idx"]))
+            on = shadow.get((b.generation, b.idx))
             if on is not None and len(on) > len(c):
                 tail = np.where(np.isfinite(on), on, np.nan)[len(c) - 1:]
                 ax.plot(np.arange(len(c), len(on) + 1), tail, ":", color="tab:red", lw=0.9,
@@ -242,10 +233,8 @@ def plot_learning_fans(variants: dict[str, list[RunData]], path: Path) -> None:
 
 
 def _task_of(path: Path) -> dict:
-    from gesp_evo.experiment.store import Store
-
     with Store.open(path) as store:
-        return dict(store.meta().get("config", {}).get("task", {}))
+        return dict(store.run_meta().config.get("task", {}))
 
 
 def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | None:

@@ -133,20 +133,18 @@ def find_stores(paths: list[str | Path]) -> list[Path]:
 
 def load_run(path: Path) -> RunData:
     with Store.open(path) as store:
-        meta: dict[str, Any] = store.meta()
+        meta = store.run_meta()
         cols = store.evaluations()
-        finals = [r["fitness"] for r in store.reevaluations("final")]
-        gens = [(r["generation"], r["fitness"]) for r in store.reevaluations("generation_best")]
+        finals = [r.fitness for r in store.reevaluations("final")]
+        gens = [(r.generation, r.fitness) for r in store.reevaluations("generation_best")]
     return RunData(
-        path=path.parent, name=meta.get("name", path.parent.name), seed=int(meta.get("seed", 0)),
-        labels=dict(meta.get("labels") or {}), direction=meta.get("direction", "maximize"),
-        t_max=int(meta.get("t_max", 0)), budget_steps=meta.get("budget_steps"),
-        status=meta.get("status", "?"), cum_steps=cols["cum_steps"], fitness=cols["fitness"],
-        steps=cols["steps"], eligible=cols["eligible"].astype(bool), outcome=cols["outcome"],
+        path=path.parent, name=meta.name, seed=meta.seed, labels=meta.labels,
+        direction=meta.direction, t_max=meta.t_max, budget_steps=meta.budget_steps,
+        status=meta.status, cum_steps=cols.cum_steps, fitness=cols.fitness,
+        steps=cols.steps, eligible=cols.eligible.astype(bool), outcome=cols.outcome,
         reeval_final=[f for f in finals if math.isfinite(f)], reeval_generation=gens,
-        generation=cols["generation"], cum_wall=np.cumsum(cols["wall_seconds"]),
-        config=dict(meta.get("raw_config") or {}),
-        speculative_steps=int((meta.get("speculation") or {}).get("speculative_steps", 0)),
+        generation=cols.generation, cum_wall=np.cumsum(cols.wall_seconds),
+        config=meta.raw_config, speculative_steps=meta.speculative_steps,
     )
 
 

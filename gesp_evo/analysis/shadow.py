@@ -101,20 +101,20 @@ def load_shadow(path: str | Path) -> ShadowRun:
     from gesp_evo.experiment.store import Store
 
     with Store.open(path) as store:
-        meta = store.meta()
+        meta = store.run_meta()
         cols = store.evaluations()
         curves = store.full_curves()
-    if not meta.get("shadow") or (len(curves) and any(c is None for c in curves)):
+    if not meta.shadow or (len(curves) and any(c is None for c in curves)):
         raise StoreError(f"{path}: not a shadow run (run it with --set output.shadow=true to keep "
                          "every evaluation's whole curve)")
-    cfg = meta.get("config", {})
+    cfg = meta.config
     return ShadowRun(
-        path=Path(store.path).parent, name=meta.get("name", "?"), seed=int(meta.get("seed", 0)),
-        direction=meta.get("direction", "maximize"), t_max=int(meta["t_max"]),
+        path=Path(store.path).parent, name=meta.name, seed=meta.seed,
+        direction=meta.direction, t_max=int(meta.entries["t_max"]),
         sync=cfg.get("stopper_sync"), task=cfg.get("task", {}),
         stopper=cfg.get("stopper") or {"type": "never"},
-        generation=cols["generation"], fitness=cols["fitness"], steps=cols["steps"],
-        outcome=cols["outcome"], eligible=cols["eligible"].astype(bool),
+        generation=cols.generation, fitness=cols.fitness, steps=cols.steps,
+        outcome=cols.outcome, eligible=cols.eligible.astype(bool),
         curves=[c for c in curves if c is not None],
     )
 

@@ -97,16 +97,16 @@ def load_nested(path: str | Path) -> NestedRun:
     from gesp_evo.experiment.store import Store
 
     with Store.open(path) as store:
-        meta = store.meta()
+        meta = store.run_meta()
         bodies = store.bodies()
         inner = store.inner_evaluations()
     where = Path(store.path).parent
-    cfg = meta.get("config") or {}
+    cfg = meta.config
     nested = cfg.get("nested")
-    if not meta.get("nested") or not nested:
+    if not meta.nested or not nested:
         raise StoreError(f"{where}: not a nested run (--body-stopper replays body stoppers on "
                          "nested runs; replay a flat shadow run without it)")
-    if nested.get("body_stopper") is not None or any(b["outcome"] == STOPPED for b in bodies):
+    if nested.get("body_stopper") is not None or any(b.outcome == STOPPED for b in bodies):
         raise StoreError(f"{where}: this nested run had a body stopper, so its halted bodies' "
                          "learning curves are incomplete; replay on a run without "
                          "nested.body_stopper (e.g. Standard or inner GESP only)")
@@ -114,22 +114,22 @@ def load_nested(path: str | Path) -> NestedRun:
         raise StoreError(f"{where}: nested.body_fitness is reevaluated: a halted body's fitness "
                          "would be its controller re-evaluated, which the store does not have")
     steps_of: dict[int, list[int]] = defaultdict(list)
-    for bid, s in zip(inner["body_id"], inner["steps"], strict=True):
+    for bid, s in zip(inner.body_id, inner.steps, strict=True):
         steps_of[int(bid)].append(int(s))
     out = []
     for b in bodies:
-        curve = np.zeros(0) if b["learning_curve"] is None else np.asarray(b["learning_curve"])
-        steps = np.asarray(steps_of.get(b["evaluation_id"], []), dtype=np.int64)
+        curve = np.zeros(0) if b.learning_curve is None else np.asarray(b.learning_curve)
+        steps = np.asarray(steps_of.get(b.evaluation_id, []), dtype=np.int64)
         if len(steps) != len(curve):
-            raise StoreError(f"{where}: body {b['generation']}.{b['idx']} has {len(curve)} "
+            raise StoreError(f"{where}: body {b.generation}.{b.idx} has {len(curve)} "
                              f"learning-curve values but {len(steps)} inner evaluations")
-        jointless = b["controller"] == []
-        out.append(StoredBody(int(b["generation"]), int(b["idx"]), float(b["fitness"]),
-                              as_outcome(str(b["outcome"])), bool(b["eligible"]), curve, steps,
+        jointless = b.controller == []
+        out.append(StoredBody(int(b.generation), int(b.idx), float(b.fitness),
+                              as_outcome(str(b.outcome)), bool(b.eligible), curve, steps,
                               reported=len(curve) > 0 and not jointless))
     budget = nested.get("budget") or {}
-    return NestedRun(path=where, name=meta.get("name", "?"), seed=int(meta.get("seed", 0)),
-                     direction=meta.get("direction", "maximize"), panel=panel_of(cfg.get("task", {})),
+    return NestedRun(path=where, name=meta.name, seed=meta.seed,
+                     direction=meta.direction, panel=panel_of(cfg.get("task", {})),
                      nested=nested, sync=nested.get("body_stopper_sync"),
                      t_max=int(budget.get("evaluations") or 0), bodies=out)
 

@@ -50,6 +50,7 @@ from gesp_evo.stopping import (
     usable,
 )
 from gesp_evo.stopping import sign as direction_sign
+from gesp_evo.stopping.base import Scored
 
 #: what a failed body's record carries (an empty inner run)
 _NO_INNER: dict[str, Any] = {"inner": [], "controller": None, "inner_evaluations": 0}
@@ -313,21 +314,21 @@ class NestedLevel:
         self.store, self.executor, self.on_body = store, executor, on_body
         if self.nested.audit is not None:  # a resumed run continues the audit's counts
             for b in store.bodies():
-                self.halted += b["outcome"] == STOPPED
-                self._note_best(b["fitness"], b["eligible"], b["outcome"])
-            self.audit_steps = sum(a["steps"] for a in store.audits())
+                self.halted += b.outcome == STOPPED
+                self._note_best(b)
+            self.audit_steps = sum(a.steps for a in store.audits())
         for row in store.bodies() if self.nested.init != "random" else []:
-            genome = self.problem.from_json({"genome": row["genome"]})
-            if self.nested.init == "inherit" and row["controller"] is not None:
-                self.controllers[_body_key(genome)] = (row["genome"], row["controller"])
-            self._to_archive(genome, row["fitness"], row["eligible"], row["outcome"],
-                             row["controller"])
+            genome = self.problem.from_json({"genome": row.genome})
+            if self.nested.init == "inherit" and row.controller is not None:
+                self.controllers[_body_key(genome)] = (row.genome, row.controller)
+            self._to_archive(genome, row, row.controller)
 
-    def _to_archive(self, cand: Any, fitness: float, eligible: bool, outcome: str,
-                    controller: list[float] | None) -> None:
-        if (self.nested.init != "archive" or controller is None or not eligible
-                or outcome == FAILED or not math.isfinite(fitness)):
+    def _to_archive(self, cand: Any, body: Scored, controller: list[float] | None) -> None:
+        """Keep ``cand``'s controller as its body type's best, if ``body`` (its evaluation or
+        stored row) is usable and beats the one held."""
+        if self.nested.init != "archive" or controller is None or not usable(body):
             return
+        fitness = body.fitness
         key = self.problem.body_type(self.problem.decode_body(cand))
         held = self.archive.get(key)
         if held is None or self.sign * fitness > self.sign * held[0]:
@@ -384,10 +385,10 @@ class NestedLevel:
         return out
 
     # -- the false-stop audit ----------------------------------------------------------------
-    def _note_best(self, fitness: float, eligible: bool, outcome: str) -> None:
-        if (eligible and outcome != FAILED and math.isfinite(fitness)
-                and (self.best_known is None or self.sign * fitness > self.sign * self.best_known)):
-            self.best_known = float(fitness)
+    def _note_best(self, body: Scored) -> None:
+        if usable(body) and (self.best_known is None
+                             or self.sign * body.fitness > self.sign * self.best_known):
+            self.best_known = float(body.fitness)
 
     def _audit(self, tasks: Sequence[BodyTask], evs: Sequence[Evaluation]) -> None:
         """Every ``audit.every``-th halted body (submission order) learns again from its seeds
@@ -403,7 +404,7 @@ class NestedLevel:
                 self.halted += 1
                 if self.halted % every == 0:
                     chosen.append((t, ev))
-            self._note_best(ev.fitness, ev.eligible, ev.outcome)
+            self._note_best(ev)
         if not chosen:
             return
         shadows = self.executor.map([replace(t, body_stopper=None) for t, _ in chosen])
@@ -422,7 +423,7 @@ class NestedLevel:
         controller = ev.extra.get("controller")
         if controller is not None:
             self.controllers[_body_key(cand)] = (cand.to_dict(), controller)
-        self._to_archive(cand, ev.fitness, ev.eligible, ev.outcome, controller)
+        self._to_archive(cand, ev, controller)
 
     def stored(self, cand: Any, ev: Evaluation) -> Any:
         """The JSON kept for a body: with its learned controller when it has one."""
@@ -444,20 +445,19 @@ class NestedLevel:
 
         retrain = self.nested.retrain
         assert retrain is not None
-        bodies = [b for b in self.store.bodies()
-                  if b["eligible"] and b["outcome"] != FAILED and math.isfinite(b["fitness"])]
-        bodies.sort(key=lambda b: (-self.sign * b["fitness"], b["evaluation_id"]))
+        bodies = [b for b in self.store.bodies() if usable(b)]
+        bodies.sort(key=lambda b: (-self.sign * b.fitness, b.evaluation_id))
         chosen = bodies[: retrain.best]
         phase2 = self.nested.model_copy(update={
             "budget": C.InnerBudgetConfig(evaluations=retrain.evaluations),
             "body_stopper": None, "retrain": None,
         })
         never = C.NeverConfig(type="never")
-        tasks = [BodyTask(self.task, self.cfg.direction, genome_from_dict(b["genome"]), phase2,
+        tasks = [BodyTask(self.task, self.cfg.direction, genome_from_dict(b.genome), phase2,
                           never, None, self.cfg.seed, seeds.retrain_key(rank),
                           sync=self.cfg.stopper_sync)
                  for rank, b in enumerate(chosen)]
-        return [{"rank": rank, "evaluation_id": b["evaluation_id"], "first_fitness": b["fitness"],
+        return [{"rank": rank, "evaluation_id": b.evaluation_id, "first_fitness": b.fitness,
                  "fitness": ev.fitness, "steps": ev.steps,
                  "inner_evaluations": ev.extra.get("inner_evaluations", 0),
                  "controller": ev.extra.get("controller"), "learning_curve": ev.curve}
