@@ -1,4 +1,4 @@
-"""A kit for the learners' tests: a one-number genome and a hand-made evaluation."""
+"""A kit for the learners' tests: a one-number genome, a hand-made evaluation, one generation."""
 
 from __future__ import annotations
 
@@ -35,3 +35,10 @@ class Toy:
 
 def ev(f: float, outcome: str = "completed", eligible: bool = True) -> Evaluation:
     return Evaluation(fitness=f, steps=10, outcome=outcome, eligible=eligible)
+
+
+def tell_all(learner: Any, fitness: Any) -> list[Any]:
+    """One generation: ask, score every candidate with ``fitness``, tell; the batch."""
+    batch = learner.ask()
+    learner.tell(batch, [fitness(g) for g in batch])
+    return batch

@@ -39,6 +39,7 @@ from gesp_evo.evaluation import rollout
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
+from tests.body_stopper_runs import bodies_of
 from tests.cli_checks import assert_run_refused, edited
 from tests.store_dumps import result_rows
 
@@ -311,11 +312,7 @@ def body_tasks(monkeypatch) -> list:
 def test_the_archive_starts_a_body_from_the_best_controller_of_its_type(tmp_path, body_tasks):
     made = body_tasks
     db = _run(tmp_path, ARCHIVE, "archive", **{"budget.generations": 3})
-    s = Store.open(db)
-    try:
-        bodies = s.bodies()
-    finally:
-        s.close()
+    bodies = bodies_of(db)
     assert len(made) == len(bodies)
     archive: dict = {}
     used = 0
@@ -472,22 +469,22 @@ def test_the_narrow_gap_arena_rewards_a_narrow_body():
 def test_an_interrupted_archive_run_resumes_to_the_uninterrupted_store(tmp_path, monkeypatch):
     """The archive is rebuilt from the stored bodies on resume, so the resumed run starts its
     bodies from the same controllers as the run that was never interrupted."""
-    from gesp_evo.experiment import nested
+    from gesp_evo.experiment import body_learning
 
     over = {**TINY, "budget.generations": 3}
     cfg, raw = load_experiment(ARCHIVE, over)
     run_experiment(cfg, raw, tmp_path / "full", progress=False)
-    real = nested.learn_body
+    real = body_learning.learn_body
 
     def dies_in_generation_2(t):
         if t.key[1] == 2 and t.key[2] == 1:
             raise KeyboardInterrupt
         return real(t)
 
-    monkeypatch.setattr(nested, "learn_body", dies_in_generation_2)
+    monkeypatch.setattr(body_learning, "learn_body", dies_in_generation_2)
     with pytest.raises(KeyboardInterrupt):
         run_experiment(cfg, raw, tmp_path / "cut", progress=False)
-    monkeypatch.setattr(nested, "learn_body", real)
+    monkeypatch.setattr(body_learning, "learn_body", real)
     run_experiment(cfg, raw, tmp_path / "cut", progress=False, resume=True)
     assert result_rows(tmp_path / "cut" / "run.db") == result_rows(tmp_path / "full" / "run.db")
 
@@ -496,11 +493,7 @@ def test_mu_plus_lambda_learns_the_controllers_instead_of_nipes(tmp_path):
     db = _run(tmp_path, TWO_LEVEL, "ml", **{
         "nested.learner": {"type": "mu_lambda", "mu": 2, "lambda": 2},
         "nested.body_stopper": None, "budget.generations": 1})
-    s = Store.open(db)
-    try:
-        bodies = s.bodies()
-    finally:
-        s.close()
+    bodies = bodies_of(db)
     assert len(bodies) == 2 and all(b["inner_evaluations"] == 6 for b in bodies)
     for b in bodies:
         g = genome_from_dict(b["genome"])
@@ -512,11 +505,7 @@ def test_inherit_maps_the_parent_s_controller_onto_the_child(tmp_path, body_task
     made = body_tasks
     db = _run(tmp_path, TWO_LEVEL, "inherit", **{"nested.init": "inherit",
                                                   "nested.body_stopper": None})
-    s = Store.open(db)
-    try:
-        bodies = s.bodies()
-    finally:
-        s.close()
+    bodies = bodies_of(db)
     by_genome = {json.dumps(b["genome"], sort_keys=True): b for b in bodies}
     inherited = [t for t in made if t.key[1] == 1 and t.init is not None]
     assert inherited, "no child body inherited a controller"

@@ -4,7 +4,6 @@ elitism, censoring policies, the eligible best, checkpoints and determinism."""
 from __future__ import annotations
 
 import json
-from typing import Any
 
 import numpy as np
 import pytest
@@ -14,7 +13,7 @@ from gesp_evo.errors import LearnerError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.evolvers.base import rank_key, tournament
 from gesp_evo.evolvers.generational import GenerationalEA
-from tests.learners_kit import Toy, ev
+from tests.learners_kit import Toy, ev, tell_all
 
 
 class FixedAspirants:
@@ -55,15 +54,9 @@ def test_tournament_uses_replacement_and_the_rng_as_documented():
 
 
 # -- the generational EA ------------------------------------------------------------------------
-def run_generation(learner: GenerationalEA, fitness) -> list[Any]:
-    batch = learner.ask()
-    learner.tell(batch, [fitness(g) for g in batch])
-    return batch
-
-
 def test_offspring_replace_the_population_without_elitism():
     learner = GenerationalEA(Toy, np.random.default_rng(0), population=10, tournament=4)
-    first = run_generation(learner, lambda g: ev(g.value))
+    first = tell_all(learner, lambda g: ev(g.value))
     best_before = max(g.value for g in first)
     second = learner.ask()
     assert len(second) == 10
@@ -77,7 +70,7 @@ def test_offspring_replace_the_population_without_elitism():
 
 def test_every_winner_is_mutated_from_the_tournament_winner():
     learner = GenerationalEA(Toy, np.random.default_rng(3), population=8, tournament=3)
-    pop = run_generation(learner, lambda g: ev(g.value))
+    pop = tell_all(learner, lambda g: ev(g.value))
     replica = np.random.default_rng()
     replica.bit_generator.state = learner.rng.bit_generator.state
     winners = tournament(keys([g.value for g in pop]), replica, 8, 3)
@@ -144,7 +137,7 @@ def test_ask_is_idempotent_and_tell_checks_the_batch():
     with pytest.raises(LearnerError):
         learner.tell(a, [ev(1.0)] * 2)
     learner.tell(a, [ev(1.0)] * 3)
-    run_generation(learner, lambda g: ev(g.value))
+    tell_all(learner, lambda g: ev(g.value))
     assert learner.done
     with pytest.raises(LearnerError):
         learner.ask()
@@ -197,7 +190,7 @@ def test_same_seed_same_run_and_different_seed_different_run():
 def test_state_with_custom_genome_kind(monkeypatch):
     monkeypatch.setitem(GENOMES, "toy", Toy)
     a = GenerationalEA(Toy, np.random.default_rng(0), population=5)
-    run_generation(a, lambda g: ev(g.value if g.value != 3 else float("-inf"), "failed", False))
+    tell_all(a, lambda g: ev(g.value if g.value != 3 else float("-inf"), "failed", False))
     b = GenerationalEA(Toy, np.random.default_rng(1), population=5)
     b.load_state_dict(json.loads(json.dumps(a.state_dict(), allow_nan=False)))
     assert [g.value for g in a.ask()] == [g.value for g in b.ask()]

@@ -10,13 +10,7 @@ import pytest
 from gesp_evo.encodings import DirectGenome
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.evolvers.mu_lambda import MuPlusLambda
-from tests.learners_kit import Toy, ev
-
-
-def tell_all(learner: MuPlusLambda, fitness) -> list:
-    batch = learner.ask()
-    learner.tell(batch, [fitness(g) for g in batch])
-    return batch
+from tests.learners_kit import Toy, ev, tell_all
 
 
 def test_keeps_the_best_when_offspring_are_worse():

@@ -84,7 +84,7 @@ def test_snapshot_and_gif(tmp_path):
 
 
 def test_collinear_ground_pieces_merge_without_moving_the_surface():
-    from gesp_evo.environments.modular2d.builder import surface_pieces
+    from gesp_evo.environments.modular2d.ground import surface_pieces
     from gesp_evo.environments.modular2d.terrain import load_terrain
 
     pts = load_terrain("rough_seed4").points
@@ -97,7 +97,8 @@ def test_collinear_ground_pieces_merge_without_moving_the_surface():
 
 @pytest.mark.parametrize("name", ["rough_seed4", "steps", "flat"])
 def test_ground_polygons_keep_every_surface_vertex_exactly(name):
-    from gesp_evo.environments.modular2d.builder import add_ground, make_space, surface_pieces
+    from gesp_evo.environments.modular2d.builder import make_space
+    from gesp_evo.environments.modular2d.ground import add_ground, surface_pieces
     from gesp_evo.environments.modular2d.terrain import load_terrain
 
     terrain = load_terrain(name)

@@ -67,21 +67,11 @@ class RunData:
 
     def best_at(self, steps_grid: np.ndarray) -> np.ndarray:
         """Best eligible fitness once ``steps_grid[k]`` simulated steps had been spent."""
-        best = self.best_so_far()
-        idx = np.searchsorted(self.cum_steps, steps_grid, side="right") - 1
-        out = np.full(len(steps_grid), np.nan)
-        ok = idx >= 0
-        out[ok] = best[idx[ok]]
-        return out
+        return _on_grid(self.best_so_far(), self.cum_steps, steps_grid)
 
     def best_at_wall(self, seconds_grid: np.ndarray) -> np.ndarray:
         """Best eligible fitness once ``seconds_grid[k]`` evaluation wall seconds were spent."""
-        best = self.best_so_far()
-        idx = np.searchsorted(self.cum_wall, seconds_grid, side="right") - 1
-        out = np.full(len(seconds_grid), np.nan)
-        ok = idx >= 0
-        out[ok] = best[idx[ok]]
-        return out
+        return _on_grid(self.best_so_far(), self.cum_wall, seconds_grid)
 
     @property
     def task_type(self) -> str:
@@ -114,6 +104,16 @@ class RunData:
         limit = self.cum_steps[-1] if steps is None else steps
         v = self.best_at(np.array([limit]))[0]
         return float(v)
+
+
+def _on_grid(values: np.ndarray, spent: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """``values`` (one per evaluation) as they stood once ``grid[k]`` of ``spent`` (cumulative,
+    one per evaluation) had been spent (NaN before the first evaluation)."""
+    idx = np.searchsorted(spent, grid, side="right") - 1
+    out = np.full(len(grid), np.nan)
+    ok = idx >= 0
+    out[ok] = values[idx[ok]]
+    return out
 
 
 def find_stores(paths: list[str | Path]) -> list[Path]:

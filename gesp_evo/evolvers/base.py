@@ -214,6 +214,29 @@ class BestSoFar:
         return self.candidate, self.fitness
 
 
+class VectorBest:
+    """The best-so-far face of the vector learners (cmaes, nipes): ``best`` and its parts, read
+    from their ``BestSoFar``."""
+
+    _best: BestSoFar
+
+    @property
+    def best(self) -> tuple[np.ndarray, float] | None:
+        """Best eligible candidate seen and its fitness (None before any): a GESP-stopped or a
+        failed evaluation never qualifies (Modification 1)."""
+        return self._best.best
+
+    @property
+    def best_candidate(self) -> np.ndarray | None:
+        """The best usable candidate's vector (None before any)."""
+        return self._best.candidate
+
+    @property
+    def best_fitness(self) -> float | None:
+        """The best usable candidate's fitness (None before any)."""
+        return self._best.fitness
+
+
 class Learner(ABC):
     """Base class: batch bookkeeping, the best-so-far, censoring and checkpoints.
 

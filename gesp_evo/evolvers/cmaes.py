@@ -21,7 +21,15 @@ from typing import Any
 import cma
 import numpy as np
 
-from gesp_evo.evolvers.base import BestSoFar, Censoring, check_censoring, check_tell, ranks, same_vector
+from gesp_evo.evolvers.base import (
+    BestSoFar,
+    Censoring,
+    VectorBest,
+    check_censoring,
+    check_tell,
+    ranks,
+    same_vector,
+)
 from gesp_evo.evolvers.checkpoint import dump_es, load_es
 from gesp_evo.stopping.base import sign
 
@@ -60,7 +68,7 @@ def pycma_options(rng: np.random.Generator) -> dict[str, Any]:
     }
 
 
-class CMAES:
+class CMAES(VectorBest):
     """CMA-ES learner.
 
     Args:
@@ -115,21 +123,6 @@ class CMAES:
     def done(self) -> bool:
         """CMA-ES never finishes by itself: it restarts; the run's budget ends it."""
         return False
-
-    @property
-    def best(self) -> tuple[np.ndarray, float] | None:
-        """Best eligible candidate seen and its fitness (None before any)."""
-        return self._best.best
-
-    @property
-    def best_candidate(self) -> np.ndarray | None:
-        """The best usable candidate's vector (None before any)."""
-        return self._best.candidate
-
-    @property
-    def best_fitness(self) -> float | None:
-        """The best usable candidate's fitness (None before any)."""
-        return self._best.fitness
 
     def ask(self) -> list[np.ndarray]:
         """The next generation of parameter vectors. Idempotent until ``tell``: asking twice

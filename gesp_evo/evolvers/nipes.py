@@ -88,6 +88,7 @@ from gesp_evo.errors import LearnerError
 from gesp_evo.evolvers.base import (
     BestSoFar,
     Censoring,
+    VectorBest,
     check_censoring,
     check_tell,
     rank_key,
@@ -113,7 +114,7 @@ def libcmaes_weights(popsize: int) -> list[float]:
     return [math.log(mu + 1) - math.log(i) for i in range(1, mu + 1)] + [0.0] * (popsize - mu)
 
 
-class NIPES:
+class NIPES(VectorBest):
     """NIPES learner over flat parameter vectors (the module docstring explains the algorithm).
 
     Args:
@@ -231,22 +232,6 @@ class NIPES:
     def done(self) -> bool:
         """NIPES never finishes by itself: it restarts; the run's budget ends it."""
         return False
-
-    @property
-    def best(self) -> tuple[np.ndarray, float] | None:
-        """Best eligible candidate seen and its fitness (None before any): a GESP-stopped or a
-        failed evaluation never qualifies (Modification 1)."""
-        return self._best.best
-
-    @property
-    def best_candidate(self) -> np.ndarray | None:
-        """The best usable candidate's vector (None before any)."""
-        return self._best.candidate
-
-    @property
-    def best_fitness(self) -> float | None:
-        """The best usable candidate's fitness (None before any)."""
-        return self._best.fitness
 
     def ask(self) -> list[np.ndarray]:
         """The next generation (lambda vectors). Idempotent until ``tell``."""

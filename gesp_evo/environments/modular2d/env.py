@@ -52,15 +52,9 @@ import pymunk
 from gymnasium import spaces
 
 from gesp_evo.environments.modular2d.body import BodySpec, Oscillator, coerce_body
-from gesp_evo.environments.modular2d.builder import (
-    BuiltBody,
-    PhysicsParams,
-    StaticGround,
-    add_ground,
-    build_body,
-    make_space,
-)
+from gesp_evo.environments.modular2d.builder import BuiltBody, PhysicsParams, build_body, make_space
 from gesp_evo.environments.modular2d.chipmunk import COMPILED, GET_POS, GET_VEL, RAW, ahead
+from gesp_evo.environments.modular2d.ground import StaticGround, add_ground
 from gesp_evo.environments.modular2d.oscillator import OscillatorBank
 from gesp_evo.environments.modular2d.servo import ServoDrivers
 from gesp_evo.environments.modular2d.terrain import Terrain, load_terrain
