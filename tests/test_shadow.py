@@ -169,9 +169,7 @@ def test_replaying_a_stopper_that_needs_step_info_is_refused():
 
 
 def test_shadow_cli_writes_the_table_and_plot_and_refuses_an_ordinary_run(tmp_path, capsys):
-    cfg, raw = load_experiment(WORLDS["gym"][0], {**WORLDS["gym"][1], "budget.steps": 3000,
-                                                  "output.shadow": True})
-    run_experiment(cfg, raw, tmp_path / "sh", progress=False)
+    _gym_shadow_run(tmp_path, 3000)
     assert main(["shadow", str(tmp_path / "sh"), "--tgrace", "0,0.2,1.0", "--out",
                  str(tmp_path / "o"), "--stopper", "{type: threshold, bound: -1000}"]) == 0
     text = (tmp_path / "o" / "shadow.md").read_text()
@@ -187,10 +185,15 @@ def test_shadow_cli_writes_the_table_and_plot_and_refuses_an_ordinary_run(tmp_pa
     assert "not a shadow run" in capsys.readouterr().err
 
 
-def test_a_shadow_run_stores_lossless_compressed_curves(tmp_path):
-    cfg, raw = load_experiment(WORLDS["gym"][0], {**WORLDS["gym"][1], "budget.steps": 2000,
+def _gym_shadow_run(tmp_path: Path, steps: int) -> None:
+    """A shadow run of the gym world at ``steps`` into ``tmp_path / "sh"``."""
+    cfg, raw = load_experiment(WORLDS["gym"][0], {**WORLDS["gym"][1], "budget.steps": steps,
                                                   "output.shadow": True})
     run_experiment(cfg, raw, tmp_path / "sh", progress=False)
+
+
+def test_a_shadow_run_stores_lossless_compressed_curves(tmp_path):
+    _gym_shadow_run(tmp_path, 2000)
     store = Store.open(tmp_path / "sh")
     try:
         cols = store.evaluations()
@@ -211,9 +214,7 @@ def test_a_shadow_run_stores_lossless_compressed_curves(tmp_path):
 
 
 def test_resume_drops_the_whole_curves_of_the_generations_it_reruns(tmp_path):
-    cfg, raw = load_experiment(WORLDS["gym"][0], {**WORLDS["gym"][1], "budget.steps": 3000,
-                                                  "output.shadow": True})
-    run_experiment(cfg, raw, tmp_path / "sh", progress=False)
+    _gym_shadow_run(tmp_path, 3000)
     store = Store.open(tmp_path / "sh")
     try:
         before = len(store.full_curves())

@@ -335,9 +335,13 @@ def plot(rows: Sequence[Row], path: str | Path) -> Path:
         if k == 0:
             ax.set_ylabel("proportion")
             ax.legend(fontsize="small", loc="lower right")
+    return save_figure(fig, path)
+
+
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Lay ``fig`` out and write it to ``path`` (its directory made if missing) at 110 dpi."""
     fig.tight_layout()
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     return out
-

@@ -404,8 +404,6 @@ def plot(rows: Sequence[NestedRow], path: str | Path) -> Path:
         ax.set_title(panel, fontsize=9)
         ax.grid(alpha=0.3)
         ax.legend(fontsize="x-small", loc="upper left")
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    return out
+    from gesp_evo.analysis.shadow import save_figure
+
+    return save_figure(fig, path)

@@ -27,14 +27,7 @@ def _body_from(source: str | Path) -> tuple[Any, str | None]:
         if best is None or "genome" not in best[1]:
             raise StoreError(f"{p}: the run has no eligible best genome yet")
         return _decoded(best[1]), task.get("terrain")
-    if not p.is_file():
-        raise StoreError(f"replay source not found: {p}")
-    try:
-        data = json.loads(p.read_text())
-    except json.JSONDecodeError as exc:
-        raise StoreError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-    except UnicodeDecodeError:
-        raise StoreError(f"{p}: not UTF-8 text (a run directory, a genome or a body JSON)") from None
+    data = _json_file(p, "replay source", "a run directory, a genome or a body JSON")
     if isinstance(data, dict) and "kind" in data:
         return genome_from_dict(data).decode(), None
     if isinstance(data, dict) and "genome" in data:
@@ -103,14 +96,7 @@ def show_body(arena: str | Path, source: str | Path, out: str | Path | None = No
             raise StoreError(f"{p}: the run has no eligible best body yet")
         data: Any = best[1]
     else:
-        if not p.is_file():
-            raise StoreError(f"body file not found: {p}")
-        try:
-            data = json.loads(p.read_text())
-        except json.JSONDecodeError as exc:
-            raise StoreError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
-        except UnicodeDecodeError:
-            raise StoreError(f"{p}: not UTF-8 text (a genome JSON or a run directory)") from None
+        data = _json_file(p, "body file", "a genome JSON or a run directory")
         if not isinstance(data, dict):
             raise StoreError(f"{p}: expected a JSON object (a wheeled genome or a stored body)")
         if "kind" in data:
@@ -142,6 +128,19 @@ def show_body(arena: str | Path, source: str | Path, out: str | Path | None = No
     target = Path(out) if out else Path(f"{spec.name}_body.png")
     return Path(render_body_png(robot, target, arena=spec, visited=visited,
                                 trajectory=trajectory))
+
+
+def _json_file(p: Path, what: str, expected: str) -> Any:
+    """The JSON in file ``p`` (``what`` names it when it is missing, ``expected`` says what it
+    should have been when it is not text); a one-line ``StoreError`` otherwise."""
+    if not p.is_file():
+        raise StoreError(f"{what} not found: {p}")
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as exc:
+        raise StoreError(f"{p}: not valid JSON ({exc.msg}, line {exc.lineno})") from None
+    except UnicodeDecodeError:
+        raise StoreError(f"{p}: not UTF-8 text ({expected})") from None
 
 
 def _decoded(data: dict) -> object:
