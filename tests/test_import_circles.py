@@ -8,11 +8,8 @@ import ast
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "gesp_evo"
-#: circles another change removes, and which: the public-face issue makes ``experiment/config``
-#: a package that no longer imports the registry (then this entry goes)
-KNOWN: set[frozenset[str]] = {
-    frozenset({"gesp_evo.experiment.config", "gesp_evo.experiment.registry"}),
-}
+#: circles another change is to remove, each with the change that removes it (none now)
+KNOWN: set[frozenset[str]] = set()
 
 
 def module_graph(root: Path) -> dict[str, set[str]]:
