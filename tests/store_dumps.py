@@ -1,13 +1,17 @@
-"""What a run's store holds, as plain rows, for the tests that compare two runs' stores.
+"""What a run's store holds, as plain rows or one digest, for the tests that compare two runs'
+stores.
 
 ``result_rows``: every table that records results, wall times left out (a nested run's bodies,
 inner evaluations and staged bodies too). ``resolved_rows``: the flat run's results with row ids
 resolved to their content, after checking that the file is sound and holds no orphan row (what
-an interrupted and resumed run must equal).
+an interrupted and resumed run must equal). ``store_digest``: one SHA-256 over every table, minus
+what the clock decides (``tests/test_behaviour_hashes.py`` records it per config family).
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import sqlite3
 from pathlib import Path
 from typing import Any
@@ -74,3 +78,41 @@ def result_rows(db: Path) -> dict[str, list[tuple]]:
     finally:
         conn.close()
     return out
+
+
+_CLOCK_META = {"started", "finished", "status", "wall_seconds", "elapsed"}
+
+
+def _strip_wall(value: Any) -> Any:
+    if isinstance(value, str) and value.startswith("gASV"):
+        return "<pickle>"  # pycma's pickled ES holds its own wall-clock timer
+    if isinstance(value, dict):
+        return {k: _strip_wall(v) for k, v in value.items() if "wall" not in k}
+    if isinstance(value, list):
+        return [_strip_wall(v) for v in value]
+    return value
+
+
+def store_digest(db: Path) -> str:
+    """SHA-256 over every table's rows, in primary-key order, minus what the clock decides."""
+    conn = sqlite3.connect(db)
+    h = hashlib.sha256()
+    try:
+        tables = [r[0] for r in conn.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")]
+        for table in tables:
+            cols = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
+            keep = [c for c in cols if c != "wall_seconds"]
+            rows = conn.execute(f"SELECT {', '.join(keep)} FROM {table} ORDER BY rowid").fetchall()
+            h.update(table.encode())
+            for row in rows:
+                if table == "meta" and row[0] in _CLOCK_META:
+                    continue
+                if table == "meta" and row[0] == "config":
+                    continue  # the config echo: covered by the behaviour itself
+                if table == "checkpoints":
+                    row = (row[0], json.dumps(_strip_wall(json.loads(row[1])), sort_keys=True))
+                h.update(repr(row).encode())
+    finally:
+        conn.close()
+    return h.hexdigest()

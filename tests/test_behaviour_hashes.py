@@ -15,14 +15,13 @@ the learner's state still shows in every evaluation after it).
 
 from __future__ import annotations
 
-import hashlib
-import json
-import sqlite3
 import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from tests.store_dumps import store_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,44 +56,6 @@ DIGESTS: dict[str, str] = {
     "nested_arena": "919e250240e296209b177fd8ec9353c3c2514167097b1272d36ea1689b6fc2cf",
     "mujoco": "a615d193e6f14511666ccaaa76e4981ef2f95ad68d185393dc9b931003cd52f1",
 }
-
-_CLOCK_META = {"started", "finished", "status", "wall_seconds", "elapsed"}
-
-
-def _strip_wall(value: Any) -> Any:
-    if isinstance(value, str) and value.startswith("gASV"):
-        return "<pickle>"  # pycma's pickled ES holds its own wall-clock timer
-    if isinstance(value, dict):
-        return {k: _strip_wall(v) for k, v in value.items() if "wall" not in k}
-    if isinstance(value, list):
-        return [_strip_wall(v) for v in value]
-    return value
-
-
-def store_digest(db: Path) -> str:
-    """SHA-256 over every table's rows, in primary-key order, minus what the clock decides."""
-    conn = sqlite3.connect(db)
-    h = hashlib.sha256()
-    try:
-        tables = [r[0] for r in conn.execute(
-            "SELECT name FROM sqlite_master WHERE type = 'table' ORDER BY name")]
-        for table in tables:
-            cols = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
-            keep = [c for c in cols if c != "wall_seconds"]
-            rows = conn.execute(f"SELECT {', '.join(keep)} FROM {table} ORDER BY rowid").fetchall()
-            h.update(table.encode())
-            for row in rows:
-                if table == "meta" and row[0] in _CLOCK_META:
-                    continue
-                if table == "meta" and row[0] == "config":
-                    continue  # the config echo: covered by the behaviour itself
-                if table == "checkpoints":
-                    row = (row[0], json.dumps(_strip_wall(json.loads(row[1])), sort_keys=True))
-                h.update(repr(row).encode())
-    finally:
-        conn.close()
-    return h.hexdigest()
-
 
 def run_family(family: str, out: Path) -> str:
     from gesp_evo.experiment.config import load_experiment

@@ -17,7 +17,7 @@ from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store import Store
 from tests.body_stopper_runs import RULES, STOPPERS, TINY, bodies_of, run
 from tests.cli_checks import assert_run_refused, edited
-from tests.test_behaviour_hashes import store_digest
+from tests.store_dumps import store_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 TWO_LEVEL = ROOT / "configs" / "nested" / "lsystem_gesp_two_level.yaml"

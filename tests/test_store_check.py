@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from gesp_evo.errors import StoreError
-from gesp_evo.experiment.cluster import Gatherer, snapshot
+from gesp_evo.experiment.cluster_stores import Gatherer, snapshot
 from gesp_evo.experiment.config import validate_experiment
 from gesp_evo.experiment.runner import run_experiment
 from gesp_evo.experiment.store_check import check_store_file, schema_tables

@@ -28,11 +28,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gesp_evo.experiment.cluster import scratch_dir
+from gesp_evo.experiment.cluster_node import scratch_dir
 from gesp_evo.experiment.suite import run_suite
 from gesp_evo.experiment.writer import SUITE_CLAIM_FILE
 from tests.requirements import missing
-from tests.test_behaviour_hashes import store_digest
+from tests.store_dumps import store_digest
 
 ray = pytest.importorskip("ray", reason="needs the ray extra (a dev dependency)")
 ray_cluster_utils = pytest.importorskip("ray.cluster_utils", reason="needs the ray extra")
@@ -133,7 +133,7 @@ def _assert_same_stores(out: Path, local: Path) -> None:
 _DRIVER = """
 import logging, sys
 from gesp_evo.experiment.cluster import ClusterOptions
-from gesp_evo.experiment.cluster import scratch_dir
+from gesp_evo.experiment.cluster_node import scratch_dir
 from gesp_evo.experiment.suite import run_suite
 logging.basicConfig(level=logging.INFO, format="%(message)s")
 run_suite(sys.argv[1], sys.argv[2], progress=False,
@@ -273,7 +273,8 @@ def test_two_live_attempts_at_one_cell_leave_one_store_and_the_stale_one_says_wh
     """Attempt 1 of the 2D cell is paused (SIGSTOP: alive, as on a node Ray declared dead)
     after its first checkpoint; attempt 2 runs the cell to its end meanwhile; attempt 1, let go,
     stops at its next write and writes nothing: one store, the uninterrupted run's."""
-    from gesp_evo.experiment.cluster import Gatherer, run_cell_task
+    from gesp_evo.experiment.cluster_node import run_cell_task
+    from gesp_evo.experiment.cluster_stores import Gatherer
     from gesp_evo.experiment.config import expand_suite, load_suite
     from gesp_evo.experiment.writer import claim_directory
 

@@ -24,7 +24,7 @@ from gesp_evo.errors import StaleAttemptError, StoreBusyError
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import writer as W
 from gesp_evo.experiment.store import Store
-from tests.test_behaviour_hashes import store_digest
+from tests.store_dumps import store_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST = socket.gethostname()

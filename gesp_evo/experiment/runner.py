@@ -36,9 +36,9 @@ from gesp_evo.experiment.nested import NestedLevel
 from gesp_evo.experiment.progress import Progress
 from gesp_evo.experiment.registry import stopper_label
 from gesp_evo.experiment.seeds import REEVAL_SEED_BASE, eval_seed, learner_rng
-from gesp_evo.experiment.state import FAILED_GENERATIONS_LIMIT, RunState, usable
+from gesp_evo.experiment.state import FAILED_GENERATIONS_LIMIT, RunState
 from gesp_evo.experiment.store import Store
-from gesp_evo.stopping import STOPPED, Stopper, StopperError
+from gesp_evo.stopping import STOPPED, Stopper, StopperError, sign, usable
 
 __all__ = ["FAILED_GENERATIONS_LIMIT", "REEVAL_SEED_BASE", "SPECULATION_WINDOW", "RunSummary",
            "eval_seed", "learner_rng", "make_level", "resume_hint", "run_experiment", "run_label"]
@@ -267,7 +267,7 @@ class _Run:
     def __init__(self, cfg: C.ExperimentConfig, level: Level, store: Store, state: RunState,
                  bar: Progress) -> None:
         self.cfg, self.level, self.store, self.state, self.bar = cfg, level, store, state, bar
-        self.sign = 1.0 if cfg.direction == "maximize" else -1.0
+        self.sign = sign(cfg.direction)
         self.stop_reason: str | None = None
         #: re-evaluations done in this session, by (stored genome, seed); see ``reevaluated``
         self.reevals: dict[tuple[str, int], Evaluation] = {}

@@ -16,7 +16,6 @@ from typing import Any
 from gesp_evo.evaluation import Evaluation
 from gesp_evo.experiment import config as C
 from gesp_evo.stopping import FAILED
-from gesp_evo.stopping import usable as usable  # re-exported: the runner imports it from here
 
 #: a run ends (cleanly, status ``done``) after this many generations in a row in which every
 #: evaluation failed: nothing is being learned, and failures that simulate no step would never
