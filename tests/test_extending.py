@@ -15,7 +15,7 @@ import pytest
 
 from gesp_evo.cli import main
 from gesp_evo.experiment.config import registered
-from tests.test_readme import fenced_blocks, shell_lines
+from tests.doc_blocks import fenced_blocks, shell_lines
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = ROOT / "docs" / "extending.md"

@@ -28,7 +28,7 @@ from gesp_evo.experiment.given import describe, rebuild
 from gesp_evo.experiment.seeds import eval_seed
 from gesp_evo.stopping import GESP, AnyOf, Stopper
 from gesp_evo.stopping.body import NoGain
-from tests.test_resilience import dump
+from tests.store_dumps import resolved_rows as dump
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "custom_stopper.py"

@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 
 from tests.requirements import require_module
-from tests.test_resilience import dump
+from tests.store_dumps import resolved_rows as dump
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "examples" / "plugins"

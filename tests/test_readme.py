@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import re
 import shlex
 import shutil
 import tomllib
@@ -32,6 +31,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
+from tests.doc_blocks import fenced_blocks, shell_lines
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -70,21 +71,6 @@ SMALL: dict[str, list[str]] = {
         "--set", "nested.budget.evaluations=3", "--set", "task.t_max=300",
         "--set", "reevaluate.final_episodes=0"],
 }
-
-
-def fenced_blocks(text: str) -> list[tuple[str, str]]:
-    """(language, body) of every fenced block, in order."""
-    return re.findall(r"^```(\w*)\n(.*?)^```", text, flags=re.S | re.M)
-
-
-def shell_lines(body: str) -> list[str]:
-    """Command lines of a bash block, trailing ``# comments`` removed."""
-    lines = []
-    for line in body.splitlines():
-        line = re.sub(r"\s+#.*$", "", line).strip()
-        if line and not line.startswith("#"):
-            lines.append(line)
-    return lines
 
 
 BLOCKS = fenced_blocks(README.read_text(encoding="utf-8"))
