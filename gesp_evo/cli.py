@@ -218,12 +218,8 @@ def _version() -> str:
     return f"gesp-evo {__version__}"
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="gesp-evo", description=__doc__.splitlines()[0])
-    p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
-    p.add_argument("--version", action="version", version=_version())
-    sub = p.add_subparsers(dest="command", required=True)
-
+def _add_run(sub: Any) -> argparse.ArgumentParser:
+    """The ``run`` subcommand (returned: the parser that reads a config or a store)."""
     r = sub.add_parser("run", help="run one experiment from a YAML config")
     r.add_argument("config")
     r.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a config field")
@@ -231,7 +227,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--workers", type=int, help="evaluate in N local processes")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
+    return r
 
+
+def _add_compare(sub: Any) -> argparse.ArgumentParser:
+    """The ``compare`` subcommand (returned: the parser that reads a config or a store)."""
     c = sub.add_parser("compare", help="run a suite (grid of experiments) and report")
     c.add_argument("suite")
     c.add_argument("--out", help="output directory (default runs/<suite name>)")
@@ -247,7 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--gif-frames", type=int, default=600,
                    help="simulated frames in each best creature's GIF")
     c.set_defaults(func=cmd_compare)
+    return c
 
+
+def _add_report(sub: Any) -> argparse.ArgumentParser:
+    """The ``report`` subcommand (returned: the parser that reads a config or a store)."""
     rep = sub.add_parser("report", help="HTML page, Markdown, plots and tables from finished runs")
     rep.add_argument("dirs", nargs="+")
     rep.add_argument("--out")
@@ -257,7 +261,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=1,
                      help="draw the arms' pictures in N parallel processes")
     rep.set_defaults(func=cmd_report)
+    return rep
 
+
+def _add_shadow(sub: Any) -> argparse.ArgumentParser:
+    """The ``shadow`` subcommand (returned: the parser that reads a config or a store)."""
     sh = sub.add_parser("shadow", help="replay stoppers offline on a shadow run's curves, or "
                         "body stoppers on a nested run's complete learning curves")
     sh.add_argument("dirs", nargs="+", help="shadow run directories (output.shadow: true), or "
@@ -277,13 +285,21 @@ def build_parser() -> argparse.ArgumentParser:
                     "inner evaluations and steps saved, the false stops and the regret")
     sh.add_argument("--out", help="output directory (default FIRST_DIR/shadow)")
     sh.set_defaults(func=cmd_shadow)
+    return sh
 
+
+def _add_resume(sub: Any) -> argparse.ArgumentParser:
+    """The ``resume`` subcommand (returned: the parser that reads a config or a store)."""
     res = sub.add_parser("resume", help="continue an interrupted run from its last checkpoint "
                          "(from the start, in the same directory, when it had none)")
     res.add_argument("dir")
     res.add_argument("--quiet", action="store_true")
     res.set_defaults(func=cmd_resume)
+    return res
 
+
+def _add_replay(sub: Any) -> argparse.ArgumentParser:
+    """The ``replay`` subcommand (returned: the parser that reads a config or a store)."""
     rp = sub.add_parser("replay", help="GIF/MP4 and PNG of a 2D body (JSON file or run dir)")
     rp.add_argument("source", help="a body JSON file, a run directory or run.db")
     rp.add_argument("--out", default="replay.gif", help="output .gif or .mp4")
@@ -292,7 +308,11 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--fps", type=int, default=25)
     rp.add_argument("--snapshot", default=None, help="also write a PNG snapshot here")
     rp.set_defaults(func=cmd_replay)
+    return rp
 
+
+def _add_arena(sub: Any) -> argparse.ArgumentParser:
+    """The ``arena`` subcommands (returned: ``arena show``, which reads an arena file)."""
     ar = sub.add_parser("arena", help="exploration arena tools")
     asub = ar.add_subparsers(dest="arena_command", required=True)
     show = asub.add_parser("show", help="render an arena YAML file top-down to PNG")
@@ -302,12 +322,27 @@ def build_parser() -> argparse.ArgumentParser:
                       help="also draw a wheeled body: a genome JSON, a stored body (genome + "
                            "controller) or a nested arena run directory (its best body)")
     show.set_defaults(func=cmd_arena_show)
+    return show
 
+
+def _add_schema(sub: Any) -> argparse.ArgumentParser:
+    """The ``schema`` subcommand (returned: the parser that reads a config or a store)."""
     sc = sub.add_parser("schema", help="print the JSON schema of an experiment or suite file "
                         "(for editors: the YAML language server)")
     sc.add_argument("kind", nargs="?", choices=("experiment", "suite"), default="experiment")
     sc.set_defaults(func=cmd_schema)
-    for parser in (r, c, rep, sh, res, rp, show, sc):
+    return sc
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The whole command line: one ``_add_<command>`` per subcommand, ``--plugin`` on each."""
+    p = argparse.ArgumentParser(prog="gesp-evo", description=__doc__.splitlines()[0])
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    p.add_argument("--version", action="version", version=_version())
+    sub = p.add_subparsers(dest="command", required=True)
+    commands = [add(sub) for add in (_add_run, _add_compare, _add_report, _add_shadow,
+                                     _add_resume, _add_replay, _add_arena, _add_schema)]
+    for parser in commands:
         parser.add_argument("--plugin", action="append", metavar="MODULE", default=[],
                             help="import MODULE first (it registers stoppers, learners, tasks "
                             "or genomes); repeatable")

@@ -13,8 +13,6 @@ LIMIT = 80
 HOT_LOOPS = {
     # every evaluation's per-step loop: one function, so a step pays no extra call
     "evaluation.py:rollout",
-    # the command line's parser: the public-face issue splits cli.py (then this entry goes)
-    "cli.py:build_parser",
 }
 
 
