@@ -34,6 +34,7 @@ def _lint(package_parent: Path) -> subprocess.CompletedProcess[str]:
 
 
 ACYCLIC = "experiment without import circles"
+ACYCLIC_ANALYSIS = "analysis without import circles"
 
 
 @needs_linter
@@ -41,8 +42,8 @@ def test_the_layers_contract_is_kept_by_the_tree():
     done = _lint(ROOT)
     assert done.returncode == 0, done.stdout + done.stderr
     assert f"{CONTRACT} KEPT" in done.stdout
-    assert f"{ACYCLIC} KEPT" in done.stdout
-    assert "2 kept, 0 broken" in done.stdout
+    assert f"{ACYCLIC} KEPT" in done.stdout and f"{ACYCLIC_ANALYSIS} KEPT" in done.stdout
+    assert "3 kept, 0 broken" in done.stdout
 
 
 @needs_linter
@@ -55,6 +56,18 @@ def test_an_import_circle_inside_experiment_breaks_the_acyclic_contract(tmp_path
     assert done.returncode != 0
     assert f"{ACYCLIC} BROKEN" in done.stdout
     assert f"{CONTRACT} KEPT" in done.stdout
+
+
+@needs_linter
+def test_the_old_nested_report_circle_breaks_the_analysis_contract(tmp_path):
+    shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
+    planted = tmp_path / "gesp_evo" / "analysis" / "nested.py"
+    planted.write_text(planted.read_text() + "\nimport gesp_evo.analysis.report  # noqa\n")
+    done = _lint(tmp_path)
+    assert done.returncode != 0
+    assert f"{ACYCLIC_ANALYSIS} BROKEN" in done.stdout
+    assert f"{ACYCLIC} KEPT" in done.stdout
 
 
 @needs_linter
