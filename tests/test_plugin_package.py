@@ -167,3 +167,12 @@ def test_the_best_walkers_gif(installed):
 
     with Image.open(elsewhere / "best.gif") as gif:
         assert gif.n_frames >= 2 and gif.size == (320, 240)
+    # and in the report: the world from outside draws its best walker there (Problem.picture)
+    r = _cli(installed, "report", str(run), "--out", str(elsewhere / "report"),
+             "--gif-frames", "40", env={"MUJOCO_GL": "egl"})
+    assert r.returncode == 0, r.stderr
+    page = (elsewhere / "report" / "report.md").read_text()
+    shown = [line for line in page.splitlines() if "![best body](" in line]
+    assert len(shown) == 1 and shown[0].endswith(".gif)"), page
+    with Image.open(elsewhere / "report" / shown[0].split("](")[1][:-1]) as gif:
+        assert gif.n_frames >= 2 and gif.size == (320, 240)

@@ -51,9 +51,24 @@ def arena_trajectory_png(run: RunData, path: Path) -> Path | None:
                             visited=np.asarray(info["descriptor"]), title=title, dpi=90)
 
 
+def task_picture(run: Path, stem: Path, frames: int) -> Path | None:
+    """The picture the run's own world draws of its best solution (``Problem.picture``: what a
+    world registered from outside shows in the report), None when it draws none."""
+    from gesp_evo.experiment.problems import get_problem
+
+    with Store.open(run) as store:
+        meta = store.run_meta()
+        best = store.best_genome()
+    if best is None:
+        return None
+    problem: Any = get_problem(meta.config["task"], meta.direction)
+    return problem.picture(best[1], stem, frames)
+
+
 def best_picture(runs: list[RunData], path_stem: Path, frames: int = 600) -> Path | None:
-    """The arm's picture: a GIF for a 2D world, a PNG for an arena, None for other tasks (or
-    when the runs hold no eligible best). A failure to draw is logged, never fatal: a report
+    """The arm's picture: a GIF for a 2D world, a PNG for an arena, what its world draws for
+    any other task (``task_picture``; None when it draws none or the runs hold no eligible
+    best). A failure to draw is logged, never fatal: a report
     without one picture beats no report."""
     top = best_run(runs)
     if top is None:
@@ -65,6 +80,7 @@ def best_picture(runs: list[RunData], path_stem: Path, frames: int = 600) -> Pat
             return replay(top.path, path_stem.with_suffix(".gif"), frames=frames)[0]
         if top.task_type == "arena":
             return arena_trajectory_png(top, path_stem.with_suffix(".png"))
+        return task_picture(top.path, path_stem, frames)
     except Exception as exc:  # noqa: BLE001 - see the docstring
         log.warning("no picture of the best of %s: %s", top.path, exc)
     return None

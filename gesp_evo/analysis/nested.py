@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from gesp_evo.analysis.arms import best_run
+from gesp_evo.analysis.arms import best_run, task_picture
 from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.analysis.runs import RunData
 from gesp_evo.analysis.stats import median_iqr
@@ -239,7 +239,8 @@ def _task_of(path: Path) -> dict:
 
 def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | None:
     """A GIF of the best body (with its learned controller) of the arm's best run; for arena
-    bodies a PNG of the body beside the arena with its visited cells instead."""
+    bodies a PNG of the body beside the arena with its visited cells instead; for a world from
+    outside, what it draws (``Problem.picture``)."""
     from gesp_evo.experiment.replay import replay
 
     top = best_run(runs)
@@ -251,7 +252,9 @@ def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | 
             from gesp_evo.experiment.replay import show_body
 
             return show_body(task["arena"], top.path, path.with_suffix(".png"))
-        return replay(top.path, path, frames=frames)[0]
+        if task.get("type") == "modular2d":
+            return replay(top.path, path, frames=frames)[0]
+        return task_picture(top.path, path.with_suffix(""), frames)  # a world from outside
     except Exception as exc:  # a report without a GIF beats no report
         log.warning("no GIF for %s: %s", top.path, exc)
         return None

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -83,6 +84,14 @@ class Problem:
     def reevaluate(self, candidate: Any, seed: int) -> Evaluation:
         """The no-stopping re-evaluation (``reeval_t_max`` steps, fixed start)."""
         return self.evaluate(candidate, None, seed, t_max=self.reeval_t_max, keep_curve=False)
+
+    def picture(self, best: Any, stem: Path, frames: int) -> Path | None:
+        """A picture of a run's best solution for the report: ``best`` is its stored JSON
+        (``to_json``), the file goes at ``stem`` with the suffix it needs, ``frames`` bounds an
+        animation. None: this world draws none. The report draws the shipped worlds itself (a
+        2D creature's GIF, an arena's path); a world registered from outside overrides this to
+        have its best shown there (docs/extending.md, "A world")."""
+        return None
 
     def to_json(self, candidate: Any) -> Any:
         """A JSON-safe form of a candidate (for the store)."""

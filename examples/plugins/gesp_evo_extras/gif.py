@@ -17,12 +17,8 @@ import numpy as np
 def best_walker_gif(run_dir: str | Path, out: str | Path, steps: int = 300,
                     size: tuple[int, int] = (320, 240)) -> Path:
     """Write the GIF of ``run_dir``'s best body; returns its path."""
-    import gymnasium as gym
-    from PIL import Image
-
     from gesp_evo.experiment import Store, validate_experiment
     from gesp_evo.experiment.problems import get_problem
-    from gesp_evo_extras.walkers import hopper_xml
 
     with Store.open(run_dir) as store:
         meta, best = store.meta(), store.best_genome()
@@ -30,7 +26,18 @@ def best_walker_gif(run_dir: str | Path, out: str | Path, steps: int = 300,
         raise SystemExit(f"{run_dir}: no best body yet")
     cfg = validate_experiment(meta["raw_config"], str(run_dir))
     problem: Any = get_problem(cfg.task, cfg.direction)
-    walker = problem.from_json(best[1])
+    return walker_gif(problem, problem.from_json(best[1]), out, steps, size)
+
+
+def walker_gif(problem: Any, walker: Any, out: str | Path, steps: int = 300,
+               size: tuple[int, int] = (320, 240)) -> Path:
+    """Write the GIF of ``walker`` (a body with its controller) walking in ``problem``'s world:
+    every second step rendered, up to ``steps`` steps or until the episode ends."""
+    import gymnasium as gym
+    from PIL import Image
+
+    from gesp_evo_extras.walkers import hopper_xml
+
     text, z0 = hopper_xml(walker.genome.decode())
     path = Path(out).with_suffix(".xml")
     path.write_text(text)

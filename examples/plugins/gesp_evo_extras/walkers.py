@@ -18,6 +18,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar, Literal
 
 import numpy as np
@@ -184,6 +185,16 @@ class WalkerProblem(Problem):
         return self.evaluate_controller(candidate.genome.decode(), self.space,
                                         candidate.controller, stopper, seed,
                                         keep_curve=keep_curve, trace=trace, t_max=t_max)
+
+    def picture(self, best: Any, stem: Path, frames: int) -> Path | None:
+        """The report's picture of the best walker: a GIF of it walking (MuJoCo's offscreen
+        renderer; ``MUJOCO_GL=egl`` where there is no display)."""
+        from gesp_evo_extras.gif import walker_gif
+
+        walker = self.from_json(best)
+        if not isinstance(walker, ControlledWalker):
+            return None  # a genome without its learned controller cannot walk
+        return walker_gif(self, walker, stem.with_suffix(".gif"), steps=min(frames, self.t_max))
 
     def to_json(self, candidate: Any) -> Any:
         if hasattr(candidate, "controller"):  # a stored body: genome and controller
