@@ -10,7 +10,10 @@ Reference robots: ``tests/data/reference_initpop_seeds4-33.csv`` holds, for the 
 L-System individuals of seeds 4-33, the counts, the episode length (4800, or less when the
 episode ended on x < 0), the final f and the problem-specific kill frame of the original run;
 ``reference_initpop_seeds4-13_2to5_bodies_first60.npz`` the first 60 frames of f of its 2-5
-body robots of seeds 4-13. ``benchmarks/reference_robots.py`` prints the whole comparison.
+body robots of seeds 4-13; ``reference_initpop_resting_traj.npz`` the original's whole
+4800-frame f trajectory (float32, keys ``s{seed}_i{idx}``) of the three robots of the resting
+scene below (5/1, 5/3, 6/13), cut from the original's trajectories of that population.
+``benchmarks/reference_robots.py`` prints the whole comparison.
 """
 
 from __future__ import annotations
@@ -134,16 +137,47 @@ def test_a_joint_driven_into_its_limit_rests_past_it_within_the_slop(offset):
     assert excess.max() < 4.5
 
 
-@pytest.mark.parametrize(("seed", "idx"), [(5, 1), (5, 3), (6, 13)])
-def test_large_creatures_lying_on_their_limits_rest_as_in_the_original(seed, idx):
-    """Reference robots of 28-37 bodies whose joints all end on their limits: in the original
-    they rest (x changes by less than 0.01 m from frame 300 to 4800, robot 6/13 by 0.2 m);
-    they must rest here too, not creep off the terrain."""
-    row = next(r for r in _rows() if (int(r["seed"]), int(r["idx"])) == (seed, idx))
-    env = Modular2DEnv(_population(seed)[idx].decode())
+#: The resting scene: (seed, idx, bound in m). Robots 5/1 and 5/3 rest in the original (it moves
+#: them by less than 0.001 m after frame 300). Robot 6/13 does not rest there: it lies still
+#: until frame ~1300, then rocks over its limits, back 0.8 m and forward 1.1 m, twice; this world
+#: rocks it in the same phases, but where the turning points fall is chaotic in both worlds:
+#: solver rates from 2.5 to 6 iterations per joint put them 0.09-0.41 m from the original's.
+#: The robot is chaotic before frame 300 too: at some fixed counts (100, 115, 120, 130) its
+#: landing carries it forward to x ~ 8 instead of back to x ~ 2 as in the original, and it then
+#: rocks 0.9-1.5 m apart from the original; the bound holds the world's rule, not every count.
+RESTING = [(5, 1, 0.05), (5, 3, 0.05), (6, 13, 0.5)]
+#: Frame from which the movement is compared: the landing and the first settle are over.
+REST_FROM = 300
+
+
+def _moved_apart(seed: int, idx: int, physics: PhysicsParams | None = None) -> float:
+    """The largest distance, over frames 300-4800, between how far this world has moved the
+    robot since frame 300 and how far the original moved it (its reference trajectory)."""
+    theirs = np.load(DATA / "reference_initpop_resting_traj.npz")[f"s{seed}_i{idx}"]
+    env = Modular2DEnv(_population(seed)[idx].decode(), physics=physics)
     ev = rollout(env, None, None, 4800)
-    assert ev.steps == int(row["steps"]) == 4800
-    assert abs(ev.curve[-1] - ev.curve[299]) < 0.05
+    assert ev.steps == len(theirs) == 4800
+    ours = ev.curve[REST_FROM - 1:] - ev.curve[REST_FROM - 1]
+    moved = theirs[REST_FROM - 1:].astype(np.float64) - float(theirs[REST_FROM - 1])
+    return float(np.abs(ours - moved).max())
+
+
+@pytest.mark.parametrize(("seed", "idx", "bound"), RESTING)
+def test_large_creatures_lying_on_their_limits_move_as_in_the_original(seed, idx, bound):
+    """Reference robots of 28-37 bodies whose joints all end on their limits follow the
+    original's own movement from frame 300 on, frame by frame, within the bound (see
+    ``RESTING``): they rest where it rests them and rock where it rocks them, and do not creep
+    off the terrain. The bound is against the original's movement, not stillness, because the
+    original itself moves robot 6/13 by up to 1.1 m."""
+    row = next(r for r in _rows() if (int(r["seed"]), int(r["idx"])) == (seed, idx))
+    assert int(row["steps"]) == 4800
+    assert _moved_apart(seed, idx) < bound
+
+
+def test_with_too_few_iterations_a_rocking_creature_creeps():
+    """At 2 iterations per joint robot 6/13 creeps: it ends up 2 m from the original's
+    movement, four times the scene's bound."""
+    assert _moved_apart(6, 13, PhysicsParams(iterations_per_joint=2.0)) > 4 * RESTING[2][2]
 
 
 @pytest.mark.parametrize(
