@@ -47,10 +47,12 @@ FAMILIES: dict[str, tuple[str, dict[str, Any], str | None]] = {
                "mujoco"),
 }
 
-#: Recorded at 4ac924c (before the core redesign).
+#: Recorded at 4ac924c (before the core redesign); ``modular2d`` renewed when 2D creatures of
+#: 31+ modules went from 4 to 3 solver iterations per joint (``nested_modular2d`` did not move:
+#: its small run has no creature that large).
 DIGESTS: dict[str, str] = {
     "classic": "f71b08fa9f41334a8166701e558e3417bbc27a42afbff4ca053bdc2ae94270b7",
-    "modular2d": "40f4ffed56131b807dd3967ecdfc6ffd344cbc234da25dcfb936320fa2229422",
+    "modular2d": "4fefe87238990e55216b125f794502224be06d9b098f9fa07a390ba5c1f9b157",
     "arena": "6430bf16d94f5861390cbc7c47d33aacbace05bcb8b5d384bac13b6fa90770ac",
     "nested_modular2d": "39cb778cccbb60ad151ff505a4ea6765779ce2076b464f70516ff6d51dd003cd",
     "nested_arena": "919e250240e296209b177fd8ec9353c3c2514167097b1272d36ea1689b6fc2cf",

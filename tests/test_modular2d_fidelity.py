@@ -177,7 +177,8 @@ def test_large_creatures_lying_on_their_limits_move_as_in_the_original(seed, idx
 def test_with_too_few_iterations_a_rocking_creature_creeps():
     """At 2 iterations per joint robot 6/13 creeps: it ends up 2 m from the original's
     movement, four times the scene's bound."""
-    assert _moved_apart(6, 13, PhysicsParams(iterations_per_joint=2.0)) > 4 * RESTING[2][2]
+    two = PhysicsParams(iterations_per_joint=2.0, large_iterations_per_joint=2.0)
+    assert _moved_apart(6, 13, two) > 4 * RESTING[2][2]
 
 
 @pytest.mark.parametrize(
@@ -195,15 +196,18 @@ def test_without_the_fixes_large_creatures_creep_off(seed, idx, ablation):
 
 # -- solver iterations ----------------------------------------------------------------------
 def test_solver_iterations_grow_with_the_joint_count():
-    """Gauss-Seidel needs more sweeps the more joints a creature has; Box2D's 180 is the cap."""
+    """Gauss-Seidel needs more sweeps the more joints a creature has: 4 per joint, 3 per joint
+    from 30 joints on (creatures of 31+ modules); at least 30, and Box2D's 180 is the cap."""
     p = PhysicsParams()
-    assert [p.solver_iterations(n) for n in (0, 1, 7, 9, 15, 30, 40)] == [
-        30, 30, 30, 36, 60, 120, 160]
-    assert p.solver_iterations(60) == 180
-    assert p.solver_schedule(40) == (1, 160)  # one step per frame: sub-steps are opt-in
+    assert [p.solver_iterations(n) for n in (0, 1, 7, 9, 15, 29, 30, 36, 39)] == [
+        30, 30, 30, 36, 60, 116, 90, 108, 117]
+    assert [p.solver_iterations(n) for n in (60, 70)] == [180, 180]
+    assert p.solver_schedule(39) == (1, 117)  # one step per frame: sub-steps are opt-in
+    assert PhysicsParams(large_iterations_per_joint=4.0).solver_iterations(39) == 156
+    assert PhysicsParams(iterations_per_joint=0.0).solver_iterations(39) == 30
     env = Modular2DEnv(_population(5)[1].decode())
     env.reset()
-    assert env.space.iterations == 4 * 36
+    assert env.space.iterations == 3 * 36
     fixed = Modular2DEnv(_population(5)[1].decode(), iterations=50)
     fixed.reset()
     assert fixed.space.iterations == 50

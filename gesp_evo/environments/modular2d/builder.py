@@ -69,6 +69,13 @@ class PhysicsParams:
         iterations_per_joint: iterations per joint of the creature (see ``env.py``, "Solver
             convergence": the lowest rate measured to keep the fidelity checks); 0 makes
             ``iterations`` a fixed count.
+        large_joints: from this many joints on (31+ modules) a creature gets
+            ``large_iterations_per_joint`` instead: a 29-joint creature 116 iterations, a
+            30-joint one 90.
+        large_iterations_per_joint: iterations per joint of the largest creatures; they end
+            early (x < 0) as often at 3 per joint as at 180 iterations, where 16-30-module
+            creatures end early more often at 3 than at 4 (docs/modular2d.md, "Solver
+            iterations"). Only used when ``iterations_per_joint`` is not 0.
         max_iterations: the most iterations any creature gets (Box2D's 180).
         impact_iterations: iterations used instead on a step where a module starts touching
             the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
@@ -116,6 +123,8 @@ class PhysicsParams:
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
     iterations_per_joint: float = 4.0
+    large_joints: int = 30
+    large_iterations_per_joint: float = 3.0
     max_iterations: int = 180
     impact_iterations: int = 120
     impact_speed: float = 1.0
@@ -147,9 +156,13 @@ class PhysicsParams:
         return 1, self.solver_iterations(n_joints)
 
     def solver_iterations(self, n_joints: int) -> int:
-        """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each,
-        at least ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
-        scaled = min(self.max_iterations, math.ceil(self.iterations_per_joint * n_joints))
+        """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each
+        (``large_iterations_per_joint`` from ``large_joints`` joints on), at least
+        ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
+        rate = self.iterations_per_joint
+        if rate > 0 and n_joints >= self.large_joints:
+            rate = self.large_iterations_per_joint
+        scaled = min(self.max_iterations, math.ceil(rate * n_joints))
         return max(self.iterations, scaled)
 
     def landing_friction(self, ground_friction: float) -> float:
