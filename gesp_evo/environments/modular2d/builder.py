@@ -66,9 +66,9 @@ class PhysicsParams:
         iterations: fewest Chipmunk solver iterations per step (contacts and joints share
             them). The original ran 180 velocity + 60 position iterations in Box2D, a converged
             solve; Chipmunk's Gauss-Seidel needs more sweeps the more joints a creature has.
-        iterations_per_joint: iterations per joint of the creature (see ``env.py``, "Solver
-            convergence": the lowest rate measured to keep the fidelity checks); 0 makes
-            ``iterations`` a fixed count.
+        iterations_per_joint: iterations per joint of the creature (docs/modular2d.md,
+            "Solver convergence": the lowest rate measured to keep the fidelity checks); 0
+            makes ``iterations`` a fixed count.
         large_joints: from this many joints on (31+ modules) a creature gets
             ``large_iterations_per_joint`` instead: a 29-joint creature 116 iterations, a
             30-joint one 90.
@@ -112,7 +112,7 @@ class PhysicsParams:
         substeps: Chipmunk steps per frame (of ``dt / substeps``, the servo's rates held) for
             creatures of ``substep_min_joints`` joints or more, each with
             ``substep_iterations`` iterations; 1: one step per frame (the default: sub-steps
-            cost more at equal fidelity here, see ``env.py``, "Sub-stepping").
+            cost more at equal fidelity here, see docs/modular2d.md, "Sub-stepping").
         substep_iterations: iterations per sub-step when sub-stepping.
         substep_min_joints: the fewest joints a sub-stepped creature has.
         spawn: centre of the root module at reset (angle 0).
@@ -158,7 +158,8 @@ class PhysicsParams:
     def solver_iterations(self, n_joints: int) -> int:
         """Iterations for a creature with ``n_joints`` joints: ``iterations_per_joint`` each
         (``large_iterations_per_joint`` from ``large_joints`` joints on), at least
-        ``iterations`` and at most ``max_iterations`` (see ``env.py``, "Solver")."""
+        ``iterations`` and at most ``max_iterations`` (docs/modular2d.md, "Solver
+        iterations")."""
         rate = self.iterations_per_joint
         if rate > 0 and n_joints >= self.large_joints:
             rate = self.large_iterations_per_joint
