@@ -211,24 +211,33 @@ def _done(out: Path) -> set[str]:
 
 def test_a_killed_driver_rerun_resumes_and_skips_finished_cells(cluster, suite, local, tmp_path):
     out = tmp_path / "tiny"
+    key = scratch_dir("node", out.resolve()).name  # this suite's folder on a node's disk
     proc = _driver(suite, out, cluster.address)
 
-    def mid_suite() -> bool:  # one cell finished, another shipped a checkpoint and runs on
-        done = _done(out)
-        return bool(done) and any(_checkpoint(p) is not None and p.parent.name not in done
-                                  for p in out.glob("*/run.db"))
+    def mid_suite() -> int | None:  # a cell finished; the nested one shipped a checkpoint and
+        done = _done(out)           # runs on: the pid of the worker that runs it
+        nested = "nested__seed0"
+        if not done or nested in done or _checkpoint(out / nested / "run.db") is None:
+            return None
+        return next((pid for s in cluster.workers
+                     for db in s.glob(f"gesp-evo-cells/*/{key}/{nested}/run.db")
+                     if (pid := _claim_pid(db)) is not None), None)
 
-    _wait_for(mid_suite, proc)
+    worker = _wait_for(mid_suite, proc)
+    # the nested cell held where its last shipped checkpoint left it (its worker paused, then
+    # gone with the driver): otherwise it may finish, and ship, while Ray cleans the dead job up
+    os.kill(worker, signal.SIGSTOP)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    os.kill(worker, signal.SIGKILL)  # a worker of this module's own cluster
     finished = {c: _meta(out / c / "run.db") for c in _done(out)}
-    assert 0 < len(finished) < 4
+    assert 0 < len(finished) < 4 and "nested__seed0" not in finished
     err = _finish(_driver(suite, out, cluster.address))
     _assert_same_stores(out, local)
     for cell, meta in finished.items():  # not run again: the same run's start and end
         again = _meta(out / cell / "run.db")
         assert (again["started"], again["finished"]) == (meta["started"], meta["finished"])
-    assert "resumed on node" in err and "after generation" in err, err[-2000:]
+    assert "nested__seed0: resumed on node" in err and "after generation" in err, err[-2000:]
 
 
 @pytest.mark.parametrize("case", ["unreachable", "not_writable", "too_many_cpus"])
@@ -323,14 +332,6 @@ def _alive_nodes_here() -> dict[str, bool]:
     return {n["NodeID"]: bool(n["Alive"]) for n in ray.nodes()}
 
 
-def _alive_nodes(address: str) -> dict[str, bool]:
-    ray.init(address=address, namespace="gesp-evo", log_to_driver=False)
-    try:
-        return _alive_nodes_here()
-    finally:
-        ray.shutdown()
-
-
 def _node_without(directory: Path, address: str, scratch: Path) -> subprocess.Popen:
     """A 1-CPU Ray node joining the cluster at ``address`` from a mount namespace of its own,
     in which an empty tmpfs hides ``directory``: a node where the shared filesystem is not
@@ -349,18 +350,22 @@ def test_a_node_without_the_shared_directory_fails_its_cell_in_one_line_and_it_r
         cluster, suite, local, tmp_path):
     out = (tmp_path / "tiny").resolve()
     out.mkdir()
-    before = _alive_nodes(cluster.address)
-    # the two good nodes busy for a while, so that the first cell can only go to the new node
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
     ray.init(address=cluster.address, namespace="gesp-evo", log_to_driver=False)
     try:
-        hold = ray.remote(num_cpus=1)(lambda seconds: time.sleep(seconds))  # by value: a lambda
-        busy = [hold.remote(12) for _ in cluster.workers]
+        good = [n["NodeID"] for n in ray.nodes() if n["Alive"] and n["Resources"].get("CPU")]
         bad = _node_without(out, cluster.address, tmp_path / "bad-node")
         try:
             end = time.monotonic() + 60
-            while (new := [n for n, a in _alive_nodes_here().items() if a and n not in before]) == []:
+            while (new := [n for n, a in _alive_nodes_here().items() if a and n not in good
+                           and n != ray.get_runtime_context().get_node_id()]) == []:
                 assert bad.poll() is None and time.monotonic() < end, "the node never joined"
                 time.sleep(0.2)
+            # the good nodes busy for a while, so that the first cell can only go to the new one
+            hold = ray.remote(num_cpus=1)(lambda seconds: time.sleep(seconds))  # a lambda: by value
+            busy = [hold.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n, soft=False))
+                    .remote(8) for n in good]
             err = _finish(_driver(suite, out, cluster.address, "shared"))
         finally:
             bad.terminate()
