@@ -46,38 +46,36 @@ def test_the_layers_contract_is_kept_by_the_tree():
     assert "3 kept, 0 broken" in done.stdout
 
 
-@needs_linter
-def test_an_import_circle_inside_experiment_breaks_the_acyclic_contract(tmp_path):
+def _lint_with(tmp_path: Path, module: str, line: str) -> subprocess.CompletedProcess[str]:
+    """The contracts checked on a copy of the package with ``line`` appended to ``module``
+    (a path under gesp_evo/); the check must fail."""
     shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
                     ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
-    planted = tmp_path / "gesp_evo" / "experiment" / "config" / "strict.py"
-    planted.write_text(planted.read_text() + "\nimport gesp_evo.experiment.registry  # noqa\n")
+    planted = tmp_path / "gesp_evo" / module
+    planted.write_text(planted.read_text() + f"\n{line}\n")
     done = _lint(tmp_path)
     assert done.returncode != 0
+    return done
+
+
+@needs_linter
+def test_an_import_circle_inside_experiment_breaks_the_acyclic_contract(tmp_path):
+    done = _lint_with(tmp_path, "experiment/config/strict.py",
+                      "import gesp_evo.experiment.registry  # noqa")
     assert f"{ACYCLIC} BROKEN" in done.stdout
     assert f"{CONTRACT} KEPT" in done.stdout
 
 
 @needs_linter
 def test_the_old_nested_report_circle_breaks_the_analysis_contract(tmp_path):
-    shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
-    planted = tmp_path / "gesp_evo" / "analysis" / "nested.py"
-    planted.write_text(planted.read_text() + "\nimport gesp_evo.analysis.report  # noqa\n")
-    done = _lint(tmp_path)
-    assert done.returncode != 0
+    done = _lint_with(tmp_path, "analysis/nested.py", "import gesp_evo.analysis.report  # noqa")
     assert f"{ACYCLIC_ANALYSIS} BROKEN" in done.stdout
     assert f"{ACYCLIC} KEPT" in done.stdout
 
 
 @needs_linter
 def test_an_upward_import_breaks_the_contract(tmp_path):
-    shutil.copytree(ROOT / "gesp_evo", tmp_path / "gesp_evo",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.so", "data"))
-    planted = tmp_path / "gesp_evo" / "stopping" / "compose.py"
-    planted.write_text(planted.read_text() + "\nimport gesp_evo.experiment  # noqa: E402\n")
-    done = _lint(tmp_path)
-    assert done.returncode != 0
+    done = _lint_with(tmp_path, "stopping/compose.py", "import gesp_evo.experiment  # noqa: E402")
     assert f"{CONTRACT} BROKEN" in done.stdout
     assert "gesp_evo.stopping is not allowed to import gesp_evo.experiment" in done.stdout
     assert "gesp_evo.stopping.compose -> gesp_evo.experiment" in done.stdout

@@ -223,18 +223,18 @@ def _one_line_refusal(r: subprocess.CompletedProcess, pid: int) -> None:
 PENDULUM = ["configs/classic/pendulum_gesp.yaml", "--set", "budget.steps=60000", "--quiet"]
 
 
-@pytest.mark.slow
-def test_a_second_run_or_resume_on_a_live_run_is_refused_and_the_first_is_unharmed(tmp_path):
-    live, alone = tmp_path / "live", tmp_path / "alone"
-    first = subprocess.Popen([sys.executable, "-m", "gesp_evo.cli", "run", *PENDULUM,
-                              "--out", str(live)], cwd=ROOT, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE, text=True)
+def _refused_while_paused(argv: list[str], started, *seconds: list[str]) -> None:
+    """Start ``argv`` (the first writer), pause it (SIGSTOP: alive, and still) once
+    ``started()`` holds, run each of ``seconds`` as a second ``gesp-evo`` writer (each must be
+    refused in one line naming the first), then let the first finish: it must exit 0."""
+    first = subprocess.Popen(argv, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True)
     try:
-        _wait(lambda: _has_checkpoint(live / "run.db"), first)
-        first.send_signal(signal.SIGSTOP)  # it stays alive, and stays put, while we try
+        _wait(started, first)
+        first.send_signal(signal.SIGSTOP)
         try:
-            _one_line_refusal(_cli("resume", str(live), "--quiet", cwd=ROOT), first.pid)
-            _one_line_refusal(_cli("run", *PENDULUM, "--out", str(live), cwd=ROOT), first.pid)
+            for second in seconds:
+                _one_line_refusal(_cli(*second, cwd=ROOT), first.pid)
         finally:
             first.send_signal(signal.SIGCONT)
         _, err = first.communicate(timeout=120)
@@ -242,6 +242,15 @@ def test_a_second_run_or_resume_on_a_live_run_is_refused_and_the_first_is_unharm
         if first.poll() is None:
             first.kill()
     assert first.returncode == 0, err
+
+
+@pytest.mark.slow
+def test_a_second_run_or_resume_on_a_live_run_is_refused_and_the_first_is_unharmed(tmp_path):
+    live, alone = tmp_path / "live", tmp_path / "alone"
+    _refused_while_paused(
+        [sys.executable, "-m", "gesp_evo.cli", "run", *PENDULUM, "--out", str(live)],
+        lambda: _has_checkpoint(live / "run.db"),
+        ["resume", str(live), "--quiet"], ["run", *PENDULUM, "--out", str(live)])
     assert _cli("run", *PENDULUM, "--out", str(alone), cwd=ROOT).returncode == 0
     assert store_digest(live / "run.db") == store_digest(alone / "run.db")
 
@@ -260,21 +269,9 @@ def test_a_second_compare_on_a_live_suite_is_refused_and_the_first_is_unharmed(t
         "name": "pair", "base": str(ROOT / "configs/classic/pendulum_gesp.yaml"), "seeds": [0, 1],
         "set": {"budget.steps": 30000}, "axes": {"stopper": {"gesp": {}}}}))
     live, alone = tmp_path / "live", tmp_path / "alone"
-    first = subprocess.Popen([sys.executable, "-c", _SUITE, str(suite), str(live)], cwd=ROOT,
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    try:
-        _wait(lambda: any(_has_checkpoint(db) for db in live.glob("*/run.db")), first)
-        first.send_signal(signal.SIGSTOP)
-        try:
-            second = _cli("compare", str(suite), "--out", str(live), "--quiet", cwd=ROOT)
-            _one_line_refusal(second, first.pid)
-        finally:
-            first.send_signal(signal.SIGCONT)
-        _, err = first.communicate(timeout=120)
-    finally:
-        if first.poll() is None:
-            first.kill()
-    assert first.returncode == 0, err
+    _refused_while_paused([sys.executable, "-c", _SUITE, str(suite), str(live)],
+                          lambda: any(_has_checkpoint(db) for db in live.glob("*/run.db")),
+                          ["compare", str(suite), "--out", str(live), "--quiet"])
     run_suite(suite, alone, progress=False)
     cells = sorted(p.name for p in alone.iterdir() if p.is_dir())
     assert cells == sorted(p.name for p in live.iterdir() if p.is_dir()) and len(cells) == 2
