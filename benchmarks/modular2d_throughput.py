@@ -222,8 +222,9 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     phys = env_mod.PhysicsParams()
     iters = (f"{args.iterations} (fixed)" if args.iterations else
-             f"{phys.iterations}-{phys.max_iterations}, {phys.iterations_per_joint:g} per joint, "
-             f"{phys.large_iterations_per_joint:g} from {phys.large_joints} joints")
+             f"{phys.iterations}-{phys.max_iterations}, {phys.iterations_per_joint:g} per joint"
+             + (f", {phys.large_iterations_per_joint:g} from {phys.large_joints} joints"
+                if hasattr(phys, "large_joints") else ""))  # --against: older trees have one rate
     print(f"solver iterations {iters}, {args.frames} frames x {args.bodies} bodies per size, "
           f"terrain {args.terrain}, empty stopper, test mode, "
           f"{'direct env' if args.direct else 'gym.make'}, "
