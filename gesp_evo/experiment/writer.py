@@ -38,7 +38,6 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
-from typing import Any
 
 from gesp_evo.errors import StaleAttemptError, StoreBusyError
 
@@ -232,13 +231,11 @@ class Writer:
         self.claim = None
 
 
-def strip_claim(conn: sqlite3.Connection) -> Any:
-    """Remove the claim from a copy of a store (a shipped backup is nobody's live store);
-    returns the claim it held."""
-    claim = read_claim(conn)
+def strip_claim(conn: sqlite3.Connection) -> None:
+    """Remove the claim from a store: from a copy (a shipped backup is nobody's live store), or
+    from a store whose writer must stop (the fence: its next write finds the claim gone)."""
     with conn:
         conn.execute("DELETE FROM meta WHERE key = ?", (CLAIM_KEY,))
-    return claim
 
 
 #: The file in a suite's directory that holds the claim of the process running the suite.
