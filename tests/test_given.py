@@ -84,18 +84,23 @@ def _nested_config() -> tuple[Any, dict[str, Any]]:
         "reevaluate.final_episodes": 0, "nested.body_stopper": None, "stopper_sync": None})
 
 
-def _body_child(out: str, kill_after: int | None) -> None:
+def _killed_after(generation: int) -> None:
+    """This (child) process SIGKILLs itself right after it has written ``generation``."""
     from gesp_evo.experiment.store import Store
 
+    real = Store.write_generation
+
+    def write(self: Any, gen: int, *args: Any, **kwargs: Any) -> None:
+        real(self, gen, *args, **kwargs)
+        if gen == generation:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    Store.write_generation = write  # type: ignore[method-assign]
+
+
+def _body_child(out: str, kill_after: int | None) -> None:
     if kill_after is not None:
-        real = Store.write_generation
-
-        def write(self: Any, generation: int, *args: Any, **kwargs: Any) -> None:
-            real(self, generation, *args, **kwargs)
-            if generation == kill_after:
-                os.kill(os.getpid(), signal.SIGKILL)
-
-        Store.write_generation = write  # type: ignore[method-assign]
+        _killed_after(kill_after)
     cfg, _ = _nested_config()
     run_experiment(cfg, out, progress=False, body_stopper=NoGain(ratio=0.5, grace=2))
 
@@ -254,17 +259,9 @@ def _learner_child(out: str, kill_after: int | None) -> None:
     import functools
 
     from gesp_evo.experiment import validate_experiment
-    from gesp_evo.experiment.store import Store
 
     if kill_after is not None:
-        real = Store.write_generation
-
-        def write(self: Any, generation: int, *args: Any, **kwargs: Any) -> None:
-            real(self, generation, *args, **kwargs)
-            if generation == kill_after:
-                os.kill(os.getpid(), signal.SIGKILL)
-
-        Store.write_generation = write  # type: ignore[method-assign]
+        _killed_after(kill_after)
     run_experiment(validate_experiment(_GYM, "gym"), out, progress=False,
                    learner=functools.partial(RandomSearch, popsize=3))
 
