@@ -5,7 +5,7 @@ The digests were recorded on the landed main before the core redesign (4ac924c).
 to keep behaviour (a refactor, a move, a speed-up) must leave them untouched; a change meant to
 alter the dynamics or the search (the 2D world's fidelity work, say) renews the digests of the
 families it touches, in the same commit, and says so. Regenerate with
-``python tests/test_behaviour_hashes.py`` (prints the table to paste below).
+``python -m tests.test_behaviour_hashes`` (prints the table to paste below).
 
 What is hashed: every row of every table of ``run.db`` except what the clock decides
 (``evaluations.wall_seconds``, the ``meta`` table's timestamps and status, and any ``wall`` key
@@ -48,11 +48,12 @@ FAMILIES: dict[str, tuple[str, dict[str, Any], str | None]] = {
 }
 
 #: Recorded at 4ac924c (before the core redesign); ``modular2d`` renewed when 2D creatures of
-#: 31+ modules went from 4 to 3 solver iterations per joint (``nested_modular2d`` did not move:
-#: its small run has no creature that large).
+#: 31+ modules went from 4 to 3 solver iterations per joint, and again when creatures of 16-30
+#: modules did too (``nested_modular2d`` moved neither time: its small run has no creature of
+#: 16+ modules).
 DIGESTS: dict[str, str] = {
     "classic": "f71b08fa9f41334a8166701e558e3417bbc27a42afbff4ca053bdc2ae94270b7",
-    "modular2d": "4fefe87238990e55216b125f794502224be06d9b098f9fa07a390ba5c1f9b157",
+    "modular2d": "abfe59aaf56d62a18d333839b3086f0e514d3f734b0685f7eddf22e01280c9b4",
     "arena": "6430bf16d94f5861390cbc7c47d33aacbace05bcb8b5d384bac13b6fa90770ac",
     "nested_modular2d": "39cb778cccbb60ad151ff505a4ea6765779ce2076b464f70516ff6d51dd003cd",
     "nested_arena": "919e250240e296209b177fd8ec9353c3c2514167097b1272d36ea1689b6fc2cf",

@@ -197,10 +197,10 @@ def test_without_the_fixes_large_creatures_creep_off(seed, idx, ablation):
 # -- solver iterations ----------------------------------------------------------------------
 def test_solver_iterations_grow_with_the_joint_count():
     """Gauss-Seidel needs more sweeps the more joints a creature has: 4 per joint, 3 per joint
-    from 30 joints on (creatures of 31+ modules); at least 30, and Box2D's 180 is the cap."""
+    from 15 joints on (creatures of 16+ modules); at least 30, and Box2D's 180 is the cap."""
     p = PhysicsParams()
-    assert [p.solver_iterations(n) for n in (0, 1, 7, 9, 15, 29, 30, 36, 39)] == [
-        30, 30, 30, 36, 60, 116, 90, 108, 117]
+    assert [p.solver_iterations(n) for n in (0, 1, 7, 9, 14, 15, 29, 30, 36, 39)] == [
+        30, 30, 30, 36, 56, 45, 87, 90, 108, 117]
     assert [p.solver_iterations(n) for n in (60, 70)] == [180, 180]
     assert p.solver_schedule(39) == (1, 117)  # one step per frame: sub-steps are opt-in
     assert PhysicsParams(large_iterations_per_joint=4.0).solver_iterations(39) == 156

@@ -69,13 +69,13 @@ class PhysicsParams:
         iterations_per_joint: iterations per joint of the creature (docs/modular2d.md,
             "Solver convergence": the lowest rate measured to keep the fidelity checks); 0
             makes ``iterations`` a fixed count.
-        large_joints: from this many joints on (31+ modules) a creature gets
-            ``large_iterations_per_joint`` instead: a 29-joint creature 116 iterations, a
-            30-joint one 90.
-        large_iterations_per_joint: iterations per joint of the largest creatures; they end
-            early (x < 0) as often at 3 per joint as at 180 iterations, where 16-30-module
-            creatures end early more often at 3 than at 4 (docs/modular2d.md, "Solver
-            iterations"). Only used when ``iterations_per_joint`` is not 0.
+        large_joints: from this many joints on (16+ modules) a creature gets
+            ``large_iterations_per_joint`` instead: a 14-joint creature 56 iterations, a
+            15-joint one 45.
+        large_iterations_per_joint: iterations per joint of the large creatures; on 1,348
+            random bodies of 16+ modules they end early (x < 0) as often at 3 per joint as at
+            180 iterations (docs/modular2d.md, "Solver iterations"). Only used when
+            ``iterations_per_joint`` is not 0.
         max_iterations: the most iterations any creature gets (Box2D's 180).
         impact_iterations: iterations used instead on a step where a module starts touching
             the ground (0: never). Chipmunk has no block solver for two-point contacts, so a
@@ -123,7 +123,7 @@ class PhysicsParams:
     gravity: tuple[float, float] = (0.0, -10.0)
     iterations: int = 30
     iterations_per_joint: float = 4.0
-    large_joints: int = 30
+    large_joints: int = 15
     large_iterations_per_joint: float = 3.0
     max_iterations: int = 180
     impact_iterations: int = 120
