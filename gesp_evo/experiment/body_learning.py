@@ -150,8 +150,15 @@ class _InnerRun:
         self.curve: list[float] = []
         self.rows: list[dict[str, Any]] = []
         self.fired: Stopper | None = None
+        #: the inner audit: stopped evaluations so far, what each task's frozen stopper knew
+        #: (the best usable fitness when its chunk began), the audited evaluations' rows
+        self.stopped = 0
+        self.known: dict[tuple[int, int], float | None] = {}
+        self.audits: list[dict[str, Any]] = []
 
     def make_task(self, cand: Any, frozen: Stopper, g: int, i: int) -> InnerTask:
+        if self.t.nested.inner_audit is not None:  # a chunk's tasks are made before it runs
+            self.known[(g, i)] = None if self.best[0] is None else self.best[1]
         return InnerTask(cand, frozen, seeds.inner_eval_seed(self.t.seed, self.t.key, g, i))
 
     def evaluate(self, tasks: Sequence[InnerTask]) -> Iterator[Evaluation]:
@@ -168,10 +175,41 @@ class _InnerRun:
                 yield Evaluation.failed(f"{type(exc).__name__}: {exc}", self.t.direction,
                                         curve=np.zeros(0) if self.need_curves else None)
 
+    def audit(self, g: int, i: int, cand: Any, ev: Evaluation) -> None:
+        """The inner false-stop audit: every ``inner_audit.every``-th stopped evaluation runs
+        again from its seed without the stopper, to ``t_max`` (identical up to the stop: a
+        stopper only ever ends an evaluation). Its steps are its own, never the body's; its
+        row goes to the store's ``inner_audits`` table only."""
+        from gesp_evo.encodings.vector import as_vector
+        from gesp_evo.stopping.risk import knob_value
+
+        every = self.t.nested.inner_audit
+        if every is None or ev.outcome != STOPPED:
+            return
+        self.stopped += 1
+        if self.stopped % every.every:
+            return
+        seed = seeds.inner_eval_seed(self.t.seed, self.t.key, g, i)
+        try:
+            full = self.problem.evaluate_controller(self.body, self.space, as_vector(cand), None,
+                                                    seed, keep_curve=False)
+        except StopperError:
+            raise
+        except Exception as exc:
+            full = Evaluation.failed(f"{type(exc).__name__}: {exc}", self.t.direction)
+        leaf = next((s for s in self.stopper.leaves() if s.name == ev.stopped_by), None)
+        self.audits.append({
+            "evaluation": self.evaluations, "inner_generation": g, "inner_idx": i,
+            "stopped_by": ev.stopped_by, "halted_at": int(ev.steps),
+            "halted_fitness": float(ev.fitness), "best_known": self.known.get((g, i)),
+            "fitness": float(full.fitness), "steps": int(full.steps), "outcome": full.outcome,
+            "setting": None if leaf is None else knob_value(leaf)})
+
     def watch(self, g: int, i: int, cand: Any, ev: Evaluation) -> bool:
         self.evaluations += 1
         self.steps += ev.steps
         self.rows.append(_inner_row(g, i, ev))
+        self.audit(g, i, cand, ev)
         if usable(ev) and self.sign * ev.fitness > self.sign * self.best[1]:
             self.best = (cand, float(ev.fitness))
         self.curve.append(self.best[1])
@@ -225,11 +263,13 @@ class _InnerRun:
                                                   keep_curve=False)
             self.steps += ev.steps
             fitness = float(ev.fitness)
+        extra: dict[str, Any] = {"inner": self.rows, "controller": controller,
+                                 "inner_evaluations": self.evaluations}
+        if self.t.nested.inner_audit is not None:  # the main process takes them out
+            extra["inner_audits"] = self.audits
         return Evaluation(fitness, self.steps, outcome, stopped_by=stopped_by, eligible=eligible,
                           curve=np.asarray(self.curve, dtype=float),
-                          wall_seconds=time.perf_counter() - t0,
-                          extra={"inner": self.rows, "controller": controller,
-                                 "inner_evaluations": self.evaluations})
+                          wall_seconds=time.perf_counter() - t0, extra=extra)
 
 
 def _inner_row(generation: int, idx: int, ev: Evaluation) -> dict[str, Any]:

@@ -32,8 +32,9 @@ class FlatLevel:
 
     stopped_label = "stopped"
     bodies = False
-    #: a flat run has no false-stop audit
+    #: a flat run has no false-stop audit (nor an inner one)
     audit_steps = 0
+    inner_audit_steps = 0
 
     def __init__(self, cfg: C.ExperimentConfig, custom: Stopper | None = None,
                  learner: Callable[..., Any] | None = None) -> None:
@@ -61,6 +62,9 @@ class FlatLevel:
     def restore(self, state: dict[str, Any]) -> None:
         """The speculation counts of the sessions before a resume."""
         self._spec_before = state.get("speculation") or {}
+
+    def prepare(self, generation: int) -> None:
+        """Nothing to set: a flat run has no risk budget."""
 
     def checkpoint_extra(self) -> dict[str, Any]:
         if self.speculator is None:

@@ -33,6 +33,7 @@ class Level(Protocol):
         bodies: the candidates are bodies, each a long inner run (the display moves as each
             finishes, reported through ``attach``'s ``on_body``).
         audit_steps: steps simulated by the false-stop audit, outside the budget (nested).
+        inner_audit_steps: steps simulated by the inner false-stop audit, outside it too.
     """
 
     problem: Problem
@@ -44,6 +45,7 @@ class Level(Protocol):
     stopped_label: str
     bodies: bool
     audit_steps: int
+    inner_audit_steps: int
 
     def restore(self, state: dict[str, Any]) -> None:
         """Take the level's own fields back from a checkpoint (before ``attach``)."""
@@ -54,6 +56,10 @@ class Level(Protocol):
 
     def attach(self, store: Any, executor: Any, on_body: Callable[[Evaluation], None]) -> None:
         """The run's store and executor exist; ``on_body`` is told of each finished body."""
+
+    def prepare(self, generation: int) -> None:
+        """Generation ``generation`` is next (main process): a level may set its stoppers'
+        knobs for it here (a risk budget)."""
 
     def make_task(self, cand: Any, frozen: Stopper, generation: int, index: int) -> Any:
         """The task evaluating ``cand`` (plain data for an executor)."""

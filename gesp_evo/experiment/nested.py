@@ -49,6 +49,8 @@ from gesp_evo.stopping import (
 )
 from gesp_evo.stopping import sign as direction_sign
 from gesp_evo.stopping.base import Scored
+from gesp_evo.stopping.calibrated import Calibrated
+from gesp_evo.stopping.risk import LADDERS, Ladder, false_stop, replay
 
 
 class NestedLevel:
@@ -82,16 +84,26 @@ class NestedLevel:
         self.step_limit = self.nested.share_steps(cfg.budget.steps)
         #: two-level stopping: a body stopper (the config's, or the caller's own object)
         self.two_level = custom_body is not None or body_stopper is not None
+        #: the risk budgets (docs/stopping.md): per level, the config whose knob moves, its
+        #: risk and ladder; the audits' (generation, false stop) pairs the controller counts
+        self.risk: dict[str, tuple[Any, float, Ladder]] = {}
+        self.flags: dict[str, list[tuple[int, bool]]] = {"inner": [], "body": []}
+        self.pending_risk: dict[int, list[dict[str, Any]]] = {}
+        for level, model in (("inner", None if custom else cfg.stopper),
+                             ("body", None if custom_body else body_stopper)):
+            if model is not None and (leaves := C.risk_leaves(model)):
+                self.risk[level] = (model, leaves[0][1], LADDERS[leaves[0][0]])
         self.stopper: Stopper = (
             custom_body if custom_body is not None else NeverStop(cfg.direction)
-            if body_stopper is None else
-            build_stopper(body_stopper, int(self.nested.budget.evaluations or 0), cfg.direction))
+            if body_stopper is None else self._body_stopper(body_stopper))
         #: the false-stop audit: bodies halted so far (submission order), the best usable body
         #: fitness of the batches before the current one, the audits' own steps (never counted
         #: in the run's budget)
         self.halted = 0
         self.best_known: float | None = None
         self.audit_steps = 0
+        #: the inner false-stop audit's steps (outside the budget too)
+        self.inner_audit_steps = 0
         #: the inner evaluations' stopper: the config's, or the caller's own object
         self.inner_stopper: Any = custom if custom is not None else cfg.stopper
         self.sync = self.nested.body_stopper_sync
@@ -116,11 +128,53 @@ class NestedLevel:
                 self.halted += b.outcome == STOPPED
                 self._note_best(b)
             self.audit_steps = sum(a.steps for a in store.audits())
+        if self.nested.inner_audit is not None:
+            self.inner_audit_steps = sum(a.steps for a in store.inner_audits())
+        self._note_flags("inner", store.inner_audits())
+        self._note_flags("body", store.audits())
         for row in store.bodies() if self.nested.init != "random" else []:
             genome = self.problem.from_json({"genome": row.genome})
             if self.nested.init == "inherit" and row.controller is not None:
                 self.controllers[_body_key(genome)] = (row.genome, row.controller)
             self._to_archive(genome, row, row.controller)
+
+    # -- the risk budget ----------------------------------------------------------------------
+    def _body_stopper(self, model: Any) -> Stopper:
+        """The configured body stopper; under a risk budget, one rebuilt at each setting."""
+        evaluations, direction = int(self.nested.budget.evaluations or 0), self.cfg.direction
+        if "body" not in self.risk:
+            return build_stopper(model, evaluations, direction)
+        ladder = self.risk["body"][2]
+        return Calibrated(lambda v: build_stopper(C.at_setting(model, v), evaluations, direction),
+                          ladder.setting(ladder.start))
+
+    def _note_flags(self, level: str, audits: Sequence[Any]) -> None:
+        """Count audits (store rows or their dicts) for the risk controller of ``level``."""
+        if level not in self.risk:
+            return
+        for a in audits:
+            flag = false_stop(a["fitness"], a["best_known"], self.cfg.direction)
+            if flag is not None:
+                self.flags[level].append((int(a["generation"]), flag))
+
+    def prepare(self, generation: int) -> None:
+        """Before outer generation ``generation`` (main process, submission order): each risk
+        budget's setting, replayed from every audit of the generations before it
+        (``gesp_evo.stopping.risk.replay``), frozen for the whole generation."""
+        rows = []
+        for level, (cfg, risk, ladder) in self.risk.items():
+            step = replay(ladder, risk, self.flags[level], generation + 1)[-1]
+            value = ladder.setting(step.index)
+            if level == "inner":
+                self.inner_stopper = C.at_setting(cfg, value)
+            else:
+                assert isinstance(self.stopper, Calibrated)
+                self.stopper.retune(value)
+            rows.append({"generation": generation, "level": level, "knob": ladder.knob,
+                         "setting": float(value), "audits": step.audits,
+                         "false_stops": step.false_stops})
+        if rows:
+            self.pending_risk = {generation: rows}
 
     def _to_archive(self, cand: Any, body: Scored, controller: list[float] | None) -> None:
         """Keep ``cand``'s controller as its body type's best, if ``body`` (its evaluation or
@@ -163,6 +217,8 @@ class NestedLevel:
         """The bodies' records in submission order: staged ones from the store, the others
         run (and staged the moment each finishes)."""
         g = tasks[0].key[1]
+        if g in self.pending_risk:  # the generation runs: its settings go to the store
+            self.store.write_risk(self.pending_risk.pop(g))
         staged = self.store.staged_bodies(g)
         results: dict[int, Evaluation] = {}
         todo = []
@@ -179,9 +235,22 @@ class NestedLevel:
             results[k] = evaluation_from_json(text)  # one path for fresh and staged bodies
             self.on_body(results[k])
         out = [results[k] for k in range(len(tasks))]
+        if self.nested.inner_audit is not None:
+            self._inner_audits(tasks, out)
         if self.nested.audit is not None:
             self._audit(tasks, out)
         return out
+
+    def _inner_audits(self, tasks: Sequence[BodyTask], evs: Sequence[Evaluation]) -> None:
+        """The inner audits each body's run made (``body_learning``), taken out of its record
+        (nothing else of the run sees them) and kept in the ``inner_audits`` table."""
+        rows = [{"generation": t.key[1], "idx": t.key[2], **a}
+                for t, ev in zip(tasks, evs, strict=True)
+                for a in ev.extra.pop("inner_audits", [])]
+        if rows:
+            self.store.write_inner_audits(rows)
+            self.inner_audit_steps += sum(int(r["steps"]) for r in rows)
+            self._note_flags("inner", rows)
 
     # -- the false-stop audit ----------------------------------------------------------------
     def _note_best(self, body: Scored) -> None:
@@ -206,7 +275,9 @@ class NestedLevel:
             self._note_best(ev)
         if not chosen:
             return
-        shadows = self.executor.map([replace(t, body_stopper=None) for t, _ in chosen])
+        alone = self.nested.model_copy(update={"inner_audit": None})  # no inner audit in shadow
+        shadows = self.executor.map([replace(t, body_stopper=None, nested=alone)
+                                     for t, _ in chosen])
         rows = [{"generation": t.key[1], "idx": t.key[2],
                  "halted_at": int(ev.extra.get("inner_evaluations", 0)),
                  "halted_fitness": ev.fitness, "best_known": known, "fitness": a.fitness,
@@ -215,6 +286,7 @@ class NestedLevel:
                 for (t, ev), a in zip(chosen, shadows, strict=True)]
         self.store.write_audits(rows)
         self.audit_steps += sum(int(a.steps) for a in shadows)
+        self._note_flags("body", rows)
 
     def row(self, i: int, cand: Any, ev: Evaluation, row: dict[str, Any]) -> None:
         """A body's row: its genome, and what the next bodies may start from."""
@@ -236,6 +308,9 @@ class NestedLevel:
             self.store.write_retrain(self._retrain())
         if self.nested.audit is not None:
             self.store.set_meta(audits=len(self.store.audits()), audit_steps=self.audit_steps)
+        if self.nested.inner_audit is not None:
+            self.store.set_meta(inner_audits=len(self.store.inner_audits()),
+                                inner_audit_steps=self.inner_audit_steps)
         return 0
 
     def _retrain(self) -> list[dict[str, Any]]:
@@ -249,7 +324,7 @@ class NestedLevel:
         chosen = bodies[: retrain.best]
         phase2 = self.nested.model_copy(update={
             "budget": C.InnerBudgetConfig(evaluations=retrain.evaluations),
-            "body_stopper": None, "retrain": None,
+            "body_stopper": None, "retrain": None, "inner_audit": None,
         })
         never = C.NeverConfig(type="never")
         tasks = [BodyTask(self.task, self.cfg.direction, genome_from_dict(b.genome), phase2,

@@ -60,6 +60,8 @@ class RunSummary:
     speculative_steps: int = 0
     #: nested runs with ``nested.audit``: steps the false-stop audit simulated, outside ``steps``
     audit_steps: int = 0
+    #: nested runs with ``nested.inner_audit``: steps the inner audit simulated, outside too
+    inner_audit_steps: int = 0
 
 
 def run_label(cfg: C.ExperimentConfig) -> str:
@@ -196,6 +198,7 @@ def _run(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path,
                                                   bodies=level.bodies))
     try:
         level.attach(store, executor, run.body_done)
+        level.prepare(state.generation)
         state.generation = drive(level.learner, level.stopper, level.make_task, level.evaluate,
                                  exhausted=lambda: state.exhausted(cfg.budget),
                                  on_generation=run.record, start_generation=state.generation,
@@ -210,7 +213,8 @@ def _run(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path,
         store.close()
     return RunSummary(out, state.generation, state.evaluations, state.steps,
                       state.best_fitness, state.wall(), run.stop_reason,
-                      speculative_steps=speculative_steps, audit_steps=level.audit_steps)
+                      speculative_steps=speculative_steps, audit_steps=level.audit_steps,
+                      inner_audit_steps=level.inner_audit_steps)
 
 
 def _open(cfg: C.ExperimentConfig, raw: dict[str, Any], out: Path, level: Level,
@@ -340,6 +344,7 @@ class _Run:
                                     keep_curves=cfg.output.keep_curves or level.keep_curves,
                                     full_curves=cfg.output.shadow)
         state.generation = gen.index + 1
+        level.prepare(state.generation)
         stopped = sum(ev.outcome == STOPPED for ev in gen.evaluations)
         self.bar.generation(state, len(gen.evaluations),
                             f"gen {gen.index}  best {state.best_fitness}  "

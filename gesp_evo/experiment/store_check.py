@@ -20,7 +20,7 @@ from typing import Any
 
 from gesp_evo.errors import StoreError
 from gesp_evo.evolvers.checkpoint import load_es
-from gesp_evo.experiment.store import _AUDITS, SCHEMA, SCHEMA_VERSION
+from gesp_evo.experiment.store import _AUDITS, INNER_AUDITS, RISK_LOG, SCHEMA, SCHEMA_VERSION
 
 #: The checkpoint key under which the learners keep a pickled pycma strategy.
 _PICKLED_STATE_KEY = "es"
@@ -31,7 +31,8 @@ def schema_tables() -> dict[str, tuple[str, ...]]:
     """Every table a store may hold, with its columns in order."""
     with contextlib.closing(sqlite3.connect(":memory:")) as conn:
         conn.executescript(SCHEMA)
-        conn.execute(_AUDITS)
+        for table in (_AUDITS, INNER_AUDITS, RISK_LOG):
+            conn.execute(table)
         names = [r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")]
         return {n: tuple(r[1] for r in conn.execute(f"PRAGMA table_info({n})")) for n in names}
 

@@ -40,6 +40,7 @@ from gesp_evo.experiment.config.loading import (
 from gesp_evo.experiment.config.messages import _tags, format_error
 from gesp_evo.experiment.config.nested import (
     AuditConfig,
+    InnerAuditConfig,
     InnerBudgetConfig,
     NestedConfig,
     RetrainConfig,
@@ -70,7 +71,9 @@ from gesp_evo.experiment.config.stoppers import (
     ProgressRateConfig,
     RungsConfig,
     ThresholdConfig,
+    at_setting,
     leaf_union,
+    risk_leaves,
     stopper_union,
 )
 from gesp_evo.experiment.config.strict import Strict
@@ -87,14 +90,14 @@ from gesp_evo.experiment.config.tasks import (
 __all__ = [
     "Activation", "AnyOfConfig", "ArenaTask", "AuditConfig", "BudgetConfig", "CMAESConfig",
     "ExecutorConfig", "ExperimentConfig", "GESPConfig", "GenerationalConfig", "GenomeConfig",
-    "GymTask", "InnerBudgetConfig", "MedianConfig", "Modular2DTask", "MuLambdaConfig",
+    "GymTask", "InnerAuditConfig", "InnerBudgetConfig", "MedianConfig", "Modular2DTask", "MuLambdaConfig",
     "NEATConfig", "NEATMutationConfig", "NIPESConfig", "NestedConfig", "NeverConfig",
     "NoGainConfig", "NoMovementConfig", "NoProgressConfig", "OutputConfig", "PercentileConfig",
     "PolicyConfig", "ProgressRateConfig", "ReevaluationConfig", "RetrainConfig", "RungsConfig",
     "StopperModel", "Strict", "SuiteConfig", "ThresholdConfig", "_tags", "anchor_paths",
-    "apply_overrides", "expand_suite", "format_error", "learner_union", "leaf_union",
+    "apply_overrides", "at_setting", "expand_suite", "format_error", "learner_union", "leaf_union",
     "load_experiment", "load_suite", "nested_tasks", "parse_override", "register_genome",
-    "register_learner", "register_stopper", "register_task", "stopper_union", "task_union",
+    "register_learner", "register_stopper", "register_task", "risk_leaves", "stopper_union", "task_union",
     "validate_experiment",
 ]
 

@@ -22,7 +22,12 @@ from gesp_evo.experiment.config.run import (
     ReevaluationConfig,
 )
 from gesp_evo.experiment.config.stopper_base import StopperModel
-from gesp_evo.experiment.config.stoppers import GESPConfig, NeverConfig, stopper_union
+from gesp_evo.experiment.config.stoppers import (
+    GESPConfig,
+    NeverConfig,
+    risk_leaves,
+    stopper_union,
+)
 from gesp_evo.experiment.config.strict import Strict
 from gesp_evo.experiment.config.tasks import task_union
 from gesp_evo.stopping import StopperError, resolve_grace
@@ -111,9 +116,23 @@ class ExperimentConfig(Strict):
         return self
 
     @model_validator(mode="after")
+    def _risk_fits(self) -> ExperimentConfig:
+        risky = risk_leaves(self.stopper)
+        if len(risky) > 1:
+            raise ValueError("stopper: risk: one risk budget per level: give risk to one "
+                             "stopper of the any_of")
+        if risky and self.nested is None:
+            raise ValueError("stopper: risk: a risk budget needs audits, and only a nested run "
+                             "audits its evaluations (nested.inner_audit)")
+        if risky and self.nested is not None and self.nested.inner_audit is None:
+            raise ValueError("stopper: risk: a risk budget needs audits: add "
+                             "nested.inner_audit: {every: k}")
+        return self
+
+    @model_validator(mode="after")
     def _grace_fits(self) -> ExperimentConfig:
         for s in self.stopper.leaves():
-            if isinstance(s, GESPConfig):
+            if isinstance(s, GESPConfig) and s.risk is None:
                 try:
                     resolve_grace(self.task.t_max, s.t_grace, s.grace_fraction)
                 except StopperError as exc:

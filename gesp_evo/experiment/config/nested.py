@@ -10,7 +10,7 @@ from pydantic import Field, model_validator
 from gesp_evo.experiment.config.learners import learner_union
 from gesp_evo.experiment.config.registered import depends
 from gesp_evo.experiment.config.stopper_base import StopperModel
-from gesp_evo.experiment.config.stoppers import GESPConfig, stopper_union
+from gesp_evo.experiment.config.stoppers import GESPConfig, risk_leaves, stopper_union
 from gesp_evo.experiment.config.strict import Strict
 from gesp_evo.stopping import StopperError, resolve_grace
 
@@ -42,6 +42,15 @@ class AuditConfig(Strict):
 
     every: int = Field(gt=0)
     """Audit every ``every``-th halted body."""
+
+
+class InnerAuditConfig(Strict):
+    """The inner false-stop audit: in each body's inner run, every ``every``-th evaluation the
+    stopper cut short (that run's submission order) is run again from its seed without the
+    stopper to ``t_max``, outside the budget and outside evolution (docs/stopping.md)."""
+
+    every: int = Field(gt=0)
+    """Audit every ``every``-th stopped inner evaluation of each body."""
 
 
 class RetrainConfig(Strict):
@@ -83,6 +92,8 @@ class NestedConfig(Strict):
     """A second phase after the outer loop (None: off)."""
     audit: AuditConfig | None = None
     """The false-stop audit of halted bodies (needs a body_stopper; None: off)."""
+    inner_audit: InnerAuditConfig | None = None
+    """The false-stop audit of stopped inner evaluations (None: off)."""
 
     @model_validator(mode="after")
     def _two_level_needs_evaluations(self) -> NestedConfig:
@@ -91,6 +102,13 @@ class NestedConfig(Strict):
                              "body_stopper")
         if self.body_stopper is None:
             return self
+        risky = risk_leaves(self.body_stopper)
+        if len(risky) > 1:
+            raise ValueError("body_stopper: risk: one risk budget per level: give risk to one "
+                             "stopper of the any_of")
+        if risky and self.audit is None:
+            raise ValueError("body_stopper: risk: a risk budget needs audits: add "
+                             "nested.audit: {every: k}")
         for s in self.body_stopper.leaves():
             # GESP pads its reference to the curve's t_max; the body stoppers need none (a
             # share or a step budget has no fixed count: inner evaluations a stopper cuts short
@@ -101,7 +119,8 @@ class NestedConfig(Strict):
                                      "for gesp (the learning curve's t_max); no_gain, "
                                      "percentile, median and rungs need none")
                 try:
-                    resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
+                    if s.risk is None:
+                        resolve_grace(self.budget.evaluations, s.t_grace, s.grace_fraction)
                 except StopperError as exc:
                     raise ValueError(f"body_stopper: {exc}") from None
         return self

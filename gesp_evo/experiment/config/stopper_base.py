@@ -24,6 +24,8 @@ class StopperModel(Strict):
         yield self
 
     def arguments(self) -> dict[str, Any]:
-        """The constructor's keyword arguments (every field but ``type``); the platform adds
-        ``direction`` and ``t_max`` where the constructor takes them."""
-        return {name: getattr(self, name) for name in type(self).model_fields if name != "type"}
+        """The constructor's keyword arguments (every field but ``type`` and ``risk``, the
+        platform's risk budget); the platform adds ``direction`` and ``t_max`` where the
+        constructor takes them."""
+        return {name: getattr(self, name) for name in type(self).model_fields
+                if name not in ("type", "risk")}

@@ -17,6 +17,22 @@ from gesp_evo.experiment.config.registered import TABLES, depends, union
 from gesp_evo.experiment.config.stopper_base import StopperModel
 from gesp_evo.stopping import GESP, NeverStop, NoProgress, ProgressRate, StopperError, Threshold
 from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
+from gesp_evo.stopping.risk import LADDERS
+
+#: what a risk budget's field says (its bounds are pydantic's: gt 0, lt 1)
+_RISK_DOC = ("A risk budget in (0, 1): the knob is not fixed but moved along its ladder by the "
+             "audits' false-stop rate (docs/stopping.md, Risk budget; None: off).")
+
+
+def _knob_given(model: StopperModel, knob_fields: tuple[str, ...]) -> None:
+    """Refuse a risk budget given with the knob it moves (one line)."""
+    risk = getattr(model, "risk", None)
+    given = [f for f in knob_fields if getattr(model, f) is not None]
+    if risk is not None and given:
+        ladder = LADDERS[model.type]
+        raise ValueError(f"risk: a risk budget moves {ladder.knob} along its ladder from "
+                         f"{ladder.setting(ladder.start)} (docs/stopping.md, Risk budget): give "
+                         f"risk or {' / '.join(knob_fields)}, not both")
 
 
 class NeverConfig(StopperModel):
@@ -39,10 +55,12 @@ class GESPConfig(StopperModel):
     require_eligible: bool = True
     """Modification 1: an evaluation GESP cut short never becomes the reference (False: the original
     code's behaviour)."""
+    risk: float | None = Field(default=None, gt=0.0, lt=1.0, description=_RISK_DOC)
 
     @model_validator(mode="after")
     def _one_grace(self) -> GESPConfig:
-        if (self.t_grace is None) == (self.grace_fraction is None):
+        _knob_given(self, ("t_grace", "grace_fraction"))
+        if self.risk is None and (self.t_grace is None) == (self.grace_fraction is None):
             raise ValueError("give exactly one of t_grace and grace_fraction")
         return self
 
@@ -92,13 +110,20 @@ class _BodyStopperModel(StopperModel):
     what it sets (``arguments``). Bounds are the classes' too: validating builds the stopper."""
 
     def arguments(self) -> dict[str, Any]:
-        """The parameters the config sets (``type`` and unset fields left out)."""
-        return self.model_dump(exclude={"type"}, exclude_none=True)
+        """The parameters the config sets (``type``, ``risk`` and unset fields left out)."""
+        return self.model_dump(exclude={"type", "risk"}, exclude_none=True)
 
     @model_validator(mode="after")
     def _builds(self) -> _BodyStopperModel:
+        arguments = self.arguments()
+        if getattr(self, "risk", None) is not None:  # built at the ladder's start
+            ladder = LADDERS[self.type]
+            _knob_given(self, (ladder.knob,))
+            arguments[ladder.knob] = ladder.setting(ladder.start)
+        elif self.type == "percentile" and "q" not in arguments:
+            raise ValueError("q: give q (or risk: a risk budget moves q along its ladder)")
         try:
-            TABLES["stopper"][self.type].resolved()(**self.arguments())
+            TABLES["stopper"][self.type].resolved()(**arguments)
         except StopperError as exc:
             raise ValueError(str(exc)) from None
         return self
@@ -111,19 +136,21 @@ class NoGainConfig(_BodyStopperModel):
     """Where to look back, in (0, 1) (None: NoGain's default)."""
     grace: int | None = None
     """No decision at t <= grace (None: NoGain's default)."""
+    risk: float | None = Field(default=None, gt=0.0, lt=1.0, description=_RISK_DOC)
 
 
 class PercentileConfig(_BodyStopperModel):
     type: Literal["percentile"]
     """Stop a body worse than the q-th percentile of the earlier bodies at t."""
-    q: float
-    """The percentile, counted from the worse side, in (0, 100)."""
+    q: float | None = None
+    """The percentile, counted from the worse side, in (0, 100) (required unless risk is set)."""
     startup: int | None = None
     """Finished bodies before any decision (None: Percentile's default)."""
     warmup: int | None = None
     """Decision points start after t = warmup (None: Percentile's default)."""
     interval: int | None = None
     """Inner evaluations between decision points (None: Percentile's default)."""
+    risk: float | None = Field(default=None, gt=0.0, lt=1.0, description=_RISK_DOC)
 
 
 class MedianConfig(_BodyStopperModel):
@@ -146,6 +173,7 @@ class RungsConfig(_BodyStopperModel):
     """Reduction factor, an integer >= 2 (None: Rungs' default)."""
     startup: int | None = None
     """Finished bodies before any decision (None: Rungs' default)."""
+    risk: float | None = Field(default=None, gt=0.0, lt=1.0, description=_RISK_DOC)
 
 
 class AnyOfConfig(StopperModel):
@@ -170,6 +198,23 @@ register_stopper("no_gain", NoGain, model=NoGainConfig, body=True)
 register_stopper("percentile", Percentile, model=PercentileConfig, body=True)
 register_stopper("median", Median, model=MedianConfig, body=True)
 register_stopper("rungs", Rungs, model=RungsConfig, body=True)
+
+
+def risk_leaves(cfg: StopperModel) -> list[tuple[str, float]]:
+    """The ``(type, risk)`` of each leaf of a stopper config that carries a risk budget."""
+    return [(s.type, float(r)) for s in cfg.leaves() if (r := getattr(s, "risk", None)) is not None]
+
+
+def at_setting(cfg: StopperModel, value: float) -> StopperModel:
+    """``cfg`` with its risk budget's knob fixed at ``value`` (and no risk left): what a
+    generation under the budget builds its stopper from."""
+    if isinstance(cfg, AnyOfConfig):
+        return cfg.model_copy(update={"stoppers": [at_setting(s, value) for s in cfg.stoppers]})
+    if getattr(cfg, "risk", None) is None:
+        return cfg
+    ladder = LADDERS[cfg.type]
+    knob = int(value) if isinstance(ladder.settings[0], int) else float(value)
+    return cfg.model_copy(update={ladder.knob: knob, "risk": None})
 
 
 def leaf_union() -> Any:

@@ -21,8 +21,9 @@ The storage contract, what a reader may rely on:
   and a nested run's ``staged_bodies(generation)`` are the bodies it finished before the kill.
 - **Typed, frozen records** (``records``): ``run_meta()`` gives a ``RunMeta``; ``evaluations()``
   the ``Evaluations`` columns; ``reevaluations()`` ``Reevaluation`` rows; a nested run's
-  ``bodies()``, ``inner_evaluations()``, ``audits()`` and ``retrain()`` give ``Body``,
-  ``InnerEvaluations``, ``Audit`` and ``Retrained``. Rows are in the order written. ``meta()``
+  ``bodies()``, ``inner_evaluations()``, ``audits()``, ``inner_audits()``, ``risk_log()``
+  and ``retrain()`` give ``Body``, ``InnerEvaluations``, ``Audit``, ``InnerAudit``,
+  ``RiskSetting`` and ``Retrained``. Rows are in the order written. ``meta()``
   is the raw key/value table (JSON values), for entries the record does not name.
 
 The package: ``schema`` (tables, version, migrations), ``codec`` (curves and JSON), ``records``,
@@ -36,12 +37,21 @@ from gesp_evo.experiment.store.records import (
     Audit,
     Body,
     Evaluations,
+    InnerAudit,
     InnerEvaluations,
     Reevaluation,
     Retrained,
+    RiskSetting,
     RunMeta,
 )
-from gesp_evo.experiment.store.schema import AUDITS, DB_NAME, SCHEMA, SCHEMA_VERSION
+from gesp_evo.experiment.store.schema import (
+    AUDITS,
+    DB_NAME,
+    INNER_AUDITS,
+    RISK_LOG,
+    SCHEMA,
+    SCHEMA_VERSION,
+)
 
 #: the audits table's DDL under its former name (``store_check`` imports it so)
 _AUDITS = AUDITS
@@ -54,12 +64,16 @@ __all__ = [
     "Audit",
     "Body",
     "Evaluations",
+    "InnerAudit",
     "InnerEvaluations",
     "Reevaluation",
     "Retrained",
+    "RiskSetting",
     "RunMeta",
     # the schema
     "AUDITS",
+    "INNER_AUDITS",
+    "RISK_LOG",
     "SCHEMA",
     "SCHEMA_VERSION",
     "unblob",

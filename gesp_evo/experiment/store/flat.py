@@ -389,8 +389,9 @@ class Store(NestedRecords):
                 self.conn.execute(f"DELETE FROM {table} WHERE generation > ?", (generation,))
             self.conn.execute("DELETE FROM reevaluations WHERE kind = 'final'")
             self.conn.execute("DELETE FROM retrain")
-            if self._has_audits():
-                self.conn.execute("DELETE FROM audits WHERE generation > ?", (generation,))
+            for table in ("audits", "inner_audits", "risk_log"):
+                if self._has_table(table):
+                    self.conn.execute(f"DELETE FROM {table} WHERE generation > ?", (generation,))
             self.conn.execute("DELETE FROM staged_bodies WHERE generation > ?", (generation + 1,))
             self.conn.execute("DELETE FROM inner_evaluations WHERE body_id NOT IN"
                               " (SELECT id FROM evaluations)")

@@ -20,8 +20,15 @@ from typing import Any
 import numpy as np
 
 from gesp_evo.experiment.store.codec import blob, f64, loads
-from gesp_evo.experiment.store.records import Audit, Body, InnerEvaluations, Retrained
-from gesp_evo.experiment.store.schema import AUDITS
+from gesp_evo.experiment.store.records import (
+    Audit,
+    Body,
+    InnerAudit,
+    InnerEvaluations,
+    Retrained,
+    RiskSetting,
+)
+from gesp_evo.experiment.store.schema import AUDITS, INNER_AUDITS, RISK_LOG
 
 
 class NestedRecords:
@@ -123,9 +130,9 @@ class NestedRecords:
 
     # -- the false-stop audit (created on first use: a run without an audit has no such table,
     # so its store, and a store written before audits existed, are unchanged) -----------------
-    def _has_audits(self) -> bool:
+    def _has_table(self, table: str) -> bool:
         return self.conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table'"
-                                 " AND name = 'audits'").fetchone() is not None
+                                 " AND name = ?", (table,)).fetchone() is not None
 
     def write_audits(self, rows: Sequence[dict[str, Any]]) -> None:
         """Keep audited bodies (their own transaction, like staged bodies): body
@@ -144,7 +151,7 @@ class NestedRecords:
 
     def audits(self) -> list[Audit]:
         """The audited bodies in submission order (none in a store without the table)."""
-        if not self._has_audits():
+        if not self._has_table("audits"):
             return []
         keys = [f.name for f in fields(Audit)]
         out = []
@@ -154,6 +161,43 @@ class NestedRecords:
             d["learning_curve"] = f64(d["learning_curve"])
             out.append(Audit(**d))
         return out
+
+    def write_inner_audits(self, rows: Sequence[dict[str, Any]]) -> None:
+        """Keep audited inner evaluations (their own transaction, like the body audits): the
+        fields of ``InnerAudit``, one row each."""
+        keys = [f.name for f in fields(InnerAudit)]
+        with self._write():
+            self.conn.execute(INNER_AUDITS)
+            self.conn.executemany(
+                f"INSERT OR REPLACE INTO inner_audits ({', '.join(keys)})"
+                f" VALUES ({', '.join('?' * len(keys))})",
+                [tuple(r[k] for k in keys) for r in rows])
+
+    def inner_audits(self) -> list[InnerAudit]:
+        """The audited inner evaluations by body and inner index (none without the table)."""
+        if not self._has_table("inner_audits"):
+            return []
+        keys = [f.name for f in fields(InnerAudit)]
+        return [InnerAudit(*r) for r in self.conn.execute(
+            f"SELECT {', '.join(keys)} FROM inner_audits ORDER BY generation, idx, evaluation")]
+
+    def write_risk(self, rows: Sequence[dict[str, Any]]) -> None:
+        """Keep one generation's risk-budget settings (the fields of ``RiskSetting``)."""
+        keys = [f.name for f in fields(RiskSetting)]
+        with self._write():
+            self.conn.execute(RISK_LOG)
+            self.conn.executemany(
+                f"INSERT OR REPLACE INTO risk_log ({', '.join(keys)})"
+                f" VALUES ({', '.join('?' * len(keys))})",
+                [tuple(r[k] for k in keys) for r in rows])
+
+    def risk_log(self) -> list[RiskSetting]:
+        """The risk budget's settings by generation and level (none without the table)."""
+        if not self._has_table("risk_log"):
+            return []
+        keys = [f.name for f in fields(RiskSetting)]
+        return [RiskSetting(*r) for r in self.conn.execute(
+            f"SELECT {', '.join(keys)} FROM risk_log ORDER BY generation, level")]
 
     def retrain(self) -> list[Retrained]:
         """The two-phase retraining's results by rank (empty when none was run)."""

@@ -151,6 +151,48 @@ class Audit(_ByKey):
 
 
 @dataclass(frozen=True, eq=False)
+class InnerAudit(_ByKey):
+    """A stopped inner evaluation run again from its seed without the stopper, to ``t_max``,
+    by the inner false-stop audit (outside the budget and outside evolution)."""
+
+    #: the body ``(generation, idx)``, the evaluation's 1-based index in the body's inner run
+    #: (submission order) and its inner ``(generation, idx)``
+    generation: int
+    idx: int
+    evaluation: int
+    inner_generation: int
+    inner_idx: int
+    #: the stopper that cut it short, the step it was cut at and its fitness then
+    stopped_by: str | None
+    halted_at: int
+    halted_fitness: float | None
+    #: the best usable inner fitness of that body the stopper knew when it cut the evaluation
+    #: (for GESP, its reference's final value; None: none yet)
+    best_known: float | None
+    #: the finished evaluation's fitness and steps (outside the budget) and outcome
+    fitness: float | None
+    steps: int
+    outcome: str
+    #: the value of the stopper's knob it was cut under (gesp: t_grace in steps; percentile:
+    #: q; rungs: eta; no_gain: ratio; None: a stopper without one)
+    setting: float | None
+
+
+@dataclass(frozen=True, eq=False)
+class RiskSetting(_ByKey):
+    """The knob setting one level's stopper had in one outer generation under a risk budget."""
+
+    generation: int
+    #: ``inner`` (the inner evaluations' stopper) or ``body`` (the body stopper)
+    level: str
+    knob: str
+    setting: float
+    #: the audits at this setting, and their false stops, when the controller chose it
+    audits: int
+    false_stops: int
+
+
+@dataclass(frozen=True, eq=False)
 class Retrained(_ByKey):
     """One of the best bodies learned again by the two-phase retraining."""
 

@@ -17,6 +17,9 @@ Tables (the storage contract in ``gesp_evo.experiment.store`` says what a reader
     full_curves     shadow runs: every evaluation's whole curve, float64, zlib-compressed (the
                     exact values a stopper would have seen, for ``gesp-evo shadow``)
     audits          nested runs with a false-stop audit (created by the first audit)
+    inner_audits    nested runs with an inner false-stop audit (created by the first one)
+    risk_log        runs with a risk budget: each generation's knob setting per level (created
+                    by the first generation under one)
 """
 
 from __future__ import annotations
@@ -89,6 +92,24 @@ AUDITS = """CREATE TABLE IF NOT EXISTS audits (
     halted_fitness REAL, best_known REAL, fitness REAL, steps INTEGER NOT NULL,
     inner_evaluations INTEGER NOT NULL, outcome TEXT NOT NULL, learning_curve BLOB,
     PRIMARY KEY (generation, idx))"""
+
+#: The inner false-stop audit's table, created by the first inner audit
+#: (``Store.write_inner_audits``): one row per audited inner evaluation, keyed by its body
+#: ``(generation, idx)`` and its 1-based index ``evaluation`` in that body's inner run.
+INNER_AUDITS = """CREATE TABLE IF NOT EXISTS inner_audits (
+    generation INTEGER NOT NULL, idx INTEGER NOT NULL, evaluation INTEGER NOT NULL,
+    inner_generation INTEGER NOT NULL, inner_idx INTEGER NOT NULL, stopped_by TEXT,
+    halted_at INTEGER NOT NULL, halted_fitness REAL, best_known REAL, fitness REAL,
+    steps INTEGER NOT NULL, outcome TEXT NOT NULL, setting REAL,
+    PRIMARY KEY (generation, idx, evaluation))"""
+
+#: The risk budget's log, created by the first generation run under one
+#: (``Store.write_risk``): the knob setting each level's stopper had in each outer generation,
+#: and the audits and false stops at that setting the controller counted when it chose it.
+RISK_LOG = """CREATE TABLE IF NOT EXISTS risk_log (
+    generation INTEGER NOT NULL, level TEXT NOT NULL, knob TEXT NOT NULL, setting REAL NOT NULL,
+    audits INTEGER NOT NULL, false_stops INTEGER NOT NULL,
+    PRIMARY KEY (generation, level))"""
 
 #: Version of the tables above. 1: flat runs only (no ``schema_version`` in meta); 2: adds the
 #: nested tables (bodies, inner_evaluations, staged_bodies, retrain); 3: ``evaluations.error``
