@@ -42,21 +42,31 @@ def cmd_run(args: argparse.Namespace) -> None:
     if s.speculative_steps:
         print(f"speculative workers simulated {s.speculative_steps} steps more (cut tails and "
               "re-runs; not counted, the store is the sequential run's)")
-    if cfg.nested is not None and cfg.nested.audit is not None:
-        print(_audit_line(out, cfg.direction, s.audit_steps))
+    for line in _audit_lines(cfg, out, s):
+        print(line)
     if s.stop_reason:
         print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
     print(f"store: {out / 'run.db'}")
 
 
-def _audit_line(out: Path, direction: str, audit_steps: int) -> str:
-    """The false-stop audit's rate and regret, and its steps (outside the run's count)."""
+def _audit_lines(cfg: Any, out: Path, s: Any) -> list[str]:
+    """The false-stop audits' rates and regrets, and their steps (outside the run's count):
+    the body audit's and the inner audit's, each when the run has it."""
     from gesp_evo.analysis.audit import false_stop_rate
     from gesp_evo.experiment.store import Store
 
+    nested = cfg.nested
+    lines = []
     with Store.open(out) as store:
-        summary = false_stop_rate(store.audits(), direction)
-    return f"{summary.line()}; {audit_steps} audit steps, not counted in the budget"
+        if nested is not None and nested.audit is not None:
+            summary = false_stop_rate(store.audits(), cfg.direction)
+            lines.append(f"{summary.line()}; {s.audit_steps} audit steps, not counted in the "
+                         "budget")
+        if nested is not None and nested.inner_audit is not None:
+            summary = false_stop_rate(store.inner_audits(), cfg.direction, level="inner")
+            lines.append(f"{summary.line()}; {s.inner_audit_steps} inner audit steps, not "
+                         "counted in the budget")
+    return lines
 
 
 def _interruptible(out: Path, run: Any) -> Any:
@@ -181,8 +191,8 @@ def cmd_resume(args: argparse.Namespace) -> None:
                                                    labels=meta.get("labels"),
                                                    progress=not args.quiet, resume=True))
     print(f"run finished: {s.evaluations} evaluations, {s.steps} steps, best {s.best_fitness}")
-    if cfg.nested is not None and cfg.nested.audit is not None:
-        print(_audit_line(out, cfg.direction, s.audit_steps))
+    for line in _audit_lines(cfg, out, s):
+        print(line)
     if s.stop_reason:
         print(f"run ended early: {s.stop_reason} (errors in the store's evaluations.error)")
 

@@ -1,5 +1,8 @@
-"""The false-stop audit of a nested run, summarised: how often a body stopper halted a body
-that, learning on, would have beaten the best body known when it was halted, and by how much.
+"""The false-stop audits of a nested run, summarised: how often a body stopper halted a body
+that, learning on, would have beaten the best body known when it was halted (the body audit),
+or the inner stopper cut an evaluation short that, run on to ``t_max``, would have beaten the
+best inner fitness of its body known then (the inner audit, ``Store.inner_audits``); and by
+how much.
 
 An audited body (``Store.audits``) is a halted body whose inner learning went on, in shadow, to
 the end of its inner budget. It is a *false stop* when its finished fitness is strictly better
@@ -38,6 +41,16 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
 
 
+#: per audited level: what its line calls the audit, an audited stop, and the best known
+_WORDS = {
+    "body": ("false-stop audit", "audited halted bodies", "best body known at their halt",
+             "no audited body had a best body to compare with"),
+    "inner": ("inner false-stop audit", "audited stopped evaluations",
+              "best inner fitness known at their stop",
+              "no audited evaluation had a best inner fitness to compare with"),
+}
+
+
 @dataclass(frozen=True)
 class AuditSummary:
     """What the audits say (see the module docstring)."""
@@ -49,20 +62,26 @@ class AuditSummary:
     high: float
     regret_mean: float | None
     regret_max: float | None
+    #: ``body`` (``Store.audits``) or ``inner`` (``Store.inner_audits``)
+    level: str = "body"
 
     def line(self) -> str:
         """One line for the run's summary."""
+        name, stops, known, none = _WORDS[self.level]
         if self.n == 0:
-            return "false-stop audit: no audited body had a best body to compare with"
-        return (f"false-stop audit: {self.false_stops}/{self.n} audited halted bodies beat the "
-                f"best body known at their halt (rate {self.rate:.3g}, 95% Wilson interval "
-                f"[{self.low:.3g}, {self.high:.3g}]); regret mean {self.regret_mean:.4g}, "
-                f"max {self.regret_max:.4g}")
+            return f"{name}: {none}"
+        return (f"{name}: {self.false_stops}/{self.n} {stops} beat the {known} (rate "
+                f"{self.rate:.3g}, 95% Wilson interval [{self.low:.3g}, {self.high:.3g}]); "
+                f"regret mean {self.regret_mean:.4g}, max {self.regret_max:.4g}")
 
 
-def false_stop_rate(audits: Sequence[Mapping[str, Any]], direction: str = "maximize"
-                    ) -> AuditSummary:
-    """The false-stop rate and regret of ``audits`` (rows of ``Store.audits``)."""
+def false_stop_rate(audits: Sequence[Mapping[str, Any]], direction: str = "maximize",
+                    level: str = "body") -> AuditSummary:
+    """The false-stop rate and regret of ``audits`` (rows of ``Store.audits``, or of
+    ``Store.inner_audits`` with ``level="inner"``: both name ``best_known`` and the finished
+    ``fitness``)."""
+    if level not in _WORDS:
+        raise ValueError(f"level must be one of {sorted(_WORDS)}, got {level!r}")
     sign = direction_sign(direction)
     regrets = []
     for a in audits:
@@ -76,4 +95,4 @@ def false_stop_rate(audits: Sequence[Mapping[str, Any]], direction: str = "maxim
     k = sum(r > 0 for r in regrets)
     low, high = wilson(k, n)
     return AuditSummary(n, k, k / n if n else None, low, high,
-                        sum(regrets) / n if n else None, max(regrets) if n else None)
+                        sum(regrets) / n if n else None, max(regrets) if n else None, level)

@@ -1,0 +1,161 @@
+"""The inner false-stop audit (``nested.inner_audit``): which stopped inner evaluations it
+audits, what it records, and that it changes nothing else of a run. Tiny 2D nested runs
+(``tests/body_stopper_runs.TINY``, about a second each)."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import sqlite3
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from gesp_evo.analysis.audit import false_stop_rate
+from gesp_evo.experiment.store import Store
+from gesp_evo.experiment.config import load_experiment
+from tests.body_stopper_runs import TINY, TWO_LEVEL, run
+from tests.cli_checks import assert_run_refused, edited
+from tests.store_dumps import store_digest
+
+#: no body stopper: every body of a generation learns its whole inner budget
+ALONE: dict[str, Any] = {"nested.body_stopper": None}
+
+
+def _inner_rows(db: Path) -> dict[tuple[int, int], list[dict[str, Any]]]:
+    """Per body ``(generation, idx)``, its inner evaluations in submission order."""
+    with Store.open(db) as st:
+        bodies, inner = st.bodies(), st.inner_evaluations()
+    key = {b.evaluation_id: (b.generation, b.idx) for b in bodies}
+    out: dict[tuple[int, int], list[dict[str, Any]]] = {}
+    for j in range(len(inner.body_id)):
+        out.setdefault(key[int(inner.body_id[j])], []).append(
+            {c: inner[c][j] for c in ("inner_generation", "idx", "fitness", "steps", "outcome",
+                                      "stopped_by", "eligible")})
+    return out
+
+
+def _expected(rows: dict[tuple[int, int], list[dict[str, Any]]], every: int
+              ) -> list[tuple[Any, ...]]:
+    """The audits the documented rule takes, recomputed from the stored inner evaluations:
+    per body, every ``every``-th stopped evaluation in submission order, with the best usable
+    inner fitness before it (the config's ``stopper_sync: 1`` ends each evaluation before the
+    next begins)."""
+    out = []
+    for (g, i), evs in sorted(rows.items()):
+        stopped, best = 0, None
+        for n, e in enumerate(evs, start=1):
+            if e["outcome"] == "stopped":
+                stopped += 1
+                if stopped % every == 0:
+                    out.append((g, i, n, int(e["inner_generation"]), int(e["idx"]), "gesp",
+                                int(e["steps"]), float(e["fitness"]), best))
+            if e["eligible"] and e["outcome"] != "failed" and math.isfinite(e["fitness"]):
+                best = float(e["fitness"]) if best is None else max(best, float(e["fitness"]))
+    return out
+
+
+@pytest.mark.parametrize("every", [1, 3])
+def test_the_audit_takes_every_kth_stop_of_each_body_with_what_the_stopper_knew(tmp_path, every):
+    db, _ = run(tmp_path, "a", **ALONE, **{"nested.inner_audit": {"every": every}})
+    with Store.open(db) as st:
+        audits = st.inner_audits()
+    expected = _expected(_inner_rows(db), every)
+    assert len(expected) >= 3
+    assert [(a.generation, a.idx, a.evaluation, a.inner_generation, a.inner_idx, a.stopped_by,
+             a.halted_at, a.halted_fitness, a.best_known) for a in audits] == expected
+    for a in audits:  # run on to t_max = 300 without the stopper (TINY's t_grace is 30)
+        assert (a.steps, a.outcome, a.setting) == (300, "completed", 30.0)
+        assert a.halted_at < a.steps
+
+
+def test_an_audit_finishes_the_evaluation_exactly_as_an_unstopped_run_does(tmp_path):
+    """Up to a body's first stop, its inner run is the same with the stopper or without it, so
+    that stop's audit must give the unstopped run's fitness for the same evaluation (outer
+    generation 0: the same bodies in both runs)."""
+    first = {**ALONE, "learner.mu": 5, "learner.lambda": 5, "budget.generations": 1}  # 5 bodies, the same in both
+    db, _ = run(tmp_path, "gesp", **first, **{"nested.inner_audit": {"every": 1}})
+    never, _ = run(tmp_path, "never", **first, **{"stopper": {"type": "never"}})
+    with Store.open(db) as st:
+        firsts = {}
+        for a in st.inner_audits():
+            firsts.setdefault((a.generation, a.idx), a)
+    plain = _inner_rows(never)
+    checked = 0
+    for (g, i), a in firsts.items():
+        if g == 0:
+            e = plain[(g, i)][a.evaluation - 1]
+            assert (int(e["inner_generation"]), int(e["idx"])) == (a.inner_generation, a.inner_idx)
+            assert (a.fitness, a.steps, a.outcome) == (e["fitness"], e["steps"], e["outcome"])
+            checked += 1
+    assert checked >= 3
+
+
+def _without_audit(db: Path, out: Path) -> str:
+    """The store's digest with the inner audit's own table and meta entries taken out (and
+    the config as written, which names the audit)."""
+    shutil.copy(db, out)
+    conn = sqlite3.connect(out)
+    with conn:
+        conn.execute("DROP TABLE IF EXISTS inner_audits")
+        conn.execute("DELETE FROM meta WHERE key IN ('inner_audits', 'inner_audit_steps',"
+                     " 'raw_config')")
+    conn.close()
+    return store_digest(out)
+
+
+def test_the_audit_never_counts_in_the_budget_nor_changes_the_run(tmp_path):
+    over = {"nested.audit": {"every": 1}, "nested.body_stopper": {"type": "median", "startup": 1}}
+    plain, s0 = run(tmp_path, "plain", **over)
+    db, s1 = run(tmp_path, "audited", **over, **{"nested.inner_audit": {"every": 1}})
+    assert _without_audit(db, tmp_path / "a.db") == _without_audit(plain, tmp_path / "b.db")
+    with Store.open(db) as st:
+        audits, meta = st.inner_audits(), st.meta()
+    assert audits and s1.steps == s0.steps == meta["steps"]
+    assert s1.audit_steps == s0.audit_steps  # the body audit's shadow runs audit nothing inside
+    assert s1.inner_audit_steps == meta["inner_audit_steps"] == sum(a.steps for a in audits) > 0
+    assert meta["inner_audits"] == len(audits) and s0.inner_audit_steps == 0
+    assert "inner_audits" not in Store.open(plain).meta()
+
+
+def test_serial_and_process_stores_are_identical_with_the_inner_audit(tmp_path):
+    over = {"nested.inner_audit": {"every": 2}}
+    _, raw = load_experiment(TWO_LEVEL, {**TINY, **over})
+    serial, _ = run(tmp_path, "serial", **over)
+    procs, _ = run(tmp_path, "procs", raw_from=raw, **over,
+                   **{"executor.type": "process", "executor.workers": 2})
+    with Store.open(serial) as st:
+        assert st.inner_audits()
+    assert store_digest(serial) == store_digest(procs)
+
+
+def test_the_inner_false_stop_rate_reads_the_inner_audits(tmp_path):
+    db, _ = run(tmp_path, "a", **ALONE, **{"nested.inner_audit": {"every": 1}})
+    with Store.open(db) as st:
+        audits = st.inner_audits()
+    s = false_stop_rate(audits, level="inner")
+    beat = sum(a.fitness > a.best_known for a in audits if a.best_known is not None)
+    assert (s.n, s.false_stops) == (sum(a.best_known is not None for a in audits), beat)
+    assert s.line().startswith(f"inner false-stop audit: {beat}/{s.n} audited stopped "
+                               "evaluations beat the best inner fitness known at their stop")
+
+
+def test_gesp_evo_run_prints_the_inner_false_stop_rate(tmp_path, capsys):
+    from gesp_evo.cli import main
+
+    sets = [f"{k}={v}" for k, v in TINY.items() if not isinstance(v, dict)]
+    sets += ["nested.budget={evaluations: 6}", "nested.inner_audit={every: 2}"]
+    assert main(["run", str(TWO_LEVEL), "--out", str(tmp_path / "r"), "--quiet",
+                 *(x for s in sets for x in ("--set", s))]) == 0
+    out = capsys.readouterr().out
+    with Store.open(tmp_path / "r") as st:
+        audits, meta = st.inner_audits(), st.meta()
+    expected = false_stop_rate(audits, level="inner").line()
+    assert audits and (f"{expected}; {meta['inner_audit_steps']} inner audit steps, not "
+                       "counted in the budget") in out
+
+
+def test_a_bad_inner_audit_is_one_line_exit_2(tmp_path):
+    assert_run_refused(edited(TWO_LEVEL, {"nested.inner_audit": {"every": 0}}), tmp_path,
+                       "nested.inner_audit.every: Input should be greater than 0")
