@@ -13,8 +13,8 @@ from typing import Any
 import pytest
 
 from gesp_evo.analysis.audit import false_stop_rate
-from gesp_evo.experiment.store import Store
 from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.store import Store
 from tests.body_stopper_runs import TINY, TWO_LEVEL, run
 from tests.cli_checks import assert_run_refused, edited
 from tests.store_dumps import store_digest
@@ -74,7 +74,8 @@ def test_an_audit_finishes_the_evaluation_exactly_as_an_unstopped_run_does(tmp_p
     """Up to a body's first stop, its inner run is the same with the stopper or without it, so
     that stop's audit must give the unstopped run's fitness for the same evaluation (outer
     generation 0: the same bodies in both runs)."""
-    first = {**ALONE, "learner.mu": 5, "learner.lambda": 5, "budget.generations": 1}  # 5 bodies, the same in both
+    # 5 bodies in generation 0, the same in both runs
+    first = {**ALONE, "learner.mu": 5, "learner.lambda": 5, "budget.generations": 1}
     db, _ = run(tmp_path, "gesp", **first, **{"nested.inner_audit": {"every": 1}})
     never, _ = run(tmp_path, "never", **first, **{"stopper": {"type": "never"}})
     with Store.open(db) as st:
