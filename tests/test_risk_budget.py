@@ -233,3 +233,24 @@ def test_a_flat_run_has_no_audit_for_a_risk_budget(tmp_path):
             "stopper": {"type": "gesp", "risk": 0.05}}
     assert_run_refused(data, tmp_path, "stopper: risk: a risk budget needs audits, and only a "
                        "nested run audits its evaluations (nested.inner_audit)")
+
+
+def test_the_docs_examples_of_the_audit_and_the_risk_budget_validate():
+    import yaml
+
+    from gesp_evo.experiment.config import validate_experiment
+    from tests.doc_blocks import fenced_blocks
+
+    page = (TWO_LEVEL.parents[2] / "docs" / "stopping.md").read_text(encoding="utf-8")
+    blocks = [b for lang, b in fenced_blocks(page.split("## The inner audit")[1]) if lang == "yaml"]
+    assert len(blocks) == 2
+
+    def merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+        """The block's sections over the config's; its ``nested`` keys over the config's."""
+        nested = {**base["nested"], **over.get("nested", {})}
+        return {**base, **over, "nested": nested}
+
+    base = yaml.safe_load(TWO_LEVEL.read_text())
+    for block in blocks:
+        cfg = validate_experiment(merged(base, yaml.safe_load(block)), "docs/stopping.md")
+        assert cfg.nested is not None and cfg.nested.inner_audit is not None
