@@ -83,7 +83,8 @@ def test_a_retuned_stopper_is_a_fresh_one_after_the_same_ends():
             self.outcome, self.eligible = "completed", True
 
     curves = [[1.0, 2, 3, 4, 5, 6, 7, 8, 9], [0.5, 1, 1, 2, 2, 2, 3, 3, 3], [2.0, 2, 2, 4, 4, 9, 9, 9, 9]]
-    c = Calibrated(lambda eta: Rungs(eta=int(eta)), 2)
+    etas = Ladder("eta", (2, 3, 4), start=0)
+    c = Calibrated(lambda eta: Rungs(eta=int(eta)), etas, 0.1)
     for cv in curves:
         c.end(Ev(cv))
     c.retune(3)
@@ -92,12 +93,13 @@ def test_a_retuned_stopper_is_a_fresh_one_after_the_same_ends():
         fresh.end(Ev(cv))
     assert (c.inner.decision_points, c.inner.bounds) == (fresh.decision_points, fresh.bounds)
     assert c.name == "rungs" and c.frozen().bounds == fresh.bounds
-    back = Calibrated(lambda eta: Rungs(eta=int(eta)), 2)
+    back = Calibrated(lambda eta: Rungs(eta=int(eta)), etas, 0.1)
     back.load_state_dict(c.state_dict())
     assert back.setting == 3 and back.inner.bounds == fresh.bounds
-    p = Calibrated(lambda q: Percentile(q), 25.0)
+    qs = LADDERS["percentile"]
+    p = Calibrated(lambda q: Percentile(q), qs, 0.1)
     p.end(Ev([1.0, -math.inf]))  # an infinity survives the checkpoint's JSON
-    q = Calibrated(lambda q: Percentile(q), 25.0)
+    q = Calibrated(lambda q: Percentile(q), qs, 0.1)
     q.load_state_dict(p.state_dict())
     assert q.history[0].curve == [1.0, -math.inf]
 

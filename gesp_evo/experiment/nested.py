@@ -38,7 +38,11 @@ from gesp_evo.experiment.body_learning import (
     evaluation_to_json,
 )
 from gesp_evo.experiment.problems import ControlledBody, get_problem
-from gesp_evo.experiment.registry import build_learner, build_stopper, construct_learner
+from gesp_evo.experiment.registry import (
+    build_body_stopper,
+    build_learner,
+    construct_learner,
+)
 from gesp_evo.experiment.speculative import Speculator
 from gesp_evo.experiment.state import RunState
 from gesp_evo.stopping import (
@@ -50,7 +54,7 @@ from gesp_evo.stopping import (
 from gesp_evo.stopping import sign as direction_sign
 from gesp_evo.stopping.base import Scored
 from gesp_evo.stopping.calibrated import Calibrated
-from gesp_evo.stopping.risk import LADDERS, Ladder, false_stop, replay
+from gesp_evo.stopping.risk import Ladder, false_stop, replay
 
 
 class NestedLevel:
@@ -86,16 +90,18 @@ class NestedLevel:
         self.two_level = custom_body is not None or body_stopper is not None
         #: the risk budgets (docs/stopping.md): per level, the config whose knob moves, its
         #: risk and ladder; the audits' (generation, false stop) pairs the controller counts
-        self.risk: dict[str, tuple[Any, float, Ladder]] = {}
+        self.risk: dict[str, tuple[Any, Ladder, float]] = {}
         self.flags: dict[str, list[tuple[int, bool]]] = {"inner": [], "body": []}
         self.pending_risk: dict[int, list[dict[str, Any]]] = {}
         for level, model in (("inner", None if custom else cfg.stopper),
                              ("body", None if custom_body else body_stopper)):
-            if model is not None and (leaves := C.risk_leaves(model)):
-                self.risk[level] = (model, leaves[0][1], LADDERS[leaves[0][0]])
+            if model is not None and (budget := C.risk_budget(model)) is not None:
+                self.risk[level] = (model, *budget)
         self.stopper: Stopper = (
             custom_body if custom_body is not None else NeverStop(cfg.direction)
-            if body_stopper is None else self._body_stopper(body_stopper))
+            if body_stopper is None else
+            build_body_stopper(body_stopper, int(self.nested.budget.evaluations or 0),
+                               cfg.direction))
         #: the false-stop audit: bodies halted so far (submission order), the best usable body
         #: fitness of the batches before the current one, the audits' own steps (never counted
         #: in the run's budget)
@@ -139,15 +145,6 @@ class NestedLevel:
             self._to_archive(genome, row, row.controller)
 
     # -- the risk budget ----------------------------------------------------------------------
-    def _body_stopper(self, model: Any) -> Stopper:
-        """The configured body stopper; under a risk budget, one rebuilt at each setting."""
-        evaluations, direction = int(self.nested.budget.evaluations or 0), self.cfg.direction
-        if "body" not in self.risk:
-            return build_stopper(model, evaluations, direction)
-        ladder = self.risk["body"][2]
-        return Calibrated(lambda v: build_stopper(C.at_setting(model, v), evaluations, direction),
-                          ladder.setting(ladder.start))
-
     def _note_flags(self, level: str, audits: Sequence[Any]) -> None:
         """Count audits (store rows or their dicts) for the risk controller of ``level``."""
         if level not in self.risk:
@@ -162,7 +159,7 @@ class NestedLevel:
         budget's setting, replayed from every audit of the generations before it
         (``gesp_evo.stopping.risk.replay``), frozen for the whole generation."""
         rows = []
-        for level, (cfg, risk, ladder) in self.risk.items():
+        for level, (cfg, ladder, risk) in self.risk.items():
             step = replay(ladder, risk, self.flags[level], generation + 1)[-1]
             value = ladder.setting(step.index)
             if level == "inner":

@@ -21,6 +21,7 @@ from gesp_evo.experiment import config as C
 from gesp_evo.experiment.config.registered import TABLES, Entry
 from gesp_evo.stopping import AnyOf, Stopper, StopperError
 from gesp_evo.stopping.base import Direction
+from gesp_evo.stopping.calibrated import Calibrated
 
 
 def as_direction(direction: str) -> Direction:
@@ -49,6 +50,23 @@ def _target(entry: Entry, kind: str) -> Any:
 
 def _parameters(cls: Any) -> dict[str, inspect.Parameter]:
     return dict(inspect.signature(cls).parameters)
+
+
+def build_body_stopper(cfg: Any, evaluations: int, direction: str = "maximize") -> Stopper:
+    """A body stopper from its config (``nested.body_stopper``, or a ``--body-stopper`` replayed
+    by ``gesp-evo shadow``); under a risk budget, a ``Calibrated`` one at its ladder's start,
+    rebuilt at each new setting (docs/stopping.md, Risk budget).
+
+    Args:
+        cfg: a validated stopper config.
+        evaluations: the learning curve's ``t_max`` (``nested.budget.evaluations``; 0: none).
+        direction: ``"maximize"`` or ``"minimize"``.
+    """
+    budget = C.risk_budget(cfg)
+    if budget is None:
+        return build_stopper(cfg, evaluations, direction)
+    return Calibrated(lambda v: build_stopper(C.at_setting(cfg, v), evaluations, direction),
+                      *budget)
 
 
 def build_stopper(cfg: Any, t_max: int, direction: str = "maximize") -> Stopper:

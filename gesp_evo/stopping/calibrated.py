@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gesp_evo.stopping.base import FinishedEvaluation, Outcome, Stopper, as_outcome
+from gesp_evo.stopping.risk import Ladder
 
 
 @dataclass
@@ -37,14 +38,16 @@ class Calibrated(Stopper):
     """A stopper rebuilt by ``build(setting)`` at each new setting (see the module docstring).
 
     Args:
-        build: makes the stopper at a knob's value.
-        setting: the first value.
+        build: makes the stopper at a value of its knob.
+        ladder: the knob's settings; the first is ``ladder.start``'s.
+        risk: the budget the settings are chosen under (``gesp_evo.stopping.risk.replay``).
     """
 
-    def __init__(self, build: Callable[[float], Stopper], setting: float) -> None:
+    def __init__(self, build: Callable[[float], Stopper], ladder: Ladder, risk: float) -> None:
         self._build = build
-        self.setting = setting
-        self.inner = build(setting)
+        self.ladder, self.risk = ladder, risk
+        self.setting = ladder.setting(ladder.start)
+        self.inner = build(self.setting)
         super().__init__(self.inner.direction)
         self.history: list[Ended] = []
 

@@ -73,6 +73,7 @@ from gesp_evo.experiment.config.stoppers import (
     ThresholdConfig,
     at_setting,
     leaf_union,
+    risk_budget,
     risk_leaves,
     stopper_union,
 )
@@ -97,8 +98,8 @@ __all__ = [
     "StopperModel", "Strict", "SuiteConfig", "ThresholdConfig", "_tags", "anchor_paths",
     "apply_overrides", "at_setting", "expand_suite", "format_error", "learner_union", "leaf_union",
     "load_experiment", "load_suite", "nested_tasks", "parse_override", "register_genome",
-    "register_learner", "register_stopper", "register_task", "risk_leaves", "stopper_union", "task_union",
-    "validate_experiment",
+    "register_learner", "register_stopper", "register_task", "risk_budget", "risk_leaves",
+    "stopper_union", "task_union", "validate_experiment",
 ]
 
 #: the unions read off the registry when asked for (a plugin's kinds included)

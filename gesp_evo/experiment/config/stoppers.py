@@ -17,7 +17,7 @@ from gesp_evo.experiment.config.registered import TABLES, depends, union
 from gesp_evo.experiment.config.stopper_base import StopperModel
 from gesp_evo.stopping import GESP, NeverStop, NoProgress, ProgressRate, StopperError, Threshold
 from gesp_evo.stopping.body import Median, NoGain, Percentile, Rungs
-from gesp_evo.stopping.risk import LADDERS
+from gesp_evo.stopping.risk import LADDERS, Ladder
 
 #: what a risk budget's field says (its bounds are pydantic's: gt 0, lt 1)
 _RISK_DOC = ("A risk budget in (0, 1): the knob is not fixed but moved along its ladder by the "
@@ -203,6 +203,12 @@ register_stopper("rungs", Rungs, model=RungsConfig, body=True)
 def risk_leaves(cfg: StopperModel) -> list[tuple[str, float]]:
     """The ``(type, risk)`` of each leaf of a stopper config that carries a risk budget."""
     return [(s.type, float(r)) for s in cfg.leaves() if (r := getattr(s, "risk", None)) is not None]
+
+
+def risk_budget(cfg: StopperModel) -> tuple[Ladder, float] | None:
+    """The ladder and risk of a stopper config's risk budget (None: it has none)."""
+    budgets = risk_leaves(cfg)
+    return None if not budgets else (LADDERS[budgets[0][0]], budgets[0][1])
 
 
 def at_setting(cfg: StopperModel, value: float) -> StopperModel:
