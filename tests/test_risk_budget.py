@@ -256,3 +256,29 @@ def test_the_docs_examples_of_the_audit_and_the_risk_budget_validate():
     for block in blocks:
         cfg = validate_experiment(merged(base, yaml.safe_load(block)), "docs/stopping.md")
         assert cfg.nested is not None and cfg.nested.inner_audit is not None
+
+
+def test_gesp_evo_shadow_replays_a_body_stopper_under_a_risk_budget(tmp_path):
+    """On a run without a body stopper every halted body's finished fitness is stored, so the
+    replay audits each; its settings and halts follow the documented rule."""
+    from gesp_evo.analysis import shadow_nested as N
+
+    db, _ = run(tmp_path, "plain", **{"nested.body_stopper": None, "budget.generations": 5})
+    stored = N.load_nested(db)
+    cfg = {"type": "percentile", "risk": 0.5, "startup": 1}
+    decisions = N.replay_bodies(stored, N.build_for(stored, cfg))
+    flags = [(d.generation, d.full_fitness > d.best_known) for d in decisions
+             if d.halted and d.best_known is not None]
+    ladder = LADDERS["percentile"]
+    qs = [ladder.setting(i) for i in _rule(flags, ladder, 0.5, 5)]
+    assert len(set(qs)) >= 2, "the setting should have moved"
+    peers: list[np.ndarray] = []
+    for g in range(5):
+        mine = [(b, d) for b, d in zip(stored.bodies, decisions, strict=True) if b.generation == g]
+        decide = _percentile(qs[g], 1)
+        for b, d in mine:
+            assert d.halted_at == decide(b.curve, list(peers)), (g, b.idx)
+        peers += [b.curve[: d.halted_at or len(b.curve)] for b, d in mine if b.outcome != "failed"]
+    rows = N.analyse_nested([db], [cfg])
+    assert rows[0].setting == "{type: percentile, risk: 0.5, startup: 1}"
+    assert rows[0].halted == sum(d.halted for d in decisions) > 0

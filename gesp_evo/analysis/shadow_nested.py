@@ -21,6 +21,10 @@ A halted body is a *false stop* when its finished fitness (the stored one: it le
 end) is strictly better than the best usable body fitness of the chunks before its own, which is
 what the live audit compares (``gesp_evo.analysis.audit``), and the regret is by how much.
 
+A body stopper under a risk budget (``risk:``, docs/stopping.md) is replayed as it runs live,
+its setting chosen before each outer generation by ``gesp_evo.stopping.risk.replay``, with every
+halted body audited (its finished fitness is stored, so the replay needs no ``nested.audit``).
+
 Assumption, as in the flat shadow replay: the search does not change when stopping is switched
 on. Live, a halted body's lower or ineligible fitness changes which bodies the outer learner
 breeds next (and, with ``init: inherit``/``archive``, which controllers they start from), so
@@ -45,6 +49,8 @@ from gesp_evo.evaluation import Evaluation
 from gesp_evo.stopping import FAILED, STOPPED, Outcome, Stopper, usable
 from gesp_evo.stopping import sign as direction_sign
 from gesp_evo.stopping.base import as_outcome
+from gesp_evo.stopping.calibrated import Calibrated
+from gesp_evo.stopping.risk import false_stop, replay
 
 
 @dataclass(frozen=True)
@@ -193,15 +199,25 @@ def build_for(run: NestedRun, cfg: dict[str, Any]) -> Stopper:
     from pydantic import ValidationError
 
     from gesp_evo.experiment import config as C
-    from gesp_evo.experiment.registry import build_stopper
+    from gesp_evo.experiment.registry import build_body_stopper
 
+    # every halted body's finished curve is stored: the replay audits each (``replay_bodies``)
+    audit = {"every": 1} if _has_risk(cfg) else None
     try:
-        nested = C.NestedConfig.model_validate({**run.nested, "body_stopper": cfg, "audit": None})
+        nested = C.NestedConfig.model_validate({**run.nested, "body_stopper": cfg, "audit": audit,
+                                                "inner_audit": None})
     except ValidationError as exc:
         raise ConfigError(C.format_error(exc, f"--body-stopper {_flow(cfg)} on {run.path}")
                           ) from None
     assert nested.body_stopper is not None
-    return build_stopper(nested.body_stopper, int(nested.budget.evaluations or 0), run.direction)
+    return build_body_stopper(nested.body_stopper, int(nested.budget.evaluations or 0),
+                              run.direction)
+
+
+def _has_risk(cfg: dict[str, Any]) -> bool:
+    """Whether a body stopper config as written (a leaf or an ``any_of``) names a risk."""
+    return cfg.get("risk") is not None or any(
+        isinstance(s, dict) and s.get("risk") is not None for s in cfg.get("stoppers") or [])
 
 
 # -- the replay --------------------------------------------------------------------------------
@@ -244,6 +260,8 @@ def replay_bodies(run: NestedRun, stopper: Stopper, sync: int | None = -1) -> li
         hi = lo
         while hi < len(bodies) and bodies[hi].generation == bodies[lo].generation:
             hi += 1
+        if isinstance(stopper, Calibrated):  # a risk budget: this generation's setting
+            _retune(stopper, bodies[lo].generation, out, run.direction)
         step = sync or max(hi - lo, 1)
         for c0 in range(lo, hi, step):
             frozen = stopper.frozen()
@@ -255,6 +273,17 @@ def replay_bodies(run: NestedRun, stopper: Stopper, sync: int | None = -1) -> li
                     known = d.fitness
         lo = hi
     return out
+
+
+def _retune(stopper: Calibrated, generation: int, decided: Sequence[BodyDecision],
+            direction: str) -> None:
+    """The setting of ``generation`` under the stopper's risk budget, every halted body so far
+    audited (its finished fitness is the stored one), by the live rule
+    (``gesp_evo.stopping.risk.replay``)."""
+    flags = [(d.generation, flag) for d in decided if d.halted
+             and (flag := false_stop(d.full_fitness, d.best_known, direction)) is not None]
+    step = replay(stopper.ladder, stopper.risk, flags, generation + 1)[-1]
+    stopper.retune(stopper.ladder.setting(step.index))
 
 
 def _decide(b: StoredBody, frozen: Stopper, known: float | None
