@@ -160,3 +160,28 @@ def test_gesp_evo_run_prints_the_inner_false_stop_rate(tmp_path, capsys):
 def test_a_bad_inner_audit_is_one_line_exit_2(tmp_path):
     assert_run_refused(edited(TWO_LEVEL, {"nested.inner_audit": {"every": 0}}), tmp_path,
                        "nested.inner_audit.every: Input should be greater than 0")
+
+
+def test_the_reports_nested_panel_shows_the_inner_false_stop_rate(tmp_path):
+    from gesp_evo.analysis.nested import false_stop_cell
+    from gesp_evo.analysis.report import write_report
+
+    runs = tmp_path / "runs"
+    audited, _ = run(runs, "audited", **ALONE, **{"nested.inner_audit": {"every": 1},
+                                                  "reevaluate.final_episodes": 1})
+    md = write_report([runs], tmp_path / "rep", gif_frames=20).read_text()
+    with Store.open(audited) as st:
+        audits, steps = st.inner_audits(), int(st.meta()["steps"])
+    lines = md.splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("| arm | runs | body"))
+    header, row = lines[at], lines[at + 2]  # the panel's header, its rule, its one arm
+    assert "| inner false-stop rate (95 % Wilson interval) |" in header
+    cells = row.strip("|").split(" | ")
+    names = header.strip("|").split(" | ")
+    cell = dict(zip([n.strip() for n in names], [c.strip() for c in cells], strict=True))
+    assert cell["inner false-stop rate (95 % Wilson interval)"] == false_stop_cell(
+        false_stop_rate(audits, level="inner"))
+    total = sum(a.steps for a in audits)
+    assert cell["audit steps (outside the budget)"] == (
+        f"{total:,} in {len(audits)} inner audits ({100 * total / steps:.1f} % on top of "
+        f"{steps:,})")

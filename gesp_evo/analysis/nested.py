@@ -28,7 +28,7 @@ from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.analysis.runs import RunData
 from gesp_evo.analysis.stats import median_iqr
 from gesp_evo.analysis.summary import counted_evaluations
-from gesp_evo.experiment.store import Audit, Retrained, Store
+from gesp_evo.experiment.store import Audit, InnerAudit, Retrained, Store
 from gesp_evo.stopping import STOPPED
 
 log = logging.getLogger(__name__)
@@ -62,8 +62,9 @@ class RunBodies:
     inner: int
     halted: int
     inner_stopped: int
-    #: the audits of counted bodies
+    #: the audits of counted bodies, and the inner audits of their inner runs
     audits: list[Audit]
+    inner_audits: list[InnerAudit]
     retrain: list[Retrained]
     #: the mean of the run's final re-evaluations of its best body (NaN: none)
     best_reevaluated: float
@@ -77,7 +78,7 @@ def run_bodies(r: RunData, budget: float) -> RunBodies:
         bodies = s.bodies()[:n]
         inner = s.inner_evaluations()
         retrain = s.retrain()
-        audits = s.audits()
+        audits, inner_audits = s.audits(), s.inner_audits()
     ids = {b.evaluation_id for b in bodies}
     keys = {(b.generation, b.idx) for b in bodies}
     mine = np.isin(inner.body_id, list(ids)) if ids else np.zeros(0, dtype=bool)
@@ -87,7 +88,8 @@ def run_bodies(r: RunData, budget: float) -> RunBodies:
         inner=int(sum(b.inner_evaluations for b in bodies)),
         halted=sum(b.outcome == STOPPED for b in bodies),
         inner_stopped=int((inner.outcome[mine] == STOPPED).sum()) if ids else 0,
-        audits=[a for a in audits if (a.generation, a.idx) in keys], retrain=retrain,
+        audits=[a for a in audits if (a.generation, a.idx) in keys],
+        inner_audits=[a for a in inner_audits if (a.generation, a.idx) in keys], retrain=retrain,
         best_reevaluated=float(np.mean(r.reeval_final)) if r.reeval_final else math.nan,
     )
 
@@ -110,6 +112,12 @@ class ArmBodies:
     audit: AuditSummary | None
     audits: int
     audit_steps: int
+    #: the inner audit (``nested.inner_audit``): configured, its pooled rate (None: no
+    #: audit), the audits and their steps
+    inner_audited: bool
+    inner_audit: AuditSummary | None
+    inner_audits: int
+    inner_audit_steps: int
     steps: int
     best_reevaluated: list[float]
     retrain: tuple[float, float] | None
@@ -128,6 +136,7 @@ def arm_bodies(label: str, runs: list[RunData], budget: float) -> ArmBodies:
     facts = [run_bodies(r, budget) for r in runs]
     first = min(runs, key=lambda r: r.seed)
     audits = [a for f in facts for a in f.audits]
+    inner = [a for f in facts for a in f.inner_audits]
     phases = [(f.retrain[0].first_fitness, f.retrain[0].fitness) for f in facts if f.retrain]
     return ArmBodies(
         label=label, runs=len(runs), body_stopper=body_stopper_text(first.config),
@@ -139,6 +148,9 @@ def arm_bodies(label: str, runs: list[RunData], budget: float) -> ArmBodies:
         inner=sum(f.inner for f in facts), inner_stopped=sum(f.inner_stopped for f in facts),
         audit=false_stop_rate(audits, first.direction) if audits else None,
         audits=len(audits), audit_steps=int(sum(a.steps for a in audits)),
+        inner_audited=(first.config.get("nested") or {}).get("inner_audit") is not None,
+        inner_audit=false_stop_rate(inner, first.direction, level="inner") if inner else None,
+        inner_audits=len(inner), inner_audit_steps=int(sum(a.steps for a in inner)),
         steps=sum(f.steps for f in facts),
         best_reevaluated=[f.best_reevaluated for f in facts],
         retrain=((float(np.median([a for a, _ in phases])), float(np.median([b for _, b in phases])))
@@ -151,36 +163,44 @@ def false_stop_cell(audit: AuditSummary | None) -> str:
     if audit is None:
         return "no audits"
     if audit.rate is None:
-        return "n/a (no best body known at the audited halts)"
+        return ("n/a (no best inner fitness known at the audited stops)" if audit.level == "inner"
+                else "n/a (no best body known at the audited halts)")
     return (f"{audit.false_stops}/{audit.n} = {audit.rate:.3g} [{audit.low:.3g}, "
             f"{audit.high:.3g}], regret mean {audit.regret_mean:.3g}")
 
 
 def audit_steps_cell(a: ArmBodies) -> str:
-    """The audits' steps, which the budget never counts, beside the counted steps."""
-    if not a.audits:
+    """The audits' steps, which the budget never counts, beside the counted steps (the inner
+    audits' apart, when the arm has them)."""
+    if not a.audits and not a.inner_audits:
         return "-"
-    return (f"{a.audit_steps:,} in {a.audits} audits ({100 * a.audit_steps / max(a.steps, 1):.1f} "
-            f"% on top of {a.steps:,})")
+    return "; ".join(
+        f"{n:,} in {k} {what}audits ({100 * n / max(a.steps, 1):.1f} % on top of {a.steps:,})"
+        for n, k, what in ((a.audit_steps, a.audits, ""),
+                           (a.inner_audit_steps, a.inner_audits, "inner ")) if k)
 
 
 def nested_table(panel: str, variants: dict[str, list[RunData]], budget: float) -> str:
     """The body-stopper panel: compute per body (bodies and inner evaluations per million
     simulated steps), what the body stopper halted, the false-stop audit, the best body's
     re-evaluated fitness and the retraining, one row per arm."""
+    arms = [arm_bodies(label, runs, budget) for label, runs in variants.items()]
+    inner = any(a.inner_audited for a in arms)  # the inner audit's column, when an arm has it
     lines = [f"### {panel}: nested runs at {budget:,.0f} simulated steps", "",
              "| arm | runs | body stopper | bodies / M steps | inner evaluations / M steps | "
              "bodies halted by the body stopper | inner evaluations stopped | false-stop rate "
-             "(95 % Wilson interval) | audit steps (outside the budget) | best body re-evaluated "
+             "(95 % Wilson interval) | "
+             + ("inner false-stop rate (95 % Wilson interval) | " if inner else "")
+             + "audit steps (outside the budget) | best body re-evaluated "
              "f (median [IQR]) | retrained: phase 1 -> phase 2 (best body) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for label, runs in variants.items():
-        a = arm_bodies(label, runs, budget)
+             "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if inner else "")]
+    for a in arms:
         retrain = "-" if a.retrain is None else f"{a.retrain[0]:.3g} -> {a.retrain[1]:.3g}"
+        inner_cell = f"{false_stop_cell(a.inner_audit)} | " if inner else ""
         lines.append(
-            f"| {label} | {a.runs} | {a.body_stopper} | {a.bodies_per_m:.2f} | "
+            f"| {a.label} | {a.runs} | {a.body_stopper} | {a.bodies_per_m:.2f} | "
             f"{a.inner_per_m:.0f} | {a.halted}/{a.bodies} ({100 * a.halted_share:.0f} %) | "
-            f"{100 * a.inner_stopped_share:.0f} % | {false_stop_cell(a.audit)} | "
+            f"{100 * a.inner_stopped_share:.0f} % | {false_stop_cell(a.audit)} | {inner_cell}"
             f"{audit_steps_cell(a)} | {median_iqr(a.best_reevaluated)} | {retrain} |")
     return "\n".join(lines) + "\n"
 
