@@ -46,10 +46,10 @@ def _expected(rows: dict[tuple[int, int], list[dict[str, Any]]], every: int
     for (g, i), evs in sorted(rows.items()):
         stopped, best = 0, None
         for n, e in enumerate(evs, start=1):
-            if e["outcome"] == "stopped":
+            if e["outcome"] == "stopped" and not e["eligible"]:
                 stopped += 1
                 if stopped % every == 0:
-                    out.append((g, i, n, int(e["inner_generation"]), int(e["idx"]), "gesp",
+                    out.append((g, i, n, int(e["inner_generation"]), int(e["idx"]), e["stopped_by"],
                                 int(e["steps"]), float(e["fitness"]), best))
             if e["eligible"] and e["outcome"] != "failed" and math.isfinite(e["fitness"]):
                 best = float(e["fitness"]) if best is None else max(best, float(e["fitness"]))
@@ -68,6 +68,22 @@ def test_the_audit_takes_every_kth_stop_of_each_body_with_what_the_stopper_knew(
     for a in audits:  # run on to t_max = 300 without the stopper (TINY's t_grace is 30)
         assert (a.steps, a.outcome, a.setting) == (300, "completed", 30.0)
         assert a.halted_at < a.steps
+
+
+def test_a_tasks_own_stopper_is_not_audited(tmp_path):
+    """Beside GESP, a no_progress stopper ends evaluations too: its stops are eligible (the task
+    ends there), so only GESP's are audited."""
+    stopper = {"type": "any_of", "stoppers": [{"type": "gesp", "t_grace": 30},
+                                              {"type": "no_progress", "window": 40}]}
+    db, _ = run(tmp_path, "a", **ALONE, **{"stopper": stopper, "nested.inner_audit": {"every": 1}})
+    rows = _inner_rows(db)
+    by = [e["stopped_by"] for evs in rows.values() for e in evs if e["outcome"] == "stopped"]
+    assert by.count("gesp") and by.count("no_progress"), by
+    with Store.open(db) as st:
+        audits = st.inner_audits()
+    assert [(a.generation, a.idx, a.evaluation, a.stopped_by) for a in audits] == [
+        x[:3] + (x[5],) for x in _expected(rows, 1)]
+    assert {a.stopped_by for a in audits} == {"gesp"}
 
 
 def test_an_audit_finishes_the_evaluation_exactly_as_an_unstopped_run_does(tmp_path):

@@ -176,15 +176,16 @@ class _InnerRun:
                                         curve=np.zeros(0) if self.need_curves else None)
 
     def audit(self, g: int, i: int, cand: Any, ev: Evaluation) -> None:
-        """The inner false-stop audit: every ``inner_audit.every``-th stopped evaluation runs
-        again from its seed without the stopper, to ``t_max`` (identical up to the stop: a
-        stopper only ever ends an evaluation). Its steps are its own, never the body's; its
-        row goes to the store's ``inner_audits`` table only."""
+        """The inner false-stop audit: every ``inner_audit.every``-th evaluation a predicting
+        stopper cut short (stopped and so ineligible, as GESP's stops are; a task's own stopper
+        ends the task, it guesses nothing) runs again from its seed without the stopper, to
+        ``t_max`` (identical up to the stop: a stopper only ever ends an evaluation). Its steps
+        are its own, never the body's; its row goes to the store's ``inner_audits`` only."""
         from gesp_evo.encodings.vector import as_vector
         from gesp_evo.stopping.risk import knob_value
 
         every = self.t.nested.inner_audit
-        if every is None or ev.outcome != STOPPED:
+        if every is None or ev.outcome != STOPPED or ev.eligible:
             return
         self.stopped += 1
         if self.stopped % every.every:

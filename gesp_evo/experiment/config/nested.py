@@ -46,11 +46,12 @@ class AuditConfig(Strict):
 
 class InnerAuditConfig(Strict):
     """The inner false-stop audit: in each body's inner run, every ``every``-th evaluation the
-    stopper cut short (that run's submission order) is run again from its seed without the
-    stopper to ``t_max``, outside the budget and outside evolution (docs/stopping.md)."""
+    stopper cut short by a guess (stopped and ineligible, as GESP's stops; that run's submission
+    order) is run again from its seed without the stopper to ``t_max``, outside the budget and
+    outside evolution (docs/stopping.md)."""
 
     every: int = Field(gt=0)
-    """Audit every ``every``-th stopped inner evaluation of each body."""
+    """Audit every ``every``-th stopped, ineligible inner evaluation of each body."""
 
 
 class RetrainConfig(Strict):
