@@ -20,7 +20,7 @@ from gesp_evo.experiment.store import Store
 from gesp_evo.stopping.body import Percentile, Rungs
 from gesp_evo.stopping.calibrated import Calibrated
 from gesp_evo.stopping.risk import LADDERS, Ladder, n_min, next_index, over_budget, replay
-from tests.body_stopper_runs import TINY, TWO_LEVEL, _percentile, run
+from tests.body_stopper_runs import TINY, TWO_LEVEL, _no_gain, _percentile, _rungs, run
 from tests.cli_checks import assert_run_refused, edited
 from tests.store_dumps import store_digest
 
@@ -160,6 +160,38 @@ def test_the_live_settings_and_decisions_follow_the_documented_rule(tmp_path):
             assert (b.outcome == "stopped") == (d is not None), (g, b.idx)
             if d is not None:
                 assert b.inner_evaluations == d
+        peers += [b.learning_curve for b in mine if b.outcome != "failed"]
+
+
+#: per body stopper under a risk budget: its config, and its rule at a setting of its knob
+BODY_RULES: dict[str, tuple[dict[str, Any], Any]] = {
+    "rungs": ({"type": "rungs", "risk": 0.5}, lambda eta: _rungs(eta=int(eta))),
+    "no_gain": ({"type": "no_gain", "risk": 0.5},
+                lambda ratio: (lambda c, p: _no_gain(c, p, ratio=ratio))),
+    "gesp": ({"type": "gesp", "risk": 0.5}, None),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BODY_RULES))
+def test_each_body_stopper_under_a_risk_budget_follows_its_rule(tmp_path, name):
+    cfg, rule = BODY_RULES[name]
+    db, _ = run(tmp_path, name, **{"nested.body_stopper": cfg, "nested.audit": {"every": 1},
+                                   "budget.generations": 5})
+    with Store.open(db) as st:
+        log, audits, bodies = st.risk_log(), st.audits(), st.bodies()
+    ladder = LADDERS[name]
+    assert {r.level for r in log} == {"body"} and {r.knob for r in log} == {ladder.knob}
+    expected = [ladder.setting(i) for i in _rule(_flags(audits), ladder, 0.5, 5)]
+    assert [r.setting for r in log] == expected
+    assert any(b.outcome == "stopped" for b in bodies)
+    if rule is None:
+        return
+    peers: list[np.ndarray] = []
+    for g in range(5):
+        mine = [b for b in bodies if b.generation == g]
+        for b in mine:
+            d = rule(expected[g])(b.learning_curve, list(peers))
+            assert (b.outcome == "stopped") == (d is not None), (g, b.idx)
         peers += [b.learning_curve for b in mine if b.outcome != "failed"]
 
 
