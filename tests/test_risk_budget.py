@@ -314,3 +314,14 @@ def test_gesp_evo_shadow_replays_a_body_stopper_under_a_risk_budget(tmp_path):
     rows = N.analyse_nested([db], [cfg])
     assert rows[0].setting == "{type: percentile, risk: 0.5, startup: 1}"
     assert rows[0].halted == sum(d.halted for d in decisions) > 0
+
+
+def test_a_flat_shadow_replay_refuses_a_risk_budget_in_one_line():
+    from gesp_evo.analysis import shadow as S
+    from gesp_evo.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^stopper \{'type': 'gesp', 'risk': 0.05\}: risk: a "
+                       r"risk budget moves its knob between a nested run's outer generations; "
+                       r"replay one on a nested run with --body-stopper, or give the knob "
+                       r"\(e.g. grace_fraction\) here$"):
+        S.build({"type": "gesp", "risk": 0.05}, 10, "maximize")

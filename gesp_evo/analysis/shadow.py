@@ -133,6 +133,10 @@ def build(stopper_cfg: dict[str, Any], t_max: int, direction: str) -> Stopper:
     if any(isinstance(s, C.NoMovementConfig) for s in model.leaves()):
         raise ConfigError("no_movement reads each step's info (the robot's displacement), which a "
                           "store does not keep; it cannot be replayed from f[t] curves")
+    if C.risk_leaves(model):
+        raise ConfigError(f"stopper {stopper_cfg!r}: risk: a risk budget moves its knob between "
+                          "a nested run's outer generations; replay one on a nested run with "
+                          "--body-stopper, or give the knob (e.g. grace_fraction) here")
     return build_stopper(model, t_max, direction)
 
 
