@@ -48,8 +48,9 @@ class Ladder:
 
 #: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md).
 LADDERS: dict[str, Ladder] = {
-    # GESP's grace period as a fraction of t_max: a shorter grace stops sooner and more
-    "gesp": Ladder("grace_fraction", (0.5, 0.4, 0.3, 0.2, 0.1, 0.05), start=3),
+    # GESP's grace period as a fraction of t_max: a shorter grace stops sooner and more; the
+    # 2D configs' fixed t_grace (130 of 4800 frames) sits between its last two settings
+    "gesp": Ladder("grace_fraction", (0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01), start=3),
     # the percentile a body must stay above: a higher one stops more bodies
     "percentile": Ladder("q", (10.0, 25.0, 40.0, 50.0, 60.0, 75.0), start=1),
     # the reduction factor: a body must be in the top 1/eta at a rung
