@@ -254,8 +254,9 @@ def _add_compare(sub: Any) -> argparse.ArgumentParser:
     c.add_argument("--set", action="append", metavar="KEY=VALUE", help="override every run")
     c.add_argument("--compare", default="stopper", help="label compared within a panel")
     c.add_argument("--quiet", action="store_true")
-    c.add_argument("--gif-frames", type=int, default=600,
-                   help="simulated frames in each best creature's GIF")
+    c.add_argument("--gif-frames", type=int, default=None,
+                   help="simulated frames in each best creature's GIF (default: its whole "
+                   "episode, sped up to fit)")
     c.set_defaults(func=cmd_compare)
     return c
 
@@ -266,8 +267,9 @@ def _add_report(sub: Any) -> argparse.ArgumentParser:
     rep.add_argument("dirs", nargs="+")
     rep.add_argument("--out")
     rep.add_argument("--compare", default="stopper")
-    rep.add_argument("--gif-frames", type=int, default=600,
-                     help="simulated frames in each best creature's GIF")
+    rep.add_argument("--gif-frames", type=int, default=None,
+                     help="simulated frames in each best creature's GIF (default: its whole "
+                     "episode, sped up to fit)")
     rep.add_argument("--jobs", type=int, default=1,
                      help="draw the arms' pictures in N parallel processes")
     rep.set_defaults(func=cmd_report)

@@ -31,7 +31,7 @@ def test_one_row_per_evaluation_with_the_suite_axes_as_columns(quickstart):
     assert list(ev.columns[:4]) == ["run", "seed", "encoding", "stopper"]
     assert frames.labels == ("encoding", "stopper")
     assert sorted(ev["encoding"].unique()) == ["cppn", "direct", "lsystem"]
-    assert sorted(ev["stopper"].unique()) == ["gesp", "problem_specific", "standard"]
+    assert sorted(ev["stopper"].unique()) == ["gesp_simple", "problem_specific", "standard"]
     assert sorted(ev["seed"].unique()) == [2, 3]
     assert ev["run"].nunique() == 18
     dbs = sorted(quickstart.rglob("run.db"))

@@ -114,9 +114,19 @@ def test_quickstart_suite_reports_every_encoding(quickstart):
     md = (quickstart / "report" / "report.md").read_text()
     for enc in ("lsystem", "direct", "cppn"):
         assert f"### {enc}" in md
-    for stopper in ("standard", "problem_specific", "gesp"):
+    for stopper in ("standard", "problem_specific", "gesp_simple"):
         # two runs per arm; at this tiny budget a first generation may overshoot, and says so
         assert re.search(rf"\| {stopper}( \(over budget\))? \| 2 \|", md), stopper
+    # the GESP arm runs the simple rule, and its config says so
+    assert re.search(r"``` lsystem / gesp_simple \(seeds 2, 3\)\n(.+\n)*?  rule: simple\n", md)
+    # under each table, in words: two seeds per arm cannot tell the arms apart
+    assert md.count("2 seeds per arm cannot tell these arms apart: the smallest p they allow is "
+                    "0.33 (exact two-sided Mann-Whitney), so a p here says nothing either way. "
+                    "Run 4 seeds per arm for p < 0.05 (5 for `*`, p < 0.01).") == 3
+    # --gif-frames 40: the first 40 of each creature's 4,800 frames, in real time
+    assert "standard (its first 40 of 4,800 frames at 1x): ![best of standard]" in md
+    page = (quickstart / "report" / "report.html").read_text()
+    assert "2 seeds per arm cannot tell these arms apart" in page
 
 
 @pytest.mark.slow

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from gesp_evo.analysis.arms import best_run, task_picture
+from gesp_evo.analysis.arms import PICTURE_FRAMES, Picture, best_run, task_picture, walk_gif
 from gesp_evo.analysis.audit import AuditSummary, false_stop_rate
 from gesp_evo.analysis.runs import RunData
 from gesp_evo.analysis.stats import median_iqr
@@ -257,12 +257,11 @@ def _task_of(path: Path) -> dict:
         return dict(store.run_meta().config.get("task", {}))
 
 
-def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | None:
-    """A GIF of the best body (with its learned controller) of the arm's best run; for arena
-    bodies a PNG of the body beside the arena with its visited cells instead; for a world from
-    outside, what it draws (``Problem.picture``)."""
-    from gesp_evo.experiment.replay import replay
-
+def best_body_gif(runs: list[RunData], path: Path, frames: int | None = None) -> Picture | None:
+    """A GIF of the best body (with its learned controller) of the arm's best run, its whole
+    episode unless ``frames`` says fewer (``arms.walk_gif``), with the words that say so; for
+    arena bodies a PNG of the body beside the arena with its visited cells instead; for a world
+    from outside, what it draws (``Problem.picture``)."""
     top = best_run(runs)
     if top is None:
         return None
@@ -271,10 +270,12 @@ def best_body_gif(runs: list[RunData], path: Path, frames: int = 600) -> Path | 
         if task.get("type") == "arena":  # a wheeled body: a picture with its coverage grid
             from gesp_evo.experiment.replay import show_body
 
-            return show_body(task["arena"], top.path, path.with_suffix(".png"))
+            return show_body(task["arena"], top.path, path.with_suffix(".png")), ""
         if task.get("type") == "modular2d":
-            return replay(top.path, path, frames=frames)[0]
-        return task_picture(top.path, path.with_suffix(""), frames)  # a world from outside
+            return walk_gif(top, path, frames)
+        pic = task_picture(top.path, path.with_suffix(""),  # a world from outside
+                           PICTURE_FRAMES if frames is None else frames)
+        return None if pic is None else (pic, "")
     except Exception as exc:  # a report without a GIF beats no report
         log.warning("no GIF for %s: %s", top.path, exc)
         return None

@@ -38,8 +38,9 @@ def _config_parts(panels: dict[str, dict[str, list[RunData]]]) -> list[str]:
 
 
 def _arm_parts(panels: dict[str, dict[str, list[RunData]]], out: Path,
-               gif_frames: int, jobs: int = 1) -> list[str]:
-    """The best solution of each arm of the flat panels (nested panels draw theirs).
+               gif_frames: int | None, jobs: int = 1) -> list[str]:
+    """The best solution of each arm of the flat panels (nested panels draw theirs), each
+    with the words its picture comes with (a GIF: which frames, how fast).
 
     Each picture replays a run's best (a 2D GIF simulates and draws hundreds of frames), and
     the pictures are independent, so with ``jobs`` > 1 they are drawn in that many processes.
@@ -64,7 +65,8 @@ def _arm_parts(panels: dict[str, dict[str, list[RunData]]], out: Path,
     cells: dict[str, list[str]] = {}
     for (panel, name, _, _), pic in zip(wanted, pics, strict=True):
         if pic is not None:
-            cells.setdefault(panel, []).append(f"{name}: ![best of {name}]({pic.name})")
+            words = f" ({pic[1]})" if pic[1] else ""
+            cells.setdefault(panel, []).append(f"{name}{words}: ![best of {name}]({pic[0].name})")
     parts: list[str] = []
     for panel, lines in cells.items():
         parts += [f"### {panel}: the best solution of each arm (no stopping)", ""]
@@ -76,11 +78,12 @@ def _arm_parts(panels: dict[str, dict[str, list[RunData]]], out: Path,
 
 
 def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "stopper", *,
-                 gif_frames: int = 600, html: bool = True, jobs: int = 1) -> Path:
+                 gif_frames: int | None = None, html: bool = True, jobs: int = 1) -> Path:
     """Read every run under ``paths`` and write ``report.md`` (and ``report.html`` with every
     image embedded), ``attainment.png``, ``final_boxplots.png`` and the arms' pictures to
     ``out_dir``; returns the Markdown file's path. ``gif_frames``: simulated frames of each
-    2D creature's GIF; ``jobs``: processes that draw the arms' pictures."""
+    2D creature's GIF (None: its whole episode, sped up to fit; ``arms.walk_gif``); ``jobs``:
+    processes that draw the arms' pictures."""
     runs = load_runs(paths)
     panels = group_runs(runs, compare)
     out = Path(out_dir)
@@ -112,7 +115,7 @@ def write_report(paths: list[str | Path], out_dir: str | Path, compare: str = "s
 
 
 def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str, float],
-                  out: Path, gif_frames: int = 600) -> list[str]:
+                  out: Path, gif_frames: int | None = None) -> list[str]:
     """For the nested arms of each panel (all of whose runs are nested): the body-stopper
     panel, a fan of learning curves per arm and a GIF of each arm's best body."""
     from gesp_evo.analysis.nested import best_body_gif, is_nested, nested_table, plot_learning_fans
@@ -128,7 +131,8 @@ def _nested_parts(panels: dict[str, dict[str, list[RunData]]], budgets: dict[str
         plot_learning_fans(nested, fan)
         parts += [f"![learning curves]({fan.name})", ""]
         for label, runs in nested.items():
-            gif = best_body_gif(runs, out / f"best_{slug}_{label}.gif", frames=gif_frames)
-            if gif is not None:
-                parts += [f"Best body, {label}: ![best body]({gif.name})", ""]
+            pic = best_body_gif(runs, out / f"best_{slug}_{label}.gif", frames=gif_frames)
+            if pic is not None:
+                words = f" ({pic[1]})" if pic[1] else ""
+                parts += [f"Best body, {label}{words}: ![best body]({pic[0].name})", ""]
     return ["## Nested runs", "", *parts] if parts else []

@@ -25,6 +25,26 @@ def mann_whitney(a: list[float], b: list[float]) -> float:
     return float(mannwhitneyu(a, b, alternative="two-sided").pvalue)
 
 
+def smallest_p(n: int, m: int) -> float:
+    """The smallest two-sided p that Mann-Whitney's exact test can give ``n`` values against
+    ``m``: the p of two samples wholly apart, from scipy's exact null distribution (2 against
+    2: 2 of the C(4, 2) = 6 orderings are as extreme, p = 1/3)."""
+    if n < 1 or m < 1:
+        raise ValueError(f"samples of {n} and {m} values: each needs at least one")
+    return float(mannwhitneyu(np.arange(n), np.arange(n, n + m), alternative="two-sided",
+                              method="exact").pvalue)
+
+
+def seeds_for(alpha: float) -> int:
+    """The fewest seeds per arm (equal arms) whose exact test can give p < ``alpha``."""
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be in (0, 1), got {alpha}")
+    n = 1
+    while smallest_p(n, n) >= alpha:
+        n += 1
+    return n
+
+
 def median_iqr(values: list[float], fmt: str = ".4g") -> str:
     """``median [Q1, Q3]`` of the finite values (``n/a`` when there are none)."""
     v = [x for x in values if math.isfinite(x)]

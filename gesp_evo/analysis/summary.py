@@ -80,6 +80,12 @@ def baseline(variants: dict[str, list[RunData]]) -> str:
     return next(iter(variants))
 
 
+def reach_target(base_train: list[float]) -> float:
+    """What the ``reach`` column aims at: the baseline's final median best eligible f (NaN
+    when no baseline run has one)."""
+    return float(np.nanmedian(base_train)) if np.isfinite(base_train).any() else math.nan
+
+
 def _reeval_score(r: RunData, budget: float) -> float:
     if r.reeval_final:
         return float(np.mean(r.reeval_final))
@@ -131,7 +137,7 @@ def summarize_panel(variants: dict[str, list[RunData]]) -> tuple[float, list[Var
     base_re = [_reeval_score(r, max(budget, first_generation(r)[1])) for r in base_runs]
     grid = np.linspace(0, budget, GRID_POINTS)
     sign = base_runs[0].sign
-    target = float(np.nanmedian(base_train)) if np.isfinite(base_train).any() else math.nan
+    target = reach_target(base_train)
     base_used = [max(counted_evaluations(r, budget), 1) for r in base_runs]
     base_spe = (sum(int(r.steps[:n].sum()) for r, n in zip(base_runs, base_used, strict=True))
                 / max(sum(base_used), 1))

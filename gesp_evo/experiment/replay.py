@@ -43,8 +43,10 @@ def _default_terrain() -> str:
 
 
 def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
-           frames: int = 1000, fps: int = 25, snapshot: str | None = None) -> list[Path]:
-    """Write a GIF/MP4 (and optionally a PNG snapshot) of a body's no-stopping rollout."""
+           frames: int = 1000, fps: int = 25, snapshot: str | None = None,
+           every: int = 2) -> list[Path]:
+    """Write a GIF/MP4 (and optionally a PNG snapshot) of a body's no-stopping rollout of
+    ``frames`` frames, keeping every ``every``-th (2 at 25 frames/s: real time)."""
     from gesp_evo.experiment.video import save_replay, save_snapshot
 
     if frames < 1:
@@ -52,7 +54,7 @@ def replay(source: str | Path, out: str | Path, *, terrain: str | None = None,
     body, run_terrain = _body_from(source)
     terrain = terrain or run_terrain or _default_terrain()
     try:
-        written = [save_replay(body, terrain, out, frames=frames, fps=fps)]
+        written = [save_replay(body, terrain, out, frames=frames, fps=fps, every=every)]
         if snapshot:
             written.append(save_snapshot(body, terrain, snapshot, frame=frames))
     except (ValueError, RuntimeError) as exc:

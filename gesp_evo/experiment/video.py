@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,27 @@ from gesp_evo.environments.modular2d.render import draw_frame
 from gesp_evo.environments.modular2d.terrain import Terrain
 
 log = logging.getLogger(__name__)
+
+#: the world's frames per simulated second (its time step's inverse)
+WORLD_FPS = round(1.0 / PhysicsParams().dt)
+#: a GIF's frames per second: at 25, every 2nd of the world's 50 frames plays in real time
+GIF_FPS = 25
+#: the most images past the first a walk's GIF holds: a longer walk keeps every k-th frame, so
+#: a whole 4800-frame episode fits in the same 300 images (12 s at 25 frames/s, 8x real time)
+GIF_IMAGES = 300
+
+
+def walk_stride(frames: int, images: int = GIF_IMAGES, fps: int = GIF_FPS) -> int:
+    """Every how many frames a GIF of ``frames`` simulated frames keeps one: real time at
+    ``fps`` (50 / 25 = every 2nd), or fewer images when more than ``images`` would be needed."""
+    real_time = max(1, round(WORLD_FPS / fps))
+    return max(real_time, math.ceil(frames / images))
+
+
+def speedup(every: int, fps: int = GIF_FPS) -> float:
+    """How much faster than real time a GIF plays that keeps every ``every``-th frame at
+    ``fps`` frames per second."""
+    return every * fps / WORLD_FPS
 
 
 def _make_env(body, terrain, mode: str, physics: PhysicsParams | None, size, t_max: int):
@@ -42,21 +64,50 @@ def render_rollout(
     physics: PhysicsParams | None = None,
 ) -> list[np.ndarray]:
     """Simulate ``frames`` frames and return every ``every``-th frame as an RGB array (the
-    first image is the spawn pose). Training mode stops early when the root leaves the ground
-    at x < 0, as the training episode would."""
+    first image is the spawn pose, the last the episode's end). Training mode stops early when
+    the root leaves the ground at x < 0, as the training episode would."""
+    return walk(body, terrain, frames=frames, every=every, size=size, mode=mode,
+                physics=physics).images
+
+
+@dataclass(frozen=True)
+class Walk:
+    """The drawn frames of a rollout: ``images[i]`` shows the body after ``t[i]`` frames, its
+    root at ``x[i]``."""
+
+    images: list[np.ndarray]
+    t: list[int]
+    x: list[float]
+
+
+def walk(
+    body: BodySpec | dict | str | Path | None,
+    terrain: str | Path | Terrain = "rough_seed4",
+    *,
+    frames: int = 1000,
+    every: int = 2,
+    size: tuple[int, int] = (640, 360),
+    mode: str = "test",
+    physics: PhysicsParams | None = None,
+) -> Walk:
+    """``render_rollout`` with the frame and root x of each image: frame 0, every
+    ``every``-th frame, and the last frame simulated (``frames``, or where the episode
+    ended) whether or not it falls on the stride."""
     if frames < 0 or every < 1:
         raise ValueError("frames must be >= 0 and every >= 1")
     env = _make_env(body, terrain, mode, physics, size, max(frames, 1))
     env.reset()
-    images = [_labelled(env)]
+    out = Walk([_labelled(env)], [0], [float(env.root_x)])
     for t in range(1, frames + 1):
         _obs, _r, terminated, _trunc, info = env.step(0)
-        if t % every == 0 or terminated:
-            images.append(_labelled(env))
+        if t % every == 0 or terminated or t == frames:
+            out.images.append(_labelled(env))
+            out.t.append(t)
+            out.x.append(float(env.root_x))
         if terminated:
             break
     env.close()
-    return images
+    return out
 
 
 def _labelled(env) -> np.ndarray:
@@ -70,7 +121,7 @@ def save_replay(
     path: str | Path,
     *,
     frames: int = 1000,
-    fps: int = 25,
+    fps: int = GIF_FPS,
     every: int = 2,
     size: tuple[int, int] = (640, 360),
     mode: str = "test",
@@ -105,7 +156,7 @@ def save_replay(
     return out
 
 
-def write_gif(images: list[np.ndarray], path: Path, *, fps: int = 25) -> None:
+def write_gif(images: list[np.ndarray], path: Path, *, fps: int = GIF_FPS) -> None:
     """Write RGB frames as a looping GIF with one palette for the whole animation.
 
     The palette is the median-cut of three frames (first, middle, last) side by side, and every
