@@ -199,7 +199,7 @@ def test_shell_examples_run(tmp_path, monkeypatch, capsys):
         elif sub not in ("report", "resume", "arena", "shadow"):
             pytest.fail(f"README command not covered by this test: {command}")
         if sub in ("compare", "report"):
-            args += ["--gif-frames", "40"]  # the default 600-frame GIFs: ~6 s each to encode
+            args += ["--gif-frames", "40"]  # the default GIFs (whole episodes, 301 images): seconds each
         out = args[args.index("--out") + 1] if "--out" in args else None
         if sub == "run" and out in resumed:
             # interrupt after the first generation, as Ctrl-C would, so `resume` has work to do
