@@ -267,6 +267,16 @@ def median_with_inf(values: Sequence[float]) -> float:
     return float(mid)
 
 
+def savings_target(std: Sequence[RunFacts], budget: float) -> tuple[float, float, int]:
+    """The compound savings' target, Standard's final median best body; T_standard, the median
+    over Standard's seeds of the steps to it with a seed that never gets there counted as the
+    whole budget; and how many of Standard's seeds never get there (the module docstring)."""
+    target = float(np.median([best_at(f, budget) for f in std]))
+    std_t = [steps_to(f, target, budget) for f in std]
+    t_std = float(np.median([min(t, budget) for t in std_t]))  # never: the whole budget
+    return target, t_std, len(std_t) - sum(map(math.isfinite, std_t))
+
+
 def table(world: str, w: World, runs: list[RunData]) -> str:
     """The markdown table of one world's runs (grouped by their ``arm`` label)."""
     budget = float(w.steps)
@@ -278,10 +288,8 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
     if "standard" not in by:
         raise SystemExit(f"{world}: no standard runs yet, nothing to compare with")
     std = by["standard"]
-    target = float(np.median([best_at(f, budget) for f in std]))
+    target, t_std, std_never = savings_target(std, budget)
     std_reeval = [f.reeval for f in std]
-    std_t = [steps_to(f, target, budget) for f in std]
-    t_std = float(np.median([min(t, budget) for t in std_t]))  # never: the whole budget
     lines = [
         f"### {world}: {len(std)} Standard seeds, {budget:,.0f} simulated {w.unit} per run, "
         f"{w.inner} inner evaluations per body (share arms: {SHARE:.0%} cap = "
@@ -289,8 +297,8 @@ def table(world: str, w: World, runs: list[RunData]) -> str:
         "",
         f"Target of the compound savings: Standard's final median best body, f = {target:.4g} "
         f"(training fitness, `best` table). T_standard = {t_std:,.0f} {w.unit}: the median over "
-        f"Standard's seeds of the steps to it, {len(std_t) - sum(map(math.isfinite, std_t))} "
-        f"of {len(std_t)} never reaching it, counted as the budget. Compound savings = "
+        f"Standard's seeds of the steps to it, {std_never} "
+        f"of {len(std)} never reaching it, counted as the budget. Compound savings = "
         f"T_standard / T of the arm (its median, never = infinite).",
         "",
         "| arm | seeds | bodies / M steps | best body, re-evaluated | p vs standard | "

@@ -1,0 +1,590 @@
+"""Stoppers at scale: the body-stopper benchmark at the configs' own sizes, as a resumable grid of
+cells whose finished summaries are committed text rows.
+
+``benchmarks/body_stoppers.py`` compares the stopping setups on shortened worlds (1 200-frame
+episodes, about 9 Standard bodies per run). This grid runs its arms at the nested configs' own
+episode lengths, with budgets that give a Standard run at least 25 bodies:
+
+- ``2d``: configs/nested/lsystem_standard.yaml as it is (4 800-frame inner episodes, the final
+  best body re-evaluated for 10 000 frames in test mode), 24 inner evaluations per body (3
+  CMA-ES generations of 8), outer (2 + 4) ES, as body_stoppers.py; 10 seeds (0-9) per arm;
+- ``arena``: configs/nested/arena_obstacles_standard.yaml as it is (300-step episodes), 20 inner
+  evaluations per body (2 NIPES generations of 10), outer (2 + 4) ES; 5 seeds (0-4) per arm.
+
+The run budget, in simulated steps, was fixed from the per-body cost before any arm ran. A
+Standard body spends at most E * t_max steps: its E inner evaluations, each cut at t_max (a 2D
+creature that falls back past x = 0 ends sooner, an arena episode always runs its 300 steps);
+nothing else of a body is counted (the final re-evaluation and the audits are outside the
+budget). The outer loop checks the budget between generations and counts a body when its
+``cum_steps`` is within it, so a budget of 25 * E * t_max finishes at least 25 bodies:
+
+- 2D: 25 * 24 * 4 800 = 2 880 000 frames, rounded up to **3 000 000** (26 full-length bodies);
+- arena: 25 * 20 * 300 = **150 000** steps (exactly 25 bodies, every episode being full length).
+
+Arms (``ARMS``: one line each, an arm of body_stoppers.py's ``arms`` plus dotted overrides on
+top of it): ``standard``; ``gesp_paper`` / ``gesp_simple`` (GESP on every inner evaluation, the
+paper's / the simple rule); ``inner+percentile`` and ``inner+rungs`` (the world's inner GESP plus
+that body stopper, set as body_stoppers.py sets it, auditing every 4th halted body:
+``nested.audit: {every: 4}``); ``best+inherit``: the world's best of these at toy scale
+(``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
+1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best).
+
+A cell is (world, arm, seed). Running one runs its nested experiment in a scratch directory
+outside the repository (``--work``, default ~/.cache/gesp-evo-bench/stoppers_at_scale; an
+interrupted cell resumes there, a broken store is recreated), then appends ONE row to
+``benchmarks/results/stoppers_at_scale/<world>.csv`` (``--results``), flushed and fsynced, only
+once the cell has finished. A cell with a row for its config digest (the sha256 of the cell's
+resolved raw config: base file + world settings + arm + seed) is skipped; a row whose digest
+differs from the cell's config now is *stale*: listed, never overwritten, left out of the tables
+(delete its line to run the cell again). The stores are never committed: ``--verify ARM SEED``
+re-runs one cell from its config into a fresh scratch directory and compares its row with the
+committed one, every column but the wall time and the provenance (commit, version).
+
+A row holds what the tables need for any target: the ``best`` table's improvement points
+(``cum_steps:fitness;...``), the audit steps spent as the run went (``cum_steps:cumulative``,
+an audit counted at its halted body's ``cum_steps``), the audits' pooled counts, wall seconds,
+simulated steps, the commit and the package version. The tables (``--table``, from the rows
+alone) are body_stoppers.py's, with its compound-savings method (``savings_target``, the same
+function): target = Standard's final median best body (training fitness), T of a run = the steps
+to its first best row at or above it (never = infinite; Standard's never = the whole budget),
+savings = T_standard / median T of the arm. The column "savings counting audit steps" adds to
+each run's T the audit steps it had spent by then (an audit is part of a stopper's price).
+
+    python benchmarks/stoppers_at_scale.py --world 2d|arena|both [--arms A ...] [--seeds N]
+        [--jobs N] [--work DIR] [--results DIR] [--set key=value ...]
+    python benchmarks/stoppers_at_scale.py --cells | --table [--out FILE] | --verify ARM SEED
+
+Cells run arm by arm in the order given, the worlds alternating, seeds ascending. Measured cost
+and the tables so far: docs/benchmarks.md, "Stoppers at scale".
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import hashlib
+import importlib
+import io
+import json
+import math
+import multiprocessing as mp
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+import gesp_evo
+from gesp_evo.analysis.audit import false_stop_rate, wilson
+from gesp_evo.analysis.runs import load_run
+from gesp_evo.analysis.stats import mann_whitney, median_iqr
+from gesp_evo.errors import GespEvoError
+from gesp_evo.experiment.cells import run_cell
+from gesp_evo.experiment.config import anchor_paths, apply_overrides, parse_override
+from gesp_evo.experiment.store import DB_NAME, Store
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(HERE) not in sys.path:  # the sibling benchmark, whose arms and savings method we share
+    sys.path.insert(0, str(HERE))
+bs = importlib.import_module("body_stoppers")
+
+#: a Standard run finishes at least this many bodies within its budget (the module docstring)
+MIN_BODIES = 25
+SEEDS = {"2d": 10, "arena": 5}
+#: the run budgets, simulated steps (the module docstring has the arithmetic)
+BUDGETS = {"2d": 3_000_000, "arena": 150_000}
+#: the world's best arm at toy scale (body_stoppers.py's tables), the base of ``best+inherit``
+BEST = {"2d": "gesp_simple", "arena": "inner+rungs"}
+#: name -> (an arm of body_stoppers.arms, or "best" for ``BEST``; dotted overrides on top of it)
+ARMS: dict[str, tuple[str, dict[str, Any]]] = {
+    "standard": ("standard", {}),
+    "gesp_paper": ("gesp_paper", {}),
+    "gesp_simple": ("gesp_simple", {}),
+    "inner+percentile": ("inner+percentile", {}),
+    "inner+rungs": ("inner+rungs", {}),
+    "best+inherit": ("best", {"nested.init": "inherit"}),
+}
+DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
+DEFAULT_RESULTS = HERE / "results" / "stoppers_at_scale"
+#: the row's columns, in order
+COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "best_points",
+           "reeval", "halted", "audits", "audits_known", "false_stops", "regret_sum",
+           "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_false_stops",
+           "inner_audit_steps", "steps", "wall_s", "commit", "version")
+#: columns a verification does not compare: the wall time and the provenance
+NOT_COMPARED = ("wall_s", "commit", "version")
+Row = dict[str, str]
+
+
+def world(name: str) -> Any:
+    """The world at scale: body_stoppers.py's, at its base config's own episode length (no task
+    override) and this grid's budget."""
+    w = bs.WORLDS[name]
+    cfg = yaml.safe_load((ROOT / w.base).read_text())
+    scaled = dataclasses.replace(w, t_max=int(cfg["task"]["t_max"]), steps=BUDGETS[name], task={})
+    assert scaled.steps >= MIN_BODIES * scaled.inner * scaled.t_max, name
+    return scaled
+
+
+def arm_overrides(world_name: str, arm: str) -> list[dict[str, Any]]:
+    """The arm's overrides of the base config, applied in order (its base arm, then its own)."""
+    base, extra = ARMS[arm]
+    w = world(world_name)
+    return [bs.arms(w)[BEST[world_name] if base == "best" else base], extra]
+
+
+def cell_config(world_name: str, arm: str, seed: int,
+                extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The cell's raw config: the base file, the world's settings, the arm, ``extra`` (``--set``),
+    the seed and the cell's name."""
+    w = world(world_name)
+    data = yaml.safe_load((ROOT / w.base).read_text())
+    data = anchor_paths(data, (ROOT / w.base).parent)
+    data = apply_overrides(data, {"budget.steps": w.steps, "learner.mu": w.mu,
+                                  "learner.lambda": w.lam, "nested.learner.popsize": w.popsize,
+                                  "reevaluate.final_episodes": 1, **w.task})
+    for ov in arm_overrides(world_name, arm):
+        data = apply_overrides(data, ov)
+    data = apply_overrides(data, {**(extra or {}), "seed": seed})
+    data["name"] = f"{world_name}__{arm}__seed{seed}"
+    return data
+
+
+def digest(raw: dict[str, Any]) -> str:
+    """The config digest of a cell: sha256 of its raw config as canonical JSON, 16 hex digits."""
+    text = json.dumps(raw, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# -- rows ------------------------------------------------------------------------------------
+def _num(x: float | None) -> str:
+    """A number as text that reads back to the same float ('' for None)."""
+    return "" if x is None else repr(float(x))
+
+
+def points_text(points: Iterable[tuple[int, float]]) -> str:
+    return ";".join(f"{int(c)}:{float(v)!r}" for c, v in points)
+
+
+def points_of(text: str) -> list[tuple[int, float]]:
+    return [(int(c), float(v)) for c, v in (p.split(":") for p in text.split(";") if p)]
+
+
+def row_text(row: Row) -> str:
+    """One CSV line (with its newline) of ``row``, columns in ``COLUMNS`` order."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([row.get(c, "") for c in COLUMNS])
+    return buf.getvalue()
+
+
+def read_rows(path: Path) -> list[Row]:
+    """The rows of a results file (none when it does not exist)."""
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        return [dict(r) for r in csv.DictReader(f)]
+
+
+def append_row(path: Path, row: Row) -> None:
+    """Add ``row`` to the results file durably: a new file is written whole and renamed into
+    place, an existing one gets one appended line, flushed and fsynced."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not path.is_file():
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(",".join(COLUMNS) + "\n" + row_text(row))
+        with tmp.open("rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        return
+    with path.open("a") as f:
+        f.write(row_text(row))
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def provenance() -> tuple[str, str]:
+    """The git commit of the code (with ``-dirty`` when it has changes outside the results) and
+    the package version."""
+    try:
+        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", ".",
+                                ":!benchmarks/results"], capture_output=True, text=True,
+                               check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        head, dirty = "unknown", ""
+    return head + ("-dirty" if dirty else ""), gesp_evo.__version__
+
+
+def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str]:
+    """(inner audits, inner false stops, inner audit steps) when the store has an inner audit
+    (a table ``inner_audits`` with ``best_known``, ``fitness`` and ``steps``), else empty."""
+    has = store.conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table'"
+                             " AND name = 'inner_audits'").fetchone()
+    if has is None:
+        return "", "", ""
+    rows = [{"best_known": b, "fitness": f} for b, f in
+            store.conn.execute("SELECT best_known, fitness FROM inner_audits")]
+    steps = store.conn.execute("SELECT COALESCE(SUM(steps), 0) FROM inner_audits").fetchone()[0]
+    return str(len(rows)), str(false_stop_rate(rows, direction).false_stops), str(int(steps))
+
+
+def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audited: bool,
+                   origin: tuple[str, str]) -> Row:
+    """The summary row of the finished cell whose store is in ``out``."""
+    r = load_run(out / DB_NAME)
+    f = bs.facts(r, float(budget))
+    with Store.open(out) as s:
+        meta = s.meta()
+        at = {(b.generation, b.idx): b.cum_steps for b in s.bodies()}
+        spent, points = 0, []
+        for a in s.audits():
+            spent += int(a.steps)
+            points.append((at[(a.generation, a.idx)], float(spent)))
+        inner = inner_audit_summary(s, r.direction)
+    a = false_stop_rate(f.audits, r.direction)
+    row = {"arm": arm, "seed": str(seed), "digest": dig, "budget": str(budget),
+           "direction": r.direction, "bodies": str(f.bodies), "best": _num(bs.best_at(f, budget)),
+           "best_points": points_text(f.best_rows), "reeval": _num(f.reeval),
+           "halted": str(f.halted), "steps": str(int(meta.get("steps") or 0)),
+           "wall_s": f"{f.wall:.1f}", "commit": origin[0], "version": origin[1],
+           "inner_audits": inner[0], "inner_false_stops": inner[1], "inner_audit_steps": inner[2]}
+    if audited:
+        row.update({"audits": str(len(f.audits)), "audits_known": str(a.n),
+                    "false_stops": str(a.false_stops),
+                    "regret_sum": _num(0.0 if a.regret_mean is None else a.regret_mean * a.n),
+                    "regret_max": _num(a.regret_max), "audit_steps": str(f.audit_steps),
+                    "audit_points": ";".join(f"{c}:{int(v)}" for c, v in points)})
+    return row
+
+
+def compare(new: Row, old: Row) -> list[str]:
+    """The differences of two rows of one cell, one line each (none: they agree), every column
+    but ``NOT_COMPARED``."""
+    return [f"{c}: committed {old.get(c, '')!r}, re-run {new.get(c, '')!r}" for c in COLUMNS
+            if c not in NOT_COMPARED and new.get(c, "") != old.get(c, "")]
+
+
+# -- the grid ----------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One cell of the grid and its config."""
+
+    world: str
+    arm: str
+    seed: int
+    raw: dict[str, Any]
+
+    @property
+    def digest(self) -> str:
+        return digest(self.raw)
+
+    @property
+    def name(self) -> str:
+        return f"{self.world}__{self.arm}__seed{self.seed}"
+
+
+def grid(worlds: Sequence[str], arms: Sequence[str], seeds: dict[str, int] | None = None,
+         extra: dict[str, Any] | None = None) -> list[Cell]:
+    """The cells, arm by arm, the worlds alternating, seeds ascending."""
+    n = seeds or SEEDS
+    return [Cell(wn, arm, s, cell_config(wn, arm, s, extra))
+            for arm in arms for wn in worlds for s in range(n[wn])]
+
+
+def status(cell: Cell, rows: Sequence[Row]) -> str:
+    """``done`` (a row for the cell's digest), ``stale`` (a row for another config) or
+    ``pending``."""
+    mine = [r for r in rows if r["arm"] == cell.arm and int(r["seed"]) == cell.seed]
+    if any(r["digest"] == cell.digest for r in mine):
+        return "done"
+    return "stale" if mine else "pending"
+
+
+def run_one(cell: Cell, out: Path, origin: tuple[str, str]) -> Row:
+    """Run (or resume) the cell into ``out`` and return its row; a store that cannot be resumed
+    is deleted and the cell begun anew."""
+    try:
+        run_cell(cell.name, cell.raw, {"arm": cell.arm}, str(out), False)
+    except GespEvoError as exc:
+        if not (out / DB_NAME).is_file():
+            raise
+        print(f"{cell.name}: its store does not resume ({exc}); recreating it", flush=True)
+        shutil.rmtree(out)
+        run_cell(cell.name, cell.raw, {"arm": cell.arm}, str(out), False)
+    audited = (cell.raw.get("nested") or {}).get("audit") is not None
+    return row_from_store(out, cell.arm, cell.seed, cell.digest,
+                          int(cell.raw["budget"]["steps"]), audited, origin)
+
+
+def scratch(work: Path, cell: Cell) -> Path:
+    return work / cell.world / f"{cell.arm}__seed{cell.seed}__{cell.digest[:8]}"
+
+
+def _bodies_so_far(out: Path) -> str:
+    """How far a running cell is, read from its store without writing to it."""
+    try:
+        conn = sqlite3.connect(f"file:{out / DB_NAME}?mode=ro", uri=True, timeout=1)
+        try:
+            n = conn.execute("SELECT COUNT(*) FROM bodies").fetchone()[0]
+        finally:
+            conn.close()
+        return f"{n} bodies"
+    except sqlite3.Error:  # not created yet, or busy: progress only
+        return "starting"
+
+
+def _heartbeat(running: dict[str, tuple[float, Path]], stop: threading.Event,
+               every: float) -> None:
+    while not stop.wait(every):
+        for name, (t0, out) in list(running.items()):
+            print(f"  ... {name}: {time.time() - t0:.0f} s, {_bodies_so_far(out)}", flush=True)
+
+
+def run_grid(cells: Sequence[Cell], results: Path, work: Path, jobs: int,
+             heartbeat: float = 60.0) -> int:
+    """Run every pending cell (``jobs`` at once, each serial inside), appending each one's row
+    as it finishes; returns how many ran."""
+    todo = []
+    for c in cells:
+        st = status(c, read_rows(results / f"{c.world}.csv"))
+        if st == "stale":
+            print(f"{c.name}: stale row (another config): not run; delete its line to rerun")
+        elif st == "pending":
+            todo.append(c)
+    print(f"{len(todo)} of {len(cells)} cells to run ({len(cells) - len(todo)} done or stale)",
+          flush=True)
+    origin, t_all = provenance(), time.time()
+    running: dict[str, tuple[float, Path]] = {}
+    stop = threading.Event()
+    threading.Thread(target=_heartbeat, args=(running, stop, heartbeat), daemon=True).start()
+
+    def finished(i: int, c: Cell, row: Row) -> None:
+        append_row(results / f"{c.world}.csv", row)
+        t0, _ = running.pop(c.name)
+        print(f"[{i}/{len(todo)}] {c.name}: done in {time.time() - t0:.0f} s, {row['steps']} "
+              f"steps, {row['bodies']} bodies (total {time.time() - t_all:.0f} s)", flush=True)
+
+    try:
+        if jobs == 1:
+            for i, c in enumerate(todo, 1):
+                running[c.name] = (time.time(), scratch(work, c))
+                print(f"[{i}/{len(todo)}] {c.name}: running in {scratch(work, c)}", flush=True)
+                finished(i, c, run_one(c, scratch(work, c), origin))
+        else:
+            _run_parallel(todo, work, jobs, origin, running, finished)
+    finally:
+        stop.set()
+    return len(todo)
+
+
+def _run_parallel(todo: Sequence[Cell], work: Path, jobs: int, origin: tuple[str, str],
+                  running: dict[str, tuple[float, Path]], finished: Any) -> None:
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
+        futures: dict[Future[Row], Cell] = {}
+        for c in todo:
+            running[c.name] = (time.time(), scratch(work, c))
+            futures[pool.submit(run_one, c, scratch(work, c), origin)] = c
+        from concurrent.futures import as_completed
+
+        for i, fut in enumerate(as_completed(futures), 1):
+            finished(i, futures[fut], fut.result())
+
+
+def verify(cell: Cell, results: Path, work: Path) -> list[str]:
+    """Re-run ``cell`` into a fresh scratch directory and compare its row with the committed one
+    (the differences; none: it agrees). Raises SystemExit when there is no row to compare."""
+    old = [r for r in read_rows(results / f"{cell.world}.csv")
+           if r["arm"] == cell.arm and int(r["seed"]) == cell.seed]
+    if not old:
+        raise SystemExit(f"{cell.name}: no committed row to verify against")
+    work.mkdir(parents=True, exist_ok=True)
+    out = Path(tempfile.mkdtemp(prefix=f"verify-{cell.world}-", dir=work))
+    print(f"{cell.name}: re-running into {out}", flush=True)
+    new = run_one(cell, out / "run", provenance())
+    return compare(new, old[-1])
+
+
+# -- the tables, from the rows alone -----------------------------------------------------------
+def facts_of(row: Row) -> Any:
+    """body_stoppers.py's ``RunFacts`` of a row (its audits as counts only: ``audits`` empty)."""
+    return bs.RunFacts(seed=int(row["seed"]), bodies=int(row["bodies"]),
+                       reeval=float(row["reeval"]) if row["reeval"] else math.nan,
+                       best_rows=points_of(row["best_points"]), audits=[],
+                       audit_steps=int(row["audit_steps"] or 0), wall=float(row["wall_s"]),
+                       direction=row["direction"], halted=int(row["halted"]))
+
+
+def audit_spent(row: Row, t: float) -> float:
+    """The audit steps a run had spent by the time it had simulated ``t`` steps."""
+    return max([v for c, v in points_of(row.get("audit_points", "")) if c <= t], default=0.0)
+
+
+def _ints(rows: Sequence[Row], col: str) -> int:
+    return sum(int(r[col]) for r in rows if r.get(col))
+
+
+def _rate(k: int, n: int) -> str:
+    if n == 0:
+        return "no audit with a best known"
+    low, high = wilson(k, n)
+    return f"{k / n:.1%} [{low:.1%}, {high:.1%}] ({k}/{n})"
+
+
+def _savings(t_std: float, t: float) -> str:
+    return f"{t_std / t:.2f}x" if math.isfinite(t) else "never (median seed)"
+
+
+def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_std: float,
+             budget: float, inner: bool) -> str:
+    """One arm's line of the table (see the module docstring)."""
+    fs = [facts_of(r) for r in rs]
+    reeval = [f.reeval for f in fs]
+    p = "-" if arm == "standard" else f"{mann_whitney(reeval, [facts_of(r).reeval for r in std]):.2g}"
+    audited = [r for r in rs if r.get("audits")]
+    rate = _rate(_ints(audited, "false_stops"), _ints(audited, "audits_known")) if audited else "-"
+    known = _ints(audited, "audits_known")
+    regret = (f"{sum(float(r['regret_sum']) for r in audited) / known:.3g} / "
+              f"{max(float(r['regret_max']) for r in audited if r['regret_max']):.3g}"
+              if known else "-")
+    a_steps = f"{np.median([f.audit_steps for f in fs]):,.0f}" if audited else "-"
+    ts = [bs.steps_to(f, target, budget) for f in fs]
+    t_med = t_std if arm == "standard" else bs.median_with_inf(ts)
+    t_aud = bs.median_with_inf([t + audit_spent(r, t) if math.isfinite(t) else t
+                                for t, r in zip(ts, rs, strict=True)])
+    saving = "1x (by definition)" if arm == "standard" else _savings(t_std, t_med)
+    saving_a = "1x (no audits)" if arm == "standard" else _savings(t_std, t_aud)
+    cells = [arm, str(len(rs)), median_iqr([f.bodies * 1e6 / budget for f in fs], ".1f"),
+             median_iqr(reeval, ".3g"), p, f"{sum(f.halted for f in fs)}/{sum(f.bodies for f in fs)}",
+             rate, regret, a_steps]
+    if inner:
+        inn = [r for r in rs if r.get("inner_audits")]
+        cells += [_rate(_ints(inn, "inner_false_stops"), _ints(inn, "inner_audits")) if inn else "-",
+                  f"{np.median([int(r['inner_audit_steps']) for r in inn]):,.0f}" if inn else "-"]
+    cells += [f"{np.median([f.wall for f in fs]):.0f}",
+              f"{np.median([int(r['steps']) for r in rs]):,.0f}",
+              f"{sum(map(math.isfinite, ts))}/{len(fs)}",
+              "never" if not math.isfinite(t_med) else f"{t_med:,.0f}", saving, saving_a]
+    return "| " + " | ".join(cells) + " |"
+
+
+def table(world_name: str, rows: Sequence[Row], expected: dict[str, int] | None = None) -> str:
+    """The markdown table of one world's rows (grouped by arm, in ``ARMS`` order, then any
+    other); ``expected``: seeds per arm in the grid, for the line saying which cells are done."""
+    w = bs.WORLDS[world_name]
+    by: dict[str, list[Row]] = {}
+    for r in sorted(rows, key=lambda r: int(r["seed"])):
+        by.setdefault(r["arm"], []).append(r)
+    keys = [k for k in ARMS if k in by] + sorted(k for k in by if k not in ARMS)
+    if "standard" not in by:
+        return f"### {world_name}: no Standard rows yet, nothing to compare with\n"
+    budget = float(by["standard"][0]["budget"])
+    std = by["standard"]
+    target, t_std, never = bs.savings_target([facts_of(r) for r in std], budget)
+    inner = any(r.get("inner_audits") for r in rows)
+    done = ", ".join(f"{k} {len(by.get(k, []))}/{n}" for k, n in (expected or {}).items())
+    head = ["arm", "seeds", "bodies / M steps", "best body, re-evaluated", "p vs standard",
+            "halted bodies", "false-stop rate [95 % CI] (audits)", "regret mean / max",
+            "audit steps / run"]
+    head += ["inner false-stop rate [95 % CI] (audits)", "inner audit steps / run"] if inner else []
+    head += ["wall s / run", "simulated steps / run", "reach target", "steps to target (median)",
+             "compound savings", "savings counting audit steps"]
+    lines = [f"### {world_name}: {len(std)} Standard seeds, {budget:,.0f} simulated {w.unit} per "
+             f"run, {w.inner} inner evaluations per body, (mu + lambda) = ({w.mu} + {w.lam})", ""]
+    if done:
+        lines += [f"Cells done (rows / grid): {done}.", ""]
+    lines += [f"Target of the compound savings: Standard's final median best body, f = "
+              f"{target:.4g} (training fitness). T_standard = {t_std:,.0f} {w.unit}: the median "
+              f"over Standard's seeds of the steps to it, {never} of {len(std)} never reaching "
+              f"it, counted as the budget. Savings = T_standard / the arm's median T (never = "
+              f"infinite); counting audit steps, each run's T has its audit steps spent by then "
+              f"added.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += [arm_line(k, by[k], std, target, t_std, budget, inner) for k in keys]
+    return "\n".join(lines) + "\n"
+
+
+# -- the command line --------------------------------------------------------------------------
+def _cells_text(cells: Sequence[Cell], results: Path) -> str:
+    lines, counts = [], {"done": 0, "pending": 0, "stale": 0}
+    rows = {wn: read_rows(results / f"{wn}.csv") for wn in {c.world for c in cells}}
+    for c in cells:
+        st = status(c, rows[c.world])
+        counts[st] += 1
+        lines.append(f"{c.world:6} {c.arm:18} seed {c.seed}  {st}  {c.digest}")
+    return "\n".join(lines + [", ".join(f"{v} {k}" for k, v in counts.items())])
+
+
+def _tables(worlds: Sequence[str], results: Path, extra: dict[str, Any]) -> str:
+    out = []
+    for wn in worlds:
+        cells = grid([wn], list(ARMS), extra=extra)
+        rows = read_rows(results / f"{wn}.csv")
+        current = {(c.arm, c.seed, c.digest) for c in cells}
+        valid = [r for r in rows if (r["arm"], int(r["seed"]), r["digest"]) in current]
+        out.append(table(wn, valid, {a: SEEDS[wn] for a in ARMS}))
+    return "\n".join(out)
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--world", choices=["2d", "arena", "both"], default="both")
+    ap.add_argument("--arms", nargs="+", default=None, help=f"arms to run (known: {', '.join(ARMS)})")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: 2D 10, arena 5)")
+    ap.add_argument("--jobs", type=int, default=1, help="cells at once (each serial inside)")
+    ap.add_argument("--work", default=str(DEFAULT_WORK), help="scratch directory of the stores")
+    ap.add_argument("--results", default=str(DEFAULT_RESULTS), help="directory of the rows")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="override every cell's config (changes its digest; tests, tiny runs)")
+    ap.add_argument("--cells", action="store_true", help="list the grid with done/pending")
+    ap.add_argument("--table", action="store_true", help="the tables from the rows, run nothing")
+    ap.add_argument("--out", default=None, help="with --table: also write them to this file")
+    ap.add_argument("--verify", nargs=2, metavar=("ARM", "SEED"), default=None,
+                    help="re-run one cell in a fresh scratch directory, compare with its row")
+    return ap.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    worlds = ["2d", "arena"] if args.world == "both" else [args.world]
+    extra = dict(parse_override(s) for s in args.overrides)
+    arms = args.arms or list(ARMS)
+    unknown = sorted(set(arms) - set(ARMS))
+    if unknown:
+        raise SystemExit(f"--arms: unknown arm(s) {', '.join(unknown)}; known: {', '.join(ARMS)}")
+    seeds = None if args.seeds is None else {wn: args.seeds for wn in SEEDS}
+    results, work = Path(args.results), Path(args.work)
+    if args.verify:
+        arm, seed = args.verify[0], int(args.verify[1])
+        if len(worlds) != 1 or arm not in ARMS:
+            raise SystemExit("--verify ARM SEED needs one --world and a known arm")
+        diffs = verify(Cell(worlds[0], arm, seed, cell_config(worlds[0], arm, seed, extra)),
+                       results, work)
+        print("\n".join(diffs) if diffs else "the re-run row equals the committed one "
+              f"(all columns but {', '.join(NOT_COMPARED)})")
+        return 1 if diffs else 0
+    if args.cells:
+        print(_cells_text(grid(worlds, arms, seeds, extra), results))
+        return 0
+    if not args.table:
+        run_grid(grid(worlds, arms, seeds, extra), results, work, args.jobs)
+    text = _tables(worlds, results, extra)
+    if args.out:
+        Path(args.out).write_text(text)
+    print("\n" + text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
