@@ -32,7 +32,7 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 A cell is (world, arm, seed). Running one runs its nested experiment in a scratch directory
 outside the repository (``--work``, default ~/.cache/gesp-evo-bench/stoppers_at_scale; an
 interrupted cell resumes there, a broken store is recreated), then appends ONE row to
-``benchmarks/results/stoppers_at_scale/<world>.csv`` (``--results``), flushed and fsynced, only
+``benchmarks/rows/stoppers_at_scale/<world>.csv`` (``--results``), flushed and fsynced, only
 once the cell has finished. A cell with a row for its config digest (the sha256 of the cell's
 resolved raw config: base file + world settings + arm + seed) is skipped; a row whose digest
 differs from the cell's config now is *stale*: listed, never overwritten, left out of the tables
@@ -117,7 +117,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "best+inherit": ("best", {"nested.init": "inherit"}),
 }
 DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
-DEFAULT_RESULTS = HERE / "results" / "stoppers_at_scale"
+#: committed (the repository ignores every ``results/`` directory, so not benchmarks/results)
+DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
 #: the row's columns, in order
 COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "best_points",
            "reeval", "halted", "audits", "audits_known", "false_stops", "regret_sum",
@@ -221,7 +222,7 @@ def provenance() -> tuple[str, str]:
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short=12", "HEAD"],
                               capture_output=True, text=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", ".",
-                                ":!benchmarks/results"], capture_output=True, text=True,
+                                ":!benchmarks/rows"], capture_output=True, text=True,
                                check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         head, dirty = "unknown", ""

@@ -1,0 +1,150 @@
+"""The stoppers-at-scale grid's pure parts (rows, savings from rows, skipping, verification) and
+one tiny real cell run through the same code path."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _bench() -> Any:
+    path = ROOT / "benchmarks" / "stoppers_at_scale.py"
+    spec = importlib.util.spec_from_file_location("stoppers_at_scale", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["stoppers_at_scale"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+bench = _bench()
+
+#: a tiny 2D world: 8 inner evaluations of 200 frames, 6 000 frames per run
+TINY = {"task.t_max": 200, "task.reeval_t_max": 200, "budget.steps": 6000,
+        "nested.budget.evaluations": 8, "nested.learner.popsize": 4}
+
+
+def _row(arm: str, seed: int, points: str, **kw: str) -> dict[str, str]:
+    row = {c: "" for c in bench.COLUMNS}
+    row.update(arm=arm, seed=str(seed), digest="d", budget="1000", direction="maximize",
+               bodies="4", best="0", best_points=points, reeval="1.0", halted="0",
+               steps="1100", wall_s="2.0", commit="c", version="v")
+    row.update(kw)
+    return row
+
+
+def test_a_row_reads_back_exactly_and_the_file_gets_one_line_per_row(tmp_path: Path) -> None:
+    path = tmp_path / "r" / "2d.csv"
+    pts = [(1461, 5.203802288126877), (2860, 0.1 + 0.2), (3000, -1e-300)]
+    a = _row("standard", 0, bench.points_text(pts), best=bench._num(0.1 + 0.2))
+    b = _row("inner+rungs", 3, "", audits="2", audit_points="8159:1339", regret_sum="")
+    bench.append_row(path, a)
+    bench.append_row(path, b)
+    assert bench.read_rows(path) == [a, b]
+    assert path.read_text().splitlines()[0] == ",".join(bench.COLUMNS)
+    assert len(path.read_text().splitlines()) == 3
+    assert bench.points_of(bench.read_rows(path)[0]["best_points"]) == pts
+    assert not list(path.parent.glob("*.tmp"))
+
+
+def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_infinite() -> None:
+    # Standard's bests at the budget: 4, 6, 10 -> target 6; T: never (1000, the budget), 600, 300
+    std = [_row("standard", 0, "100:2.0;900:4.0"), _row("standard", 1, "600:6.0"),
+           _row("standard", 2, "300:7.0;800:10.0")]
+    target, t_std, never = bench.bs.savings_target([bench.facts_of(r) for r in std], 1000.0)
+    assert (target, t_std, never) == (6.0, 600.0, 1)
+    # the arm reaches 6 at 100 and 200, one seed never (the third reaches it after the budget)
+    arm = [_row("x", 0, "100:6.5", audits="1", audits_known="1", false_stops="0",
+                regret_sum="0.0", regret_max="0.0", audit_steps="500",
+                audit_points="50:100;150:500"),
+           _row("x", 1, "200:9.0", audits="1", audits_known="1", false_stops="1",
+                regret_sum="0.5", regret_max="0.5", audit_steps="100", audit_points="100:100"),
+           _row("x", 2, "1200:9.0", audits="0", audits_known="0", false_stops="0",
+                regret_sum="0.0", regret_max="", audit_steps="0")]
+    text = bench.table("2d", std + arm)
+    line = next(s for s in text.splitlines() if s.startswith("| x |"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    # T = 100, 200, never -> median 200 -> 600 / 200; with audits: 100 + 100, 200 + 100 -> 200
+    # and 300, never -> 300 -> 600 / 300
+    assert cells[-4:] == ["2/3", "200", "3.00x", "2.00x"]
+    assert cells[6] == "50.0% [9.5%, 90.5%] (1/2)"
+    assert cells[7] == "0.25 / 0.5"
+    assert "f = 6 " in text and "T_standard = 600 frames" in text and "1 of 3 never" in text
+    # half of the seeds never: no finite T
+    never = [_row("y", s, "1200:9.0") for s in range(2)] + [_row("y", 2, "100:9.0")]
+    line = next(s for s in bench.table("2d", std + never).splitlines() if s.startswith("| y |"))
+    assert "| never | never (median seed) | never (median seed) |" in line
+
+
+def test_audit_steps_spent_by_a_point_of_the_run() -> None:
+    row = _row("x", 0, "", audit_points="50:100;150:500")
+    assert [bench.audit_spent(row, t) for t in (49, 50, 149, 150, 10**9)] == [0, 100, 100, 500, 500]
+
+
+def test_a_cell_with_a_row_for_its_digest_is_done_another_digest_is_stale(tmp_path: Path,
+                                                                          monkeypatch: Any) -> None:
+    cells = bench.grid(["2d"], ["standard"], {"2d": 3})
+    rows = [_row("standard", 0, "", digest=cells[0].digest), _row("standard", 1, "", digest="x")]
+    assert [bench.status(c, rows) for c in cells] == ["done", "stale", "pending"]
+    bench.append_row(tmp_path / "2d.csv", rows[0])
+    bench.append_row(tmp_path / "2d.csv", rows[1])
+    ran: list[str] = []
+    monkeypatch.setattr(bench, "run_one",
+                        lambda c, out, origin: ran.append(c.name) or _row("standard", c.seed, "",
+                                                                          digest=c.digest))
+    assert bench.run_grid(cells, tmp_path, tmp_path / "work", jobs=1) == 1
+    assert ran == ["2d__standard__seed2"]
+    assert [r["seed"] for r in bench.read_rows(tmp_path / "2d.csv")] == ["0", "1", "2"]
+
+
+def test_verification_compares_every_column_but_the_wall_time_and_the_provenance() -> None:
+    old = _row("standard", 0, "100:2.0")
+    new = dict(old, wall_s="99.0", commit="other", version="0.2")
+    assert bench.compare(new, old) == []
+    new["best_points"] = "100:2.5"
+    assert bench.compare(new, old) == ["best_points: committed '100:2.0', re-run '100:2.5'"]
+
+
+def test_the_worlds_are_the_configs_episode_lengths_with_25_standard_bodies_per_run() -> None:
+    for name, t_max in (("2d", 4800), ("arena", 300)):
+        w = bench.world(name)
+        base = yaml.safe_load((ROOT / w.base).read_text())
+        assert w.t_max == base["task"]["t_max"] == t_max and w.task == {}
+        assert w.steps >= 25 * w.inner * w.t_max
+    assert (bench.world("2d").steps, bench.world("arena").steps) == (3_000_000, 150_000)
+    raw = bench.cell_config("2d", "best+inherit", 3)
+    assert raw["nested"]["init"] == "inherit" and raw["stopper"]["rule"] == "simple"
+    assert raw["seed"] == 3 and raw["budget"]["steps"] == 3_000_000
+    assert raw["task"]["t_max"] == 4800 and raw["task"]["reeval_t_max"] == 10000
+    rungs = bench.cell_config("arena", "inner+rungs", 0)
+    assert rungs["nested"]["audit"] == {"every": 4}
+    assert rungs["nested"]["body_stopper"] == {"type": "rungs", "min_resource": 10, "eta": 3}
+
+
+@pytest.mark.slow
+def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_path: Path,
+                                                                         capsys: Any) -> None:
+    args = ["--world", "2d", "--arms", "inner+rungs", "--seeds", "1", "--work",
+            str(tmp_path / "work"), "--results", str(tmp_path / "res")]
+    args += [a for k, v in TINY.items() for a in ("--set", f"{k}={v}")]
+    assert bench.main(args) == 0
+    path = tmp_path / "res" / "2d.csv"
+    (row,) = bench.read_rows(path)
+    assert (row["arm"], row["seed"], row["budget"]) == ("inner+rungs", "0", "6000")
+    assert int(row["bodies"]) >= 1 and row["audits"] != "" and row["inner_audits"] == ""
+    before = path.read_text()
+    assert bench.main(args) == 0
+    assert "0 of 1 cells to run" in capsys.readouterr().out
+    assert path.read_text() == before
+    verify = args[:2] + ["--verify", "inner+rungs", "0"] + args[6:]
+    assert bench.main(verify) == 0
+    assert "equals the committed one" in capsys.readouterr().out
+    assert math.isfinite(float(row["best"]))
