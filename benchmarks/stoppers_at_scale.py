@@ -103,6 +103,8 @@ bs = importlib.import_module("body_stoppers")
 #: a Standard run finishes at least this many bodies within its budget (the module docstring)
 MIN_BODIES = 25
 SEEDS = {"2d": 10, "arena": 5}
+#: the issue's acceptance targets of the compound savings
+TARGETS = {"2d": 10.0, "arena": 4.0}
 #: the run budgets, simulated steps (the module docstring has the arithmetic)
 BUDGETS = {"2d": 3_000_000, "arena": 150_000}
 #: the world's best arm at toy scale (body_stoppers.py's tables), the base of ``best+inherit``
@@ -448,6 +450,33 @@ def _savings(t_std: float, t: float) -> str:
     return f"{t_std / t:.2f}x" if math.isfinite(t) else "never (median seed)"
 
 
+def arm_t(rs: Sequence[Row], target: float, budget: float
+          ) -> tuple[list[float], float, float]:
+    """Each run's steps to ``target`` (inf: never), their median (never = infinite), and the
+    median with each run's audit steps spent by then added."""
+    ts = [bs.steps_to(facts_of(r), target, budget) for r in rs]
+    t_aud = [t + audit_spent(r, t) if math.isfinite(t) else t for t, r in zip(ts, rs, strict=True)]
+    return ts, bs.median_with_inf(ts), bs.median_with_inf(t_aud)
+
+
+def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: float,
+            budget: float) -> str:
+    """The acceptance target of the world's compound savings, and how far the best arm is."""
+    goal = TARGETS[world_name]
+    best = {k: arm_t(rs, target, budget)[1:] for k, rs in by.items() if k != "standard"}
+    if not best:
+        return f"Target: compound savings >= {goal:g}x; no arm but Standard has rows yet."
+    k = min(best, key=lambda a: best[a][0])
+    t, t_a = best[k]
+    if not math.isfinite(t):
+        return (f"Target: compound savings >= {goal:g}x; no arm's median seed reaches "
+                f"Standard's target yet.")
+    got, got_a = t_std / t, t_std / t_a
+    how = "met" if got >= goal else f"missed by a factor {goal / got:.2f}"
+    return (f"Target: compound savings >= {goal:g}x. Best arm so far: {k}, {got:.2f}x "
+            f"({got_a:.2f}x counting audit steps): {how}.")
+
+
 def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_std: float,
              budget: float, inner: bool) -> str:
     """One arm's line of the table (see the module docstring)."""
@@ -461,10 +490,8 @@ def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_s
               f"{max(float(r['regret_max']) for r in audited if r['regret_max']):.3g}"
               if known else "-")
     a_steps = f"{np.median([f.audit_steps for f in fs]):,.0f}" if audited else "-"
-    ts = [bs.steps_to(f, target, budget) for f in fs]
-    t_med = t_std if arm == "standard" else bs.median_with_inf(ts)
-    t_aud = bs.median_with_inf([t + audit_spent(r, t) if math.isfinite(t) else t
-                                for t, r in zip(ts, rs, strict=True)])
+    ts, t_med, t_aud = arm_t(rs, target, budget)
+    t_med = t_std if arm == "standard" else t_med
     saving = "1x (by definition)" if arm == "standard" else _savings(t_std, t_med)
     saving_a = "1x (no audits)" if arm == "standard" else _savings(t_std, t_aud)
     cells = [arm, str(len(rs)), median_iqr([f.bodies * 1e6 / budget for f in fs], ".1f"),
@@ -513,6 +540,7 @@ def table(world_name: str, rows: Sequence[Row], expected: dict[str, int] | None 
               f"infinite); counting audit steps, each run's T has its audit steps spent by then "
               f"added.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += [arm_line(k, by[k], std, target, t_std, budget, inner) for k in keys]
+    lines += ["", verdict(world_name, by, target, t_std, budget)]
     return "\n".join(lines) + "\n"
 
 

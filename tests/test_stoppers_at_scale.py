@@ -78,6 +78,8 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
     assert cells[6] == "50.0% [9.5%, 90.5%] (1/2)"
     assert cells[7] == "0.25 / 0.5"
     assert "f = 6 " in text and "T_standard = 600 frames" in text and "1 of 3 never" in text
+    assert text.endswith("Target: compound savings >= 10x. Best arm so far: x, 3.00x (2.00x "
+                         "counting audit steps): missed by a factor 3.33.\n")
     # half of the seeds never: no finite T
     never = [_row("y", s, "1200:9.0") for s in range(2)] + [_row("y", 2, "100:9.0")]
     line = next(s for s in bench.table("2d", std + never).splitlines() if s.startswith("| y |"))
