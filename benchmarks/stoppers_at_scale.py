@@ -91,7 +91,12 @@ from gesp_evo.analysis.runs import load_run
 from gesp_evo.analysis.stats import mann_whitney, median_iqr
 from gesp_evo.errors import GespEvoError
 from gesp_evo.experiment.cells import run_cell
-from gesp_evo.experiment.config import anchor_paths, apply_overrides, parse_override
+from gesp_evo.experiment.config import (
+    anchor_paths,
+    apply_overrides,
+    parse_override,
+    validate_experiment,
+)
 from gesp_evo.experiment.store import DB_NAME, Store
 
 HERE = Path(__file__).resolve().parent
@@ -367,6 +372,8 @@ def run_grid(cells: Sequence[Cell], results: Path, work: Path, jobs: int,
             print(f"{c.name}: stale row (another config): not run; delete its line to rerun")
         elif st == "pending":
             todo.append(c)
+    for c in todo:  # a bad config (an arm, a --set) fails here, before any cell runs
+        validate_experiment(c.raw, c.name)
     print(f"{len(todo)} of {len(cells)} cells to run ({len(cells) - len(todo)} done or stale)",
           flush=True)
     origin, t_all = provenance(), time.time()
@@ -616,4 +623,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except GespEvoError as exc:  # a bad config or store: one line, exit 2
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(2)
