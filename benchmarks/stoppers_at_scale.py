@@ -38,7 +38,10 @@ resolved raw config: base file + world settings + arm + seed) is skipped; a row 
 differs from the cell's config now is *stale*: listed, never overwritten, left out of the tables
 (delete its line to run the cell again). The stores are never committed: ``--verify ARM SEED``
 re-runs one cell from its config into a fresh scratch directory and compares its row with the
-committed one, every column but the wall time and the provenance (commit, version).
+committed one, every column but the wall time and the provenance (commit, version). The
+digest covers the config, not the code: a row stands for the dynamics of its ``commit``, so a
+change that renews a world's behaviour digests (tests/test_behaviour_hashes.py) means deleting
+that world's rows and running its cells again.
 
 A row holds what the tables need for any target: the ``best`` table's improvement points
 (``cum_steps:fitness;...``), the audit steps spent as the run went (``cum_steps:cumulative``,
