@@ -117,7 +117,12 @@ TARGETS = {"2d": 10.0, "arena": 4.0}
 BUDGETS = {"2d": 3_000_000, "arena": 150_000}
 #: the world's best arm at toy scale (body_stoppers.py's tables), the base of ``best+inherit``
 BEST = {"2d": "gesp_simple", "arena": "inner+rungs"}
-#: name -> (an arm of body_stoppers.arms, or "best" for ``BEST``; dotted overrides on top of it)
+#: an arm's override value that removes the key (e.g. the knob a risk budget moves)
+DROP = "<drop>"
+#: name -> (an arm of body_stoppers.arms, or "best" for ``BEST``; dotted overrides on top of it,
+#: ``DROP`` removing a key). A risk-budget arm is one more line, e.g.
+#: ``"inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
+#: "nested.body_stopper.risk": 0.05})``
 ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "standard": ("standard", {}),
     "gesp_paper": ("gesp_paper", {}),
@@ -132,8 +137,8 @@ DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
 #: the row's columns, in order
 COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "best_points",
            "reeval", "halted", "audits", "audits_known", "false_stops", "regret_sum",
-           "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_false_stops",
-           "inner_audit_steps", "steps", "wall_s", "commit", "version")
+           "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_audits_known",
+           "inner_false_stops", "inner_audit_steps", "steps", "wall_s", "commit", "version")
 #: columns a verification does not compare: the wall time and the provenance
 NOT_COMPARED = ("wall_s", "commit", "version")
 Row = dict[str, str]
@@ -167,9 +172,24 @@ def cell_config(world_name: str, arm: str, seed: int,
                                   "learner.lambda": w.lam, "nested.learner.popsize": w.popsize,
                                   "reevaluate.final_episodes": 1, **w.task})
     for ov in arm_overrides(world_name, arm):
-        data = apply_overrides(data, ov)
+        data = overlay(data, ov)
     data = apply_overrides(data, {**(extra or {}), "seed": seed})
     data["name"] = f"{world_name}__{arm}__seed{seed}"
+    return data
+
+
+def overlay(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """``data`` with dotted ``overrides`` applied in order, a ``DROP`` value removing its key."""
+    for key, value in overrides.items():
+        if value == DROP:
+            *path, last = key.split(".")
+            data = apply_overrides(data, {})  # a copy
+            node = data
+            for part in path:
+                node = node.get(part) or {}
+            node.pop(last, None)
+        else:
+            data = apply_overrides(data, {key: value})
     return data
 
 
@@ -219,6 +239,11 @@ def append_row(path: Path, row: Row) -> None:
             os.fsync(f.fileno())
         os.replace(tmp, path)
         return
+    with path.open() as f:
+        header = f.readline().rstrip("\n")
+    if header != ",".join(COLUMNS):
+        raise SystemExit(f"{path}: its columns are not this script's ({header!r}): a row "
+                         f"appended now would not line up; rewrite its header first")
     with path.open("a") as f:
         f.write(row_text(row))
         f.flush()
@@ -239,17 +264,15 @@ def provenance() -> tuple[str, str]:
     return head + ("-dirty" if dirty else ""), gesp_evo.__version__
 
 
-def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str]:
-    """(inner audits, inner false stops, inner audit steps) when the store has an inner audit
-    (a table ``inner_audits`` with ``best_known``, ``fitness`` and ``steps``), else empty."""
-    has = store.conn.execute("SELECT 1 FROM sqlite_master WHERE type = 'table'"
-                             " AND name = 'inner_audits'").fetchone()
-    if has is None:
-        return "", "", ""
-    rows = [{"best_known": b, "fitness": f} for b, f in
-            store.conn.execute("SELECT best_known, fitness FROM inner_audits")]
-    steps = store.conn.execute("SELECT COALESCE(SUM(steps), 0) FROM inner_audits").fetchone()[0]
-    return str(len(rows)), str(false_stop_rate(rows, direction).false_stops), str(int(steps))
+def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str, str]:
+    """(inner audits, those with a best known, inner false stops, inner audit steps) when the
+    run has an inner audit (``nested.inner_audit``), else empty."""
+    audits = store.inner_audits()
+    if not audits:
+        return "", "", "", ""
+    a = false_stop_rate(audits, direction, level="inner")
+    return (str(len(audits)), str(a.n), str(a.false_stops),
+            str(sum(int(x.steps) for x in audits)))
 
 
 def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audited: bool,
@@ -271,7 +294,8 @@ def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audite
            "best_points": points_text(f.best_rows), "reeval": _num(f.reeval),
            "halted": str(f.halted), "steps": str(int(meta.get("steps") or 0)),
            "wall_s": f"{f.wall:.1f}", "commit": origin[0], "version": origin[1],
-           "inner_audits": inner[0], "inner_false_stops": inner[1], "inner_audit_steps": inner[2]}
+           "inner_audits": inner[0], "inner_audits_known": inner[1],
+           "inner_false_stops": inner[2], "inner_audit_steps": inner[3]}
     if audited:
         row.update({"audits": str(len(f.audits)), "audits_known": str(a.n),
                     "false_stops": str(a.false_stops),
@@ -509,7 +533,8 @@ def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_s
              rate, regret, a_steps]
     if inner:
         inn = [r for r in rs if r.get("inner_audits")]
-        cells += [_rate(_ints(inn, "inner_false_stops"), _ints(inn, "inner_audits")) if inn else "-",
+        cells += [_rate(_ints(inn, "inner_false_stops"), _ints(inn, "inner_audits_known"))
+                  if inn else "-",
                   f"{np.median([int(r['inner_audit_steps']) for r in inn]):,.0f}" if inn else "-"]
     cells += [f"{np.median([f.wall for f in fs]):.0f}",
               f"{np.median([int(r['steps']) for r in rs]):,.0f}",

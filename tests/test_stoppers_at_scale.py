@@ -150,3 +150,24 @@ def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_pa
     assert bench.main(verify) == 0
     assert "equals the committed one" in capsys.readouterr().out
     assert math.isfinite(float(row["best"]))
+
+
+def test_an_arm_is_one_line_of_overrides_and_drop_removes_a_key(monkeypatch: Any) -> None:
+    before = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
+    monkeypatch.setitem(bench.ARMS, "inner+percentile+risk", (
+        "inner+percentile", {"nested.body_stopper.q": bench.DROP, "nested.body_stopper.risk": 0.05}))
+    raw = bench.cell_config("arena", "inner+percentile+risk", 1)
+    assert raw["nested"]["body_stopper"] == {"type": "percentile", "startup": 5, "warmup": 5,
+                                             "risk": 0.05}
+    bench.validate_experiment(raw, "risk arm")
+    after = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
+    assert {k: v for k, v in after.items() if "risk" not in k} == before
+    assert bench.cell_config("arena", "inner+percentile", 1)["nested"]["body_stopper"]["q"] == 25
+
+
+def test_a_row_is_not_appended_to_a_file_with_other_columns(tmp_path: Path) -> None:
+    path = tmp_path / "2d.csv"
+    path.write_text("arm,seed\nstandard,0\n")
+    with pytest.raises(SystemExit, match="its columns are not this script's"):
+        bench.append_row(path, _row("standard", 1, ""))
+    assert path.read_text() == "arm,seed\nstandard,0\n"
