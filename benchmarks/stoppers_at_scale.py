@@ -22,8 +22,9 @@ budget). The outer loop checks the budget between generations and counts a body 
 - arena: 25 * 20 * 300 = **150 000** steps (exactly 25 bodies, every episode being full length).
 
 Arms (``ARMS``: one line each, an arm of body_stoppers.py's ``arms`` plus dotted overrides on
-top of it): ``standard``; ``gesp_paper`` / ``gesp_simple`` (GESP on every inner evaluation, the
-paper's / the simple rule); ``inner+percentile`` and ``inner+rungs`` (the world's inner GESP plus
+top of it, ``DROP`` removing a key, so a risk-budget arm is one more line): ``standard``;
+``gesp_paper`` / ``gesp_simple`` (GESP on every inner evaluation, the paper's / the simple
+rule); ``inner+percentile`` and ``inner+rungs`` (the world's inner GESP plus
 that body stopper, set as body_stoppers.py sets it, auditing every 4th halted body:
 ``nested.audit: {every: 4}``); ``best+inherit``: the world's best of these at toy scale
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
