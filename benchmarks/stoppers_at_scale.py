@@ -131,6 +131,14 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "inner+percentile": ("inner+percentile", {}),
     "inner+rungs": ("inner+rungs", {}),
     "best+inherit": ("best", {"nested.init": "inherit"}),
+    # the fixed simple rule's inner false-stop rate: gesp_simple's run bit for bit, plus audits
+    "gesp_simple+audit": ("gesp_simple", {"nested.inner_audit": {"every": 40}}),
+    # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q
+    "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
+                                         "stopper.risk": 0.05,
+                                         "nested.inner_audit": {"every": 20}}),
+    "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
+                                                   "nested.body_stopper.risk": 0.05}),
 }
 DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
 #: committed (the repository ignores every ``results/`` directory, so not benchmarks/results)
