@@ -154,14 +154,14 @@ def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_pa
 
 def test_an_arm_is_one_line_of_overrides_and_drop_removes_a_key(monkeypatch: Any) -> None:
     before = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
-    monkeypatch.setitem(bench.ARMS, "inner+percentile+risk", (
-        "inner+percentile", {"nested.body_stopper.q": bench.DROP, "nested.body_stopper.risk": 0.05}))
-    raw = bench.cell_config("arena", "inner+percentile+risk", 1)
+    monkeypatch.setitem(bench.ARMS, "inner+percentile+risk10", (
+        "inner+percentile", {"nested.body_stopper.q": bench.DROP, "nested.body_stopper.risk": 0.1}))
+    raw = bench.cell_config("arena", "inner+percentile+risk10", 1)
     assert raw["nested"]["body_stopper"] == {"type": "percentile", "startup": 5, "warmup": 5,
-                                             "risk": 0.05}
+                                             "risk": 0.1}
     bench.validate_experiment(raw, "risk arm")
     after = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
-    assert {k: v for k, v in after.items() if "risk" not in k} == before
+    assert {k: v for k, v in after.items() if "risk10" not in k} == before
     assert bench.cell_config("arena", "inner+percentile", 1)["nested"]["body_stopper"]["q"] == 25
 
 
