@@ -25,6 +25,7 @@ from gesp_evo.experiment.config.stopper_base import StopperModel
 from gesp_evo.experiment.config.stoppers import (
     GESPConfig,
     NeverConfig,
+    check_risk,
     risk_leaves,
     stopper_union,
 )
@@ -117,16 +118,11 @@ class ExperimentConfig(Strict):
 
     @model_validator(mode="after")
     def _risk_fits(self) -> ExperimentConfig:
-        risky = risk_leaves(self.stopper)
-        if len(risky) > 1:
-            raise ValueError("stopper: risk: one risk budget per level: give risk to one "
-                             "stopper of the any_of")
-        if risky and self.nested is None:
+        if self.nested is None and len(risk_leaves(self.stopper)) == 1:
             raise ValueError("stopper: risk: a risk budget needs audits, and only a nested run "
                              "audits its evaluations (nested.inner_audit)")
-        if risky and self.nested is not None and self.nested.inner_audit is None:
-            raise ValueError("stopper: risk: a risk budget needs audits: add "
-                             "nested.inner_audit: {every: k}")
+        check_risk(self.stopper, "stopper", "nested.inner_audit",
+                   self.nested is not None and self.nested.inner_audit is not None)
         return self
 
     @model_validator(mode="after")

@@ -10,7 +10,7 @@ from pydantic import Field, model_validator
 from gesp_evo.experiment.config.learners import learner_union
 from gesp_evo.experiment.config.registered import depends
 from gesp_evo.experiment.config.stopper_base import StopperModel
-from gesp_evo.experiment.config.stoppers import GESPConfig, risk_leaves, stopper_union
+from gesp_evo.experiment.config.stoppers import GESPConfig, check_risk, stopper_union
 from gesp_evo.experiment.config.strict import Strict
 from gesp_evo.stopping import StopperError, resolve_grace
 
@@ -103,13 +103,7 @@ class NestedConfig(Strict):
                              "body_stopper")
         if self.body_stopper is None:
             return self
-        risky = risk_leaves(self.body_stopper)
-        if len(risky) > 1:
-            raise ValueError("body_stopper: risk: one risk budget per level: give risk to one "
-                             "stopper of the any_of")
-        if risky and self.audit is None:
-            raise ValueError("body_stopper: risk: a risk budget needs audits: add "
-                             "nested.audit: {every: k}")
+        check_risk(self.body_stopper, "body_stopper", "nested.audit", self.audit is not None)
         for s in self.body_stopper.leaves():
             # GESP pads its reference to the curve's t_max; the body stoppers need none (a
             # share or a step budget has no fixed count: inner evaluations a stopper cuts short

@@ -205,6 +205,17 @@ def risk_leaves(cfg: StopperModel) -> list[tuple[str, float]]:
     return [(s.type, float(r)) for s in cfg.leaves() if (r := getattr(s, "risk", None)) is not None]
 
 
+def check_risk(cfg: StopperModel, field: str, audit: str, audited: bool) -> None:
+    """Refuse a risk budget a level cannot hold: two in one ``any_of``, or one without the
+    level's audit (``audit``, the config key that would add it). Raises ValueError."""
+    risky = risk_leaves(cfg)
+    if len(risky) > 1:
+        raise ValueError(f"{field}: risk: one risk budget per level: give risk to one stopper "
+                         "of the any_of")
+    if risky and not audited:
+        raise ValueError(f"{field}: risk: a risk budget needs audits: add {audit}: {{every: k}}")
+
+
 def risk_budget(cfg: StopperModel) -> tuple[Ladder, float] | None:
     """The ladder and risk of a stopper config's risk budget (None: it has none)."""
     budgets = risk_leaves(cfg)
