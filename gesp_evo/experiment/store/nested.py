@@ -162,42 +162,42 @@ class NestedRecords:
             out.append(Audit(**d))
         return out
 
+    def _write_records(self, table: str, ddl: str, record: type,
+                       rows: Sequence[dict[str, Any]]) -> None:
+        """Keep ``rows`` (dicts with the fields of the dataclass ``record``) in ``table``,
+        created by ``ddl`` on first use, in their own transaction."""
+        keys = [f.name for f in fields(record)]
+        with self._write():
+            self.conn.execute(ddl)
+            self.conn.executemany(
+                f"INSERT OR REPLACE INTO {table} ({', '.join(keys)})"
+                f" VALUES ({', '.join('?' * len(keys))})",
+                [tuple(r[k] for k in keys) for r in rows])
+
+    def _read_records(self, table: str, record: type, order: str) -> list[Any]:
+        """The rows of ``table`` as ``record`` instances in ``order`` (none without it)."""
+        if not self._has_table(table):
+            return []
+        keys = [f.name for f in fields(record)]
+        return [record(*r) for r in self.conn.execute(
+            f"SELECT {', '.join(keys)} FROM {table} ORDER BY {order}")]
+
     def write_inner_audits(self, rows: Sequence[dict[str, Any]]) -> None:
         """Keep audited inner evaluations (their own transaction, like the body audits): the
         fields of ``InnerAudit``, one row each."""
-        keys = [f.name for f in fields(InnerAudit)]
-        with self._write():
-            self.conn.execute(INNER_AUDITS)
-            self.conn.executemany(
-                f"INSERT OR REPLACE INTO inner_audits ({', '.join(keys)})"
-                f" VALUES ({', '.join('?' * len(keys))})",
-                [tuple(r[k] for k in keys) for r in rows])
+        self._write_records("inner_audits", INNER_AUDITS, InnerAudit, rows)
 
     def inner_audits(self) -> list[InnerAudit]:
         """The audited inner evaluations by body and inner index (none without the table)."""
-        if not self._has_table("inner_audits"):
-            return []
-        keys = [f.name for f in fields(InnerAudit)]
-        return [InnerAudit(*r) for r in self.conn.execute(
-            f"SELECT {', '.join(keys)} FROM inner_audits ORDER BY generation, idx, evaluation")]
+        return self._read_records("inner_audits", InnerAudit, "generation, idx, evaluation")
 
     def write_risk(self, rows: Sequence[dict[str, Any]]) -> None:
         """Keep one generation's risk-budget settings (the fields of ``RiskSetting``)."""
-        keys = [f.name for f in fields(RiskSetting)]
-        with self._write():
-            self.conn.execute(RISK_LOG)
-            self.conn.executemany(
-                f"INSERT OR REPLACE INTO risk_log ({', '.join(keys)})"
-                f" VALUES ({', '.join('?' * len(keys))})",
-                [tuple(r[k] for k in keys) for r in rows])
+        self._write_records("risk_log", RISK_LOG, RiskSetting, rows)
 
     def risk_log(self) -> list[RiskSetting]:
         """The risk budget's settings by generation and level (none without the table)."""
-        if not self._has_table("risk_log"):
-            return []
-        keys = [f.name for f in fields(RiskSetting)]
-        return [RiskSetting(*r) for r in self.conn.execute(
-            f"SELECT {', '.join(keys)} FROM risk_log ORDER BY generation, level")]
+        return self._read_records("risk_log", RiskSetting, "generation, level")
 
     def retrain(self) -> list[Retrained]:
         """The two-phase retraining's results by rank (empty when none was run)."""
