@@ -116,6 +116,12 @@ SEEDS = {"2d": 10, "arena": 5}
 TARGETS = {"2d": 10.0, "arena": 4.0}
 #: the run budgets, simulated steps (the module docstring has the arithmetic)
 BUDGETS = {"2d": 3_000_000, "arena": 150_000}
+#: The compound arms (``inner+*``) put their body stopper over the simple-rule GESP in both
+#: worlds. body_stoppers.py's 2D world keeps the paper rule inside (the nested configs' rule);
+#: its tables showed the simple rule inside saving the most in 2D, and ``gesp_paper`` against
+#: ``gesp_simple`` here measures the two rules at scale. The arena's inner GESP is the simple
+#: rule already.
+INNER_RULE = "simple"
 #: the world's best arm at toy scale (body_stoppers.py's tables), the base of ``best+inherit``
 BEST = {"2d": "gesp_simple", "arena": "inner+rungs"}
 #: an arm's override value that removes the key (e.g. the knob a risk budget moves)
@@ -158,7 +164,8 @@ def world(name: str) -> Any:
     override) and this grid's budget."""
     w = bs.WORLDS[name]
     cfg = yaml.safe_load((ROOT / w.base).read_text())
-    scaled = dataclasses.replace(w, t_max=int(cfg["task"]["t_max"]), steps=BUDGETS[name], task={})
+    scaled = dataclasses.replace(w, t_max=int(cfg["task"]["t_max"]), steps=BUDGETS[name], task={},
+                                 inner_gesp={**w.inner_gesp, "rule": INNER_RULE})
     assert scaled.steps >= MIN_BODIES * scaled.inner * scaled.t_max, name
     return scaled
 
