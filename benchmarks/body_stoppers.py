@@ -128,7 +128,7 @@ class World:
 WORLDS = {
     "2d": World(base="configs/nested/lsystem_standard.yaml", t_max=1200, inner=24, popsize=8,
                 steps=250_000, mu=2, lam=4,
-                inner_gesp={"type": "gesp", "t_grace": 130},
+                inner_gesp={"type": "gesp", "t_grace": 130, "rule": "paper"},
                 gesp_paper={"type": "gesp", "t_grace": 130, "rule": "paper"},
                 gesp_simple={"type": "gesp", "t_grace": 130, "rule": "simple"}, unit="frames",
                 task={"task.t_max": 1200, "task.reeval_t_max": 2400}),
@@ -152,7 +152,7 @@ def arms(w: World, audit_every: int = AUDIT_EVERY) -> dict[str, dict[str, Any]]:
     e, g = w.inner, w.inner // 4
     fixed = {"nested.budget": {"evaluations": e}}
     body = {
-        "gesp": {"type": "gesp", "grace_fraction": 0.25},
+        "gesp": {"type": "gesp", "grace_fraction": 0.25, "rule": "paper"},
         "no_progress": {"type": "no_progress", "window": g},
         "no_gain": {"type": "no_gain", "ratio": 0.5, "grace": g},
         "percentile": {"type": "percentile", "q": 25, "startup": 5, "warmup": g},

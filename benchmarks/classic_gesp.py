@@ -31,18 +31,18 @@ ROOT = Path(__file__).resolve().parents[1]
 
 PENDULUM_VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
-    "gesp0.2-value_at_stop": {"stopper": {"type": "gesp", "grace_fraction": 0.2},
+    "gesp0.2-value_at_stop": {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
                               "learner.censoring": "value_at_stop"},
-    "gesp0.2-rank_below": {"stopper": {"type": "gesp", "grace_fraction": 0.2},
+    "gesp0.2-rank_below": {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
                            "learner.censoring": "rank_below_completed"},
-    "gesp0.5-value_at_stop": {"stopper": {"type": "gesp", "grace_fraction": 0.5},
+    "gesp0.5-value_at_stop": {"stopper": {"type": "gesp", "grace_fraction": 0.5, "rule": "paper"},
                               "learner.censoring": "value_at_stop"},
-    "gesp0.5-rank_below": {"stopper": {"type": "gesp", "grace_fraction": 0.5},
+    "gesp0.5-rank_below": {"stopper": {"type": "gesp", "grace_fraction": 0.5, "rule": "paper"},
                            "learner.censoring": "rank_below_completed"},
 }
 CARTPOLE_VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
-    "gesp0.2": {"stopper": {"type": "gesp", "grace_fraction": 0.2}},
+    "gesp0.2": {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"}},
 }
 
 

@@ -10,7 +10,7 @@ Mann-Whitney p-values.
 
 ``--paper`` runs the comparison at the budget of the paper's Standard runs (4 M frames each:
 850 evaluations of 4 686 frames, the paper's Table 1) for Standard, GESP as the paper states it
-(``configs/modular2d/lsystem_gesp.yaml``) and GESP as the original code ran it
+(``configs/modular2d/lsystem_gesp_paper.yaml``) and GESP as the original code ran it
 (``lsystem_gesp_as_run.yaml``; ``--with-ps`` adds the wall-of-death stopper and then also prints
 the default table for the first 2 M frames of the same runs), seed after seed,
 and prints Table 1 and the frame-budget table (best-so-far at 0.5 / 1 / 2 / 4 M frames) beside
@@ -43,7 +43,7 @@ CONFIGS = ROOT / "configs" / "modular2d"
 VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
     "problem_specific": {"stopper": {"type": "progress_rate", "rate": 0.04}},
-    "gesp": {"stopper": {"type": "gesp", "t_grace": 130}},
+    "gesp": {"stopper": {"type": "gesp", "t_grace": 130, "rule": "paper"}},
 }
 PAPER = {  # the paper's Table 1 (30 seeds, 15000 s wall-clock budget): median [Q1, Q3]
     "evaluations": ("850 [700, 975]", "8 200 [6 500, 10 200]", "3 750 [2 300, 4 575]"),
@@ -61,7 +61,7 @@ PAPER_FRAMES = 4_000_000
 #: --paper arms: name -> the config file it runs (its whole content, at --paper's budget)
 PAPER_ARMS = {
     "standard": "lsystem_standard.yaml",
-    "gesp": "lsystem_gesp.yaml",
+    "gesp": "lsystem_gesp_paper.yaml",
     "gesp_as_run": "lsystem_gesp_as_run.yaml",
 }
 PS_ARM = "lsystem_problem_specific.yaml"

@@ -60,7 +60,7 @@ TASKS: dict[str, tuple[str, str, str]] = {
 }
 VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
-    "gesp": {"stopper": {"type": "gesp", "grace_fraction": 0.2}},
+    "gesp": {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"}},
 }
 REEVAL_EPISODES = 5
 

@@ -44,7 +44,7 @@ VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
     "gesp": {"stopper": GESP},
     "gesp_two_level": {"stopper": GESP,
-                       "nested.body_stopper": {"type": "gesp", "grace_fraction": 0.25}},
+                       "nested.body_stopper": {"type": "gesp", "grace_fraction": 0.25, "rule": "paper"}},
 }
 
 

@@ -30,9 +30,9 @@ from gesp_evo.experiment.suite import run_suite
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = {
     "standard": {"stopper": {"type": "never"}},
-    "gesp": {"stopper": {"type": "gesp", "t_grace": 130}},
-    "gesp_two_level": {"stopper": {"type": "gesp", "t_grace": 130},
-                       "nested.body_stopper": {"type": "gesp", "grace_fraction": 0.25}},
+    "gesp": {"stopper": {"type": "gesp", "t_grace": 130, "rule": "paper"}},
+    "gesp_two_level": {"stopper": {"type": "gesp", "t_grace": 130, "rule": "paper"},
+                       "nested.body_stopper": {"type": "gesp", "grace_fraction": 0.25, "rule": "paper"}},
 }
 
 

@@ -41,7 +41,7 @@ from gesp_evo.stopping import GESP
 
 ROOT = Path(__file__).resolve().parents[1]
 WORLDS = {
-    "2D L-System": ("configs/modular2d/lsystem_standard.yaml", "configs/modular2d/lsystem_gesp.yaml",
+    "2D L-System": ("configs/modular2d/lsystem_standard.yaml", "configs/modular2d/lsystem_gesp_paper.yaml",
                     "frames"),
     "arena NIPES": ("configs/arena/obstacles_nipes_standard.yaml",
                     "configs/arena/obstacles_nipes_gesp.yaml", "arena"),
@@ -80,7 +80,7 @@ class Timers:
 
 def report_cost_ns(reps: int = 200_000) -> float:
     """GESP.report per call on a full reference (the paper rule), in this process now."""
-    g = GESP(4800, 130)
+    g = GESP(4800, 130, rule="paper")
     import numpy as np
 
     from gesp_evo.evaluation import Evaluation
@@ -252,7 +252,7 @@ def parallel(frames: int, repeats: int, tmp: Path) -> None:
             rates: dict[str, float] = {}
             for label, over in variants.items():
                 out = tmp / f"{label.split()[0]}_{rep}"
-                cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp.yaml",
+                cfg, raw = load_experiment(ROOT / "configs/modular2d/lsystem_gesp_paper.yaml",
                                            {**base, **over})
                 if ray is not None and over.get("executor.type") == "ray":
                     ray.init(num_cpus=2, log_to_driver=False)
@@ -272,7 +272,7 @@ def parallel(frames: int, repeats: int, tmp: Path) -> None:
                 rates[label] = s.evaluations / wall
                 if label not in best or wall < best[label][0]:
                     best[label] = (wall, s, stats)
-            rates["ceiling"] = two_at_once("configs/modular2d/lsystem_gesp.yaml", base,
+            rates["ceiling"] = two_at_once("configs/modular2d/lsystem_gesp_paper.yaml", base,
                                            tmp / f"two_{rep}")
             rounds.append(rates)
     finally:

@@ -44,14 +44,14 @@ def config(world: str, evals: int, t_max: int) -> dict[str, Any]:
             "task": {"type": "modular2d", "terrain": "rough_seed4", "t_max": t_max,
                      "reeval_t_max": t_max, "genome": {"type": "lsystem"}},
             "learner": {"type": "generational", "population": 100, "tournament": 4},
-            "stopper": {"type": "gesp", "grace_fraction": 0.2},
+            "stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
             "budget": {"evaluations": evals},
         }
     return {
         "name": "soak_arena", "seed": 0,
         "task": {"type": "arena", "arena": "obstacles", "t_max": t_max, "controller": "elman"},
         "learner": {"type": "cmaes", "sigma0": 1.0, "popsize": 10},
-        "stopper": {"type": "gesp", "grace_fraction": 0.2},
+        "stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
         "budget": {"evaluations": evals},
     }
 

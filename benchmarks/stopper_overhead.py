@@ -83,7 +83,7 @@ def main() -> None:
     up = [-0.5 * t for t in range(1, T_MAX + 1)]  # better than the reference: never stopped
 
     def gesp() -> GESP:
-        g = GESP(T_MAX, grace_fraction=0.2)
+        g = GESP(T_MAX, grace_fraction=0.2, rule="paper")
         g.load_state_dict({"reference": ref})
         return g
 
@@ -111,7 +111,7 @@ def main() -> None:
     policy = MLPPolicy(env.observation_space, env.action_space)
     policy.set_params(np.random.default_rng(0).normal(size=policy.n_params))
     # a GESP whose reference is far below anything, so every episode runs to t_max
-    g = GESP(T_MAX, grace_fraction=0.2)
+    g = GESP(T_MAX, grace_fraction=0.2, rule="paper")
     g.load_state_dict({"reference": [-1e9] * T_MAX})
     times = {"never": [], "gesp": []}
     for i in range(args.episodes):  # interleaved, so drift hits both alike

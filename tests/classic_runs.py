@@ -40,7 +40,7 @@ GYM: dict[str, Any] = {
     "name": "kill_gym", "seed": 3,
     "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 100, "policy": {"type": "linear"}},
     "learner": {"type": "cmaes", "sigma0": 1.0, "popsize": 6},
-    "stopper": {"type": "gesp", "grace_fraction": 0.2},
+    "stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
     "budget": {"generations": 8},
     "reevaluate": {"each_generation": True, "final_episodes": 2},
     "output": {"checkpoint_every": 2},

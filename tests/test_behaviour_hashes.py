@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FAMILIES: dict[str, tuple[str, dict[str, Any], str | None]] = {
     "classic": ("configs/classic/pendulum_gesp.yaml",
                 {"budget": {"steps": 8000}, "reevaluate": {"final_episodes": 2}}, None),
-    "modular2d": ("configs/modular2d/lsystem_gesp.yaml",
+    "modular2d": ("configs/modular2d/lsystem_gesp_paper.yaml",
                   {"budget": {"steps": 60000}, "learner.population": 10,
                    "task.t_max": 1200, "task.reeval_t_max": 1500}, None),
     "arena": ("configs/arena/obstacles_nipes_gesp.yaml",
@@ -50,14 +50,19 @@ FAMILIES: dict[str, tuple[str, dict[str, Any], str | None]] = {
 #: Recorded at 4ac924c (before the core redesign); ``modular2d`` renewed when 2D creatures of
 #: 31+ modules went from 4 to 3 solver iterations per joint, and again when creatures of 16-30
 #: modules did too (``nested_modular2d`` moved neither time: its small run has no creature of
-#: 16+ modules).
+#: 16+ modules). When GESP's default rule became the simple one, the configs that replicate the
+#: paper came to name its rule (``classic``, ``mujoco``; ``modular2d``'s config also moved to
+#: lsystem_gesp_paper.yaml) and ``nested_arena``'s body GESP took the default, which decides as
+#: the paper's on a best-so-far curve: these four moved only through the config the store keeps
+#: (their result tables, ``result_rows``, are the earlier tree's row for row).
+#: ``nested_modular2d`` moved through its dynamics: its inner GESP takes the default rule.
 DIGESTS: dict[str, str] = {
-    "classic": "f71b08fa9f41334a8166701e558e3417bbc27a42afbff4ca053bdc2ae94270b7",
-    "modular2d": "abfe59aaf56d62a18d333839b3086f0e514d3f734b0685f7eddf22e01280c9b4",
+    "classic": "35fb9ef067eb189822cddf467eb5b2831449e0134883435f7e5b3bf556092473",
+    "modular2d": "ab64aad5d25997ab9306b6658c2ef369805793b522b2a3d45c227e27cb813167",
     "arena": "6430bf16d94f5861390cbc7c47d33aacbace05bcb8b5d384bac13b6fa90770ac",
-    "nested_modular2d": "39cb778cccbb60ad151ff505a4ea6765779ce2076b464f70516ff6d51dd003cd",
-    "nested_arena": "919e250240e296209b177fd8ec9353c3c2514167097b1272d36ea1689b6fc2cf",
-    "mujoco": "a615d193e6f14511666ccaaa76e4981ef2f95ad68d185393dc9b931003cd52f1",
+    "nested_modular2d": "5aa6139954a505a46ee7c1c30cd2d59443acafec081b19719a048105700bbbe3",
+    "nested_arena": "c8f97eee1e55b35ca41459086f5ddb957d9ef53ff1faa10bf396a92fbcd018a6",
+    "mujoco": "1f6ab846cb6ad119fb304b3250edba769d1011496136d949de50f0473c9d4f2d",
 }
 
 def run_family(family: str, out: Path) -> str:

@@ -78,7 +78,7 @@ def _results(db: Path) -> dict[str, list[tuple]]:
 
 def test_the_audit_never_counts_in_the_budget_nor_changes_evolution(tmp_path):
     over = {"nested.body_stopper": {"type": "any_of", "stoppers": [
-        {"type": "gesp", "grace_fraction": 0.34}, {"type": "median", "startup": 1}]}}
+        {"type": "gesp", "grace_fraction": 0.34, "rule": "paper"}, {"type": "median", "startup": 1}]}}
     plain, s0 = run(tmp_path, "plain", **over)
     db, s1 = run(tmp_path, "audit", **over, **{"nested.audit": {"every": 2}})
     assert _results(plain) == _results(db)  # audited or not, evolution is the same run
@@ -105,7 +105,7 @@ def test_the_audit_never_counts_in_the_budget_nor_changes_evolution(tmp_path):
 
 def test_a_halted_body_is_never_the_best_nor_a_reference(tmp_path):
     over = {"nested.body_stopper": {"type": "any_of", "stoppers": [
-        {"type": "gesp", "grace_fraction": 0.34}, {"type": "median", "startup": 1}]},
+        {"type": "gesp", "grace_fraction": 0.34, "rule": "paper"}, {"type": "median", "startup": 1}]},
         "nested.audit": {"every": 1}, "budget.generations": 4}
     db, s = run(tmp_path, "a", **over)
     conn = sqlite3.connect(db)

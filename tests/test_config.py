@@ -26,9 +26,10 @@ def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     [
         (lambda d: d["learner"].update(sigmaa=1.0), "learner.sigmaa: unknown field"),
         (lambda d: d["task"].update(t_max="long"), "task.t_max"),
-        (lambda d: d.update(stopper={"type": "gesp", "t_grace": 200}), "t_grace"),
+        (lambda d: d.update(stopper={"type": "gesp", "t_grace": 200, "rule": "paper"}), "t_grace"),
         (lambda d: d.update(budget={"steps": -10}), "budget.steps"),
-        (lambda d: d.update(stopper={"type": "gesp"}), "t_grace"),
+        (lambda d: d.update(stopper={"type": "gesp", "t_grace": 5, "grace_fraction": 0.1}),
+         "stopper: give at most one of t_grace and grace_fraction"),
         (lambda d: d["task"].update(env_id="NoSuchEnv-v9"), "task.env_id"),
     ],
 )
@@ -45,6 +46,21 @@ def test_bad_config_is_one_line_exit_2_and_writes_nothing(tmp_path, mutate, need
     if "env_id" not in needle:
         assert str(bad) in lines[0]
     assert not out.exists()
+
+
+def test_a_stopper_named_without_its_knob_gets_the_documented_default():
+    from gesp_evo.analysis.shadow import build
+    from gesp_evo.stopping.risk import LADDERS
+
+    gesp = build({"type": "gesp"}, 4800, "maximize")
+    assert (gesp.rule, gesp.t_grace) == ("simple", 960)  # docs/stopping.md, Defaults
+    assert build({"type": "gesp", "t_grace": 130, "rule": "paper"}, 4800, "maximize").rule == "paper"
+    # a risk budget starts where a config naming no knob stays
+    assert LADDERS["gesp"].setting(LADDERS["gesp"].start) == 0.2
+    for name, knob, default in (("percentile", "q", 25.0), ("rungs", "eta", 3),
+                                ("no_gain", "ratio", 0.5)):
+        stopper = build({"type": name}, 40, "maximize")
+        assert getattr(stopper, knob) == default == LADDERS[name].setting(LADDERS[name].start)
 
 
 def test_missing_file_and_bad_override(tmp_path):

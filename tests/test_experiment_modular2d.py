@@ -41,7 +41,7 @@ def test_problem_specific_and_gesp_stops_are_recorded_as_specified(tmp_path):
     assert ps.reevaluations("generation_best")  # each generation's best, no stopping
     assert all(r["steps"] == 600 for r in ps.reevaluations("generation_best")
                if r["outcome"] == "completed")
-    gesp = small_run(tmp_path, "gesp", {"type": "gesp", "t_grace": 130})
+    gesp = small_run(tmp_path, "gesp", {"type": "gesp", "t_grace": 130, "rule": "paper"})
     ev = gesp.evaluations()
     stopped = ev["outcome"] == "stopped"
     assert stopped.any() and not ev["eligible"][stopped].any()
@@ -51,8 +51,8 @@ def test_problem_specific_and_gesp_stops_are_recorded_as_specified(tmp_path):
 
 
 def test_same_seed_same_2d_run_with_two_workers(tmp_path):
-    a = small_run(tmp_path, "a", {"type": "gesp", "t_grace": 130}, **{"budget.steps": 12000})
-    b = small_run(tmp_path, "b", {"type": "gesp", "t_grace": 130},
+    a = small_run(tmp_path, "a", {"type": "gesp", "t_grace": 130, "rule": "paper"}, **{"budget.steps": 12000})
+    b = small_run(tmp_path, "b", {"type": "gesp", "t_grace": 130, "rule": "paper"},
                   **{"budget.steps": 12000, "executor.type": "process", "executor.workers": 2})
     ea, eb = a.evaluations(), b.evaluations()
     for col in ("fitness", "steps", "outcome"):
@@ -81,7 +81,7 @@ def test_a_run_at_a_budget_is_the_first_part_of_a_run_at_a_larger_one(tmp_path):
     """The step budget is checked only between generations and nothing else reads it, so a run
     at budget B is exactly the prefix of the same run at 2B (``benchmarks/lsystem_gesp.py``
     reads its 2 M-frame table off the 4 M-frame runs of ``--paper`` on this ground)."""
-    gesp = {"type": "gesp", "t_grace": 130}
+    gesp = {"type": "gesp", "t_grace": 130, "rule": "paper"}
     short = small_run(tmp_path, "short", gesp, **{"budget.steps": 8000})
     long = small_run(tmp_path, "long", gesp, **{"budget.steps": 16000})
     es, el = short.evaluations(), long.evaluations()

@@ -175,7 +175,7 @@ def test_a_class_in_main_is_refused_at_resume_in_one_line_and_the_store_is_untou
 
 
 def test_nested_objects_are_recorded_and_arguments_that_are_not_data_are_refused():
-    s = AnyOf(GESP(100, 10), NoGain(ratio=0.25))
+    s = AnyOf(GESP(100, 10, rule="paper"), NoGain(ratio=0.25))
     record = describe(s)
     assert record["args"][1] == {"object": "gesp_evo.stopping.body:NoGain", "args": [],
                                  "kwargs": {"ratio": 0.25},
@@ -252,7 +252,7 @@ class RandomSearch:
 _GYM = {"name": "given_learner", "seed": 4,
         "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 40},
         "learner": {"type": "cmaes", "popsize": 4},
-        "stopper": {"type": "gesp", "grace_fraction": 0.2}, "budget": {"generations": 4}}
+        "stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"}, "budget": {"generations": 4}}
 
 
 def _learner_child(out: str, kill_after: int | None) -> None:

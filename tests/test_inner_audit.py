@@ -73,7 +73,7 @@ def test_the_audit_takes_every_kth_stop_of_each_body_with_what_the_stopper_knew(
 def test_a_tasks_own_stopper_is_not_audited(tmp_path):
     """Beside GESP, a no_progress stopper ends evaluations too: its stops are eligible (the task
     ends there), so only GESP's are audited."""
-    stopper = {"type": "any_of", "stoppers": [{"type": "gesp", "t_grace": 30},
+    stopper = {"type": "any_of", "stoppers": [{"type": "gesp", "t_grace": 30, "rule": "paper"},
                                               {"type": "no_progress", "window": 40}]}
     db, _ = run(tmp_path, "a", **ALONE, **{"stopper": stopper, "nested.inner_audit": {"every": 1}})
     rows = _inner_rows(db)

@@ -191,7 +191,7 @@ def test_neat_needs_a_neat_policy(tmp_path):
 
 
 def test_a_resumed_neat_run_under_gesp_matches_the_uninterrupted_one(tmp_path):
-    stopper = {"stopper": {"type": "gesp", "grace_fraction": 0.2}}
+    stopper = {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"}}
     cfg, raw = neat_cartpole(tmp_path, **stopper)
     raw["task"] = {"type": "gym", "env_id": "Pendulum-v1", "t_max": 200, "policy": {"type": "neat"}}
     raw["budget"] = {"generations": 4}

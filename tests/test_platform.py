@@ -47,7 +47,7 @@ def test_compare_and_report(tmp_path):
     suite = {
         "name": "tiny", "base": str(small(tmp_path)), "seeds": [0, 1],
         "axes": {"stopper": {"standard": {"stopper": {"type": "never"}},
-                             "gesp": {"stopper": {"type": "gesp", "grace_fraction": 0.2}}}},
+                             "gesp": {"stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"}}}},
         "set": {"budget.steps": 3000},
     }
     sp = tmp_path / "suite.yaml"

@@ -59,7 +59,7 @@ def test_no_movement_inside_any_of_keeps_the_direction():
     from gesp_evo.experiment.registry import build_stopper
 
     cfg = TypeAdapter(C.StopperConfig).validate_python(
-        {"type": "any_of", "stoppers": [{"type": "gesp", "grace_fraction": 0.2},
+        {"type": "any_of", "stoppers": [{"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
                                         {"type": "no_movement"}]})
     s = build_stopper(cfg, 100, "minimize")
     assert s.direction == "minimize"

@@ -249,8 +249,6 @@ def test_killed_and_resumed_equals_the_uninterrupted_run(tmp_path, method):
      "nested.body_stopper.risk: Input should be less than 1"),
     ({"nested.body_stopper": {"type": "median", "risk": 0.05}, "nested.audit": {"every": 1}},
      "nested.body_stopper.risk: unknown field"),
-    ({"nested.body_stopper": {"type": "percentile"}},
-     "nested.body_stopper: q: give q (or risk: a risk budget moves q along its ladder)"),
     ({"nested.body_stopper": {"type": "any_of", "stoppers": [
         {"type": "no_gain", "risk": 0.1}, {"type": "rungs", "risk": 0.1}]},
       "nested.audit": {"every": 1}},

@@ -79,7 +79,7 @@ def test_stopped_by_a_problem_specific_stopper_stays_eligible():
 
 
 def test_stopped_by_gesp_is_not_eligible():
-    g = GESP(10, t_grace=2)
+    g = GESP(10, t_grace=2, rule="paper")
     g.end(rollout(Scripted(range(1, 11)), None, g, 10))
     ev = rollout(Scripted([0.0] * 10), None, g, 10)
     assert (ev.outcome, ev.steps, ev.stopped_by, ev.eligible) == ("stopped", 3, "gesp", False)
@@ -122,7 +122,7 @@ def test_policy_reset_and_calls():
 
 
 def test_wrapper_truncates_and_teaches_gesp():
-    g = GESP(10, t_grace=2)
+    g = GESP(10, t_grace=2, rule="paper")
     env = StopperWrapper(gym.wrappers.TimeLimit(Scripted(range(1, 11)), 10), g)
     env.reset()
     for _ in range(10):
@@ -139,7 +139,7 @@ def test_wrapper_truncates_and_teaches_gesp():
 
 
 def test_wrapper_on_pendulum_learns_from_a_time_limited_episode():
-    g = GESP(200, t_grace=40)
+    g = GESP(200, t_grace=40, rule="paper")
     env = StopperWrapper(gym.make("Pendulum-v1"), g)
     for episode in range(2):
         env.reset(seed=episode)
@@ -155,4 +155,4 @@ def test_wrapper_on_pendulum_learns_from_a_time_limited_episode():
 
 def test_a_stopper_shorter_than_the_rollout_is_an_error_not_a_failed_evaluation():
     with pytest.raises(StopperError, match="t_max"):
-        rollout(Scripted(range(1, 21)), None, GESP(t_max=10, t_grace=2), 20)
+        rollout(Scripted(range(1, 21)), None, GESP(t_max=10, t_grace=2, rule="paper"), 20)

@@ -88,7 +88,7 @@ def test_a_body_run_in_chunks_is_the_body_run_frame_by_frame(name, monkeypatch):
 
 def test_stoppers_stop_inside_a_chunk_at_the_same_step(monkeypatch):
     names = ["few", "many", "killed", "few", "one", "many"]
-    (c, c_stop), (s, s_stop) = _both(names, lambda: GESP(t_max=2400, t_grace=130), 2400,
+    (c, c_stop), (s, s_stop) = _both(names, lambda: GESP(t_max=2400, t_grace=130, rule="paper"), 2400,
                                      monkeypatch)
     for a, b in zip(c, s, strict=True):
         _same(a, b)

@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 WORLDS = {
     "gym": (ROOT / "configs/classic/pendulum_gesp.yaml",
             {"budget.steps": 6000, "reevaluate.final_episodes": 0, "stopper_sync": 2}),
-    "modular2d": (ROOT / "configs/modular2d/lsystem_gesp.yaml",
+    "modular2d": (ROOT / "configs/modular2d/lsystem_gesp_paper.yaml",
                   {"budget.steps": 25000, "learner.population": 12, "task.t_max": 1000,
                    "stopper.t_grace": 60, "reevaluate.each_generation": False}),
     "arena": (ROOT / "configs/arena/obstacles_nipes_gesp.yaml",
@@ -140,7 +140,7 @@ def synthetic(curves: list[list[float]], sync: int | None = 1) -> S.ShadowRun:
 def test_proportions_follow_the_papers_definitions_on_hand_made_curves():
     # the second solution starts slowly and ends best: GESP (t_grace 1 step, paper rule) stops it
     run = synthetic([[1, 2, 3, 4], [0, 0, 0, 9], [2, 3, 4, 5]])
-    gesp = S.build({"type": "gesp", "t_grace": 1}, 4, "maximize")
+    gesp = S.build({"type": "gesp", "t_grace": 1, "rule": "paper"}, 4, "maximize")
     d = S.replay(run, gesp)
     assert [x.outcome for x in d] == ["completed", "stopped", "completed"]
     assert d[1].steps == 2 and not d[1].eligible
@@ -157,9 +157,9 @@ def test_proportions_follow_the_papers_definitions_on_hand_made_curves():
 def test_a_frozen_chunk_keeps_the_old_reference_until_it_ends():
     # with the whole generation in one chunk no reference exists while it runs: nothing stops
     run = synthetic([[1, 2, 3, 4], [0, 0, 0, 9], [0, 0, 0, 0]], sync=None)
-    d = S.replay(run, S.build({"type": "gesp", "t_grace": 1}, 4, "maximize"))
+    d = S.replay(run, S.build({"type": "gesp", "t_grace": 1, "rule": "paper"}, 4, "maximize"))
     assert all(x.outcome == "completed" for x in d)
-    d1 = S.replay(run, S.build({"type": "gesp", "t_grace": 1}, 4, "maximize"), sync=1)
+    d1 = S.replay(run, S.build({"type": "gesp", "t_grace": 1, "rule": "paper"}, 4, "maximize"), sync=1)
     assert [x.outcome for x in d1] == ["completed", "stopped", "stopped"]
 
 

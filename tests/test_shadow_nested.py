@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: a first outer generation of 6 bodies in chunks of 2, so the peers' rules decide inside it
 BASE: dict[str, Any] = {"learner.mu": 6, "learner.lambda": 6, "nested.body_stopper_sync": 2,
                         "budget.generations": 3}
-LIVE = {**STOPPERS, "gesp": {"type": "gesp", "grace_fraction": 0.34}}
+LIVE = {**STOPPERS, "gesp": {"type": "gesp", "grace_fraction": 0.34, "rule": "paper"}}
 
 
 @pytest.fixture(scope="module")

@@ -106,7 +106,7 @@ def _ev(curve: list[float], outcome: str, stopped_by: str | None = None,
 
 
 def _gesp_with_reference(ref: list[float]) -> GESP:
-    g = GESP(len(ref), 2)
+    g = GESP(len(ref), 2, rule="paper")
     g.end(Evaluation(ref[-1], len(ref), "completed", curve=np.asarray(ref, dtype=float)))
     return g
 
@@ -140,8 +140,8 @@ def test_a_stopper_that_learns_between_evaluations_is_refused():
             pass
 
     with pytest.raises(ConfigError, match="learns between evaluations"):
-        check_replayable(AnyOf(GESP(10, 2), Learning()))
-    check_replayable(AnyOf(GESP(10, 2), ProgressRate(0.1)))
+        check_replayable(AnyOf(GESP(10, 2, rule="paper"), Learning()))
+    check_replayable(AnyOf(GESP(10, 2, rule="paper"), ProgressRate(0.1)))
 
 
 def test_speculative_needs_sequential_semantics():
@@ -191,7 +191,7 @@ def test_each_worker_gets_one_queued_task_beyond_the_running_ones_never_more():
         worker = threading.Thread(target=finish_in_order, args=(expected,))
         worker.start()
         got: list[int] = []
-        Speculator(submit, window, workers).run(40, make, GESP(3, 1),
+        Speculator(submit, window, workers).run(40, make, GESP(3, 1, rule="paper"),
                                                 lambda i, ev, got=got: got.append(i))
         worker.join()
         assert got == list(range(40))

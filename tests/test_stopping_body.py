@@ -328,7 +328,7 @@ def test_load_state_dict_refuses_other_parameters():
 
 
 def test_any_of_with_gesp():
-    gesp = GESP(4, t_grace=1)
+    gesp = GESP(4, t_grace=1, rule="paper")
     both = AnyOf(gesp, Median(startup=1))
     complete(both, [1.0, 2.0, 3.0, 4.0])  # end reaches both: GESP's reference, the median's body
     assert gesp.reference == [1.0, 2.0, 3.0, 4.0]
@@ -341,7 +341,7 @@ def test_any_of_with_gesp():
     assert stop_step(view, [1.0, 2.0, 3.0, 4.0]) is None
     # the live one has seen the second body: median of (1, 9) at t=1 is 5
     assert stop_step(both.frozen(), [4.0, 9.0, 9.0, 9.0]) == 1
-    gain = AnyOf(GESP(4, t_grace=1), NoGain())
+    gain = AnyOf(GESP(4, t_grace=1, rule="paper"), NoGain())
     assert stop_step(gain, [1.0, 1.0, 1.0, 1.0]) == 2
     assert gain.fired().name == "no_gain" and gain.eligible_when_stopped
     assert AnyOf(NoGain(), NoProgress(1), Rungs(eta=2)).name == "any(no_gain,no_progress,rungs)"

@@ -16,6 +16,7 @@ from tests.stoppers_kit import Rec, complete, stop_step
 
 def with_reference(curve, **kw) -> GESP:
     kw.setdefault("t_grace", 2)
+    kw.setdefault("rule", "paper")
     g = GESP(len(curve) if "t_max" not in kw else kw.pop("t_max"), **kw)
     complete(g, curve)
     return g
@@ -25,7 +26,7 @@ RAMP = [float(t) for t in range(1, 11)]  # f[t] = t
 
 
 def test_never_stops_without_reference():
-    g = GESP(10, t_grace=2)
+    g = GESP(10, t_grace=2, rule="paper")
     assert stop_step(g, [-100.0] * 10) is None
 
 
@@ -104,7 +105,7 @@ def test_without_modification_1_a_stopped_better_one_takes_over():
 
 
 def test_reference_that_ended_early_is_held_at_its_last_value():
-    g = GESP(10, t_grace=2)
+    g = GESP(10, t_grace=2, rule="paper")
     complete(g, [1.0, 2.0, 3.0, 4.0], outcome="terminated")
     assert g.reference == [1.0, 2.0, 3.0, 4.0] + [4.0] * 6
     # 3.5 flat: survives while ref[t-2] <= 3.5, i.e. until min(ref[6], ref[4]) = 4 > 3.5
@@ -123,34 +124,46 @@ def test_modification_2_makes_a_decreasing_objective_increasing():
 
 
 def test_grace_fraction_and_validation():
-    assert GESP(200, grace_fraction=0.2).t_grace == 40
-    assert GESP(4800, t_grace=130).t_grace == 130
+    assert GESP(200, grace_fraction=0.2, rule="paper").t_grace == 40
+    assert GESP(4800, t_grace=130, rule="paper").t_grace == 130
     for kwargs in ({"t_grace": 10}, {"t_grace": 11}, {"grace_fraction": 1.0},
-                   {"t_grace": -1}, {}, {"t_grace": 2, "grace_fraction": 0.1}):
+                   {"t_grace": -1}, {"t_grace": 2, "grace_fraction": 0.1}):
         with pytest.raises(StopperError):
-            GESP(10, **kwargs)
+            GESP(10, **kwargs, rule="paper")
     with pytest.raises(StopperError, match="rule"):
         GESP(10, t_grace=2, rule="fancy")
     with pytest.raises(StopperError, match="direction"):
-        GESP(10, t_grace=2, direction="up")
+        GESP(10, t_grace=2, direction="up", rule="paper")
+
+
+def test_the_defaults_are_the_simple_rule_and_a_fifth_of_t_max():
+    g = GESP(4800)
+    assert (g.rule, g.t_grace) == ("simple", 960)
+    assert (GESP(10).t_grace, GESP(7).t_grace) == (2, 1)  # round(0.2 * 7) = 1
+    # the simple rule stops a dip the paper's rule forgives: ref 1..10, candidate 0 0 5 ...
+    paper = with_reference(RAMP, t_grace=2, rule="paper")
+    simple = GESP(10, t_grace=2)
+    complete(simple, RAMP)
+    dip = [1.0, 2.0, 3.0, 0.5, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0]
+    assert (stop_step(paper, dip), stop_step(simple, dip)) == (None, 4)
 
 
 def test_end_needs_the_curve():
-    g = GESP(10, t_grace=2)
+    g = GESP(10, t_grace=2, rule="paper")
     with pytest.raises(StopperError, match="curve"):
         g.end(Rec(1.0, 10, curve=None))
 
 
 def test_state_dict_round_trip_gives_the_same_decisions():
     g = with_reference([0.0, 3.0, 1.0, 4.0, 2.0, 5.0, 0.0, 6.0, 1.0, 7.0], k=0.5)
-    h = GESP(10, t_grace=2, k=0.5)
+    h = GESP(10, t_grace=2, k=0.5, rule="paper")
     h.load_state_dict(g.state_dict())
     rng = np.random.default_rng(0)
     for _ in range(50):
         cand = rng.normal(2, 3, size=10)
         assert stop_step(g, cand) == stop_step(h, cand)
     with pytest.raises(StopperError, match="t_grace"):
-        GESP(10, t_grace=3).load_state_dict(g.state_dict())
+        GESP(10, t_grace=3, rule="paper").load_state_dict(g.state_dict())
 
 
 def test_state_dict_round_trip_is_exact_through_json_with_modification_2():
@@ -160,7 +173,7 @@ def test_state_dict_round_trip_is_exact_through_json_with_modification_2():
     rng = np.random.default_rng(1)
     curve = np.cumsum(rng.normal(0.1, 0.3, 50))
     g = with_reference(list(curve), t_grace=5, k=0.1, direction="minimize")
-    h = GESP(50, t_grace=5, k=0.1, direction="minimize")
+    h = GESP(50, t_grace=5, k=0.1, direction="minimize", rule="paper")
     h.load_state_dict(json.loads(json.dumps(g.state_dict())))
     assert h._ref == g._ref and h._ref_final == g._ref_final
     assert stop_step(h, curve) is None  # the reference itself, re-run after a resume
@@ -211,7 +224,7 @@ def test_matches_the_literal_rule(ref, cand, data):
 @settings(max_examples=200, deadline=None)
 @given(ref=curves, g=st.integers(0, 2))
 def test_reference_replay_never_stopped_by_paper_rule(ref, g):
-    stopper = GESP(len(ref), t_grace=g)
+    stopper = GESP(len(ref), t_grace=g, rule="paper")
     complete(stopper, ref)
     assert stop_step(stopper, ref) is None
 
@@ -233,8 +246,8 @@ def test_rules_agree_on_monotone_curves(a, b, g):
 @given(ref=curves, cand=curves, g=st.integers(0, 2))
 def test_maximize_minimize_symmetry(ref, cand, g):
     n = min(len(ref), len(cand))
-    up = GESP(n, t_grace=g)
-    down = GESP(n, t_grace=g, direction="minimize")
+    up = GESP(n, t_grace=g, rule="paper")
+    down = GESP(n, t_grace=g, direction="minimize", rule="paper")
     complete(up, ref[:n])
     complete(down, [-x for x in ref[:n]])
     assert stop_step(up, cand[:n]) == stop_step(down, [-x for x in cand[:n]])

@@ -61,7 +61,7 @@ def test_threshold():
 
 
 def test_any_of_reports_the_child_that_fired_and_its_eligibility():
-    gesp = GESP(10, t_grace=2)
+    gesp = GESP(10, t_grace=2, rule="paper")
     complete(gesp, [float(t) for t in range(1, 11)])
     both = AnyOf(Threshold(-5.0), gesp)
     assert stop_step(both, [0.0] * 10) == 3
@@ -72,13 +72,13 @@ def test_any_of_reports_the_child_that_fired_and_its_eligibility():
 
 
 def test_any_of_forwards_end_so_gesp_learns_from_eligible_task_stops():
-    gesp = GESP(10, t_grace=2)
+    gesp = GESP(10, t_grace=2, rule="paper")
     both = AnyOf(ProgressRate(0.5), gesp)
     curve = [1.0, 2.0, 3.0, 2.0]  # as if a task stopper ended it at t=4 (eligible)
     complete(both, curve, outcome="stopped", eligible=True)
     assert gesp.reference == curve + [2.0] * 6
     st = both.state_dict()
-    other = AnyOf(ProgressRate(0.5), GESP(10, t_grace=2))
+    other = AnyOf(ProgressRate(0.5), GESP(10, t_grace=2, rule="paper"))
     other.load_state_dict(st)
     assert other.stoppers[1].reference == gesp.reference
 
@@ -91,7 +91,7 @@ def test_any_of_validation():
 
 
 def test_frozen_any_of_does_not_learn():
-    gesp = GESP(5, t_grace=1)
+    gesp = GESP(5, t_grace=1, rule="paper")
     frozen = AnyOf(gesp).frozen()
     frozen.end(Rec(3.0, 5, curve=np.ones(5) * 3))
     assert gesp.reference is None and frozen.stoppers[0].reference is None

@@ -25,7 +25,7 @@ RUN = {
     "name": "shipped", "seed": 1,
     "task": {"type": "gym", "env_id": "Pendulum-v1", "t_max": 50, "policy": {"type": "linear"}},
     "learner": {"type": "cmaes", "sigma0": 1.0, "popsize": 4},
-    "stopper": {"type": "gesp", "grace_fraction": 0.2},
+    "stopper": {"type": "gesp", "grace_fraction": 0.2, "rule": "paper"},
     "budget": {"generations": 2},
     "output": {"checkpoint_every": 1},
 }

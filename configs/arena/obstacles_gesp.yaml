@@ -4,5 +4,7 @@ name: arena_obstacles_gesp
 seed: 0
 task: {type: arena, arena: obstacles, t_max: 300, controller: elman}
 learner: {type: cmaes, sigma0: 1.0, popsize: 10}
-stopper: {type: gesp, grace_fraction: 0.2}
+# the paper's rule, as the paper ran this task (a replication config; GESP's default is the
+# simple rule: docs/stopping.md, Defaults)
+stopper: {type: gesp, grace_fraction: 0.2, rule: paper}
 budget: {steps: 30000}

@@ -19,7 +19,9 @@ learner:
   population: 150
   initial_connection: unconnected
   censoring: value_at_stop
-stopper: {type: gesp, t_grace: 50}
+# the paper's rule, as the paper ran this task (a replication config; GESP's default is the
+# simple rule: docs/stopping.md, Defaults)
+stopper: {type: gesp, t_grace: 50, rule: paper}
 budget:
   steps: 1500000
 reevaluate:

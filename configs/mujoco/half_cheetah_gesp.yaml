@@ -13,7 +13,9 @@ learner:
   type: cmaes
   sigma0: 1.0
   censoring: value_at_stop
-stopper: {type: gesp, grace_fraction: 0.2}
+# the paper's rule, as the paper ran this task (a replication config; GESP's default is the
+# simple rule: docs/stopping.md, Defaults)
+stopper: {type: gesp, grace_fraction: 0.2, rule: paper}
 budget:
   steps: 1000000
 reevaluate:

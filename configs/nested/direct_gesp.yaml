@@ -1,7 +1,8 @@
 # Nested morphology evolution, direct bodies on the paper's rough terrain.
 # Outer: (mu + lambda) over body genomes. Inner: a fresh CMA-ES per body learns its
 # oscillators (4 per joint), 40 inner evaluations per body.
-# GESP on every inner evaluation (t_grace = 130 frames), a fresh reference per body.
+# GESP (its default rule: docs/stopping.md, Defaults) on every inner evaluation (t_grace = 130
+# frames), a fresh reference per body.
 name: nested_direct_gesp
 seed: 2
 task:

@@ -1,7 +1,8 @@
 # Nested morphology evolution, direct bodies on the paper's rough terrain.
 # Outer: (mu + lambda) over body genomes. Inner: a fresh CMA-ES per body learns its
 # oscillators (4 per joint), 40 inner evaluations per body.
-# GESP on every inner evaluation, and GESP on each body's learning curve (two-level).
+# GESP (its default rule: docs/stopping.md, Defaults) on every inner evaluation, and GESP on each
+# body's learning curve (two-level).
 name: nested_direct_gesp_two_level
 seed: 2
 task:

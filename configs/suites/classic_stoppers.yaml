@@ -10,4 +10,4 @@ axes:
       budget: {steps: 100000}
   stopper:
     standard: {stopper: {type: never}}
-    gesp: {stopper: {type: gesp, grace_fraction: 0.2}}
+    gesp: {stopper: {type: gesp, grace_fraction: 0.2, rule: paper}}

@@ -12,4 +12,4 @@ axes:
   stopper:
     standard: {stopper: {type: never}}
     problem_specific: {stopper: {type: progress_rate, rate: 0.04}}
-    gesp: {stopper: {type: gesp, t_grace: 130}}
+    gesp: {stopper: {type: gesp, t_grace: 130, rule: paper}}

@@ -19,4 +19,4 @@ axes:
   stopper:
     standard: {stopper: {type: never}}
     no_progress: {stopper: {type: no_progress, window: 50}}
-    gesp: {stopper: {type: gesp, t_grace: 50}}
+    gesp: {stopper: {type: gesp, t_grace: 50, rule: paper}}

@@ -31,4 +31,4 @@ axes:
              env_kwargs: {terminate_when_unhealthy: false}}
   stopper:
     standard: {stopper: {type: never}}
-    gesp: {stopper: {type: gesp, grace_fraction: 0.2}}
+    gesp: {stopper: {type: gesp, grace_fraction: 0.2, rule: paper}}

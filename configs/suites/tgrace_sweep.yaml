@@ -22,8 +22,8 @@ axes:
       reevaluate: {each_generation: true}
       stopper_sync: 1
   tgrace:
-    t0: {stopper: {type: gesp, grace_fraction: 0.0}}
-    t0.05: {stopper: {type: gesp, grace_fraction: 0.05}}
-    t0.2: {stopper: {type: gesp, grace_fraction: 0.2}}
-    t0.5: {stopper: {type: gesp, grace_fraction: 0.5}}
+    t0: {stopper: {type: gesp, grace_fraction: 0.0, rule: paper}}
+    t0.05: {stopper: {type: gesp, grace_fraction: 0.05, rule: paper}}
+    t0.2: {stopper: {type: gesp, grace_fraction: 0.2, rule: paper}}
+    t0.5: {stopper: {type: gesp, grace_fraction: 0.5, rule: paper}}
     standard: {stopper: {type: never}}

@@ -270,6 +270,11 @@ class _PeerStopper(Stopper):
         self._shared = False
 
 
+#: ``Percentile``'s q when none is given: a body in the worst quarter stops (docs/stopping.md,
+#: Defaults, has the audited false-stop rates behind it)
+DEFAULT_Q = 25.0
+
+
 class Percentile(_PeerStopper):
     """Stop at a decision point ``t = warmup + j * interval`` (``j >= 1``) when ``f(t)`` is
     strictly worse than the ``q``-th percentile of the values at ``t`` of the earlier bodies
@@ -283,7 +288,7 @@ class Percentile(_PeerStopper):
 
     name = "percentile"
 
-    def __init__(self, q: float, startup: int = 5, warmup: int = 0, interval: int = 1,
+    def __init__(self, q: float = DEFAULT_Q, startup: int = 5, warmup: int = 0, interval: int = 1,
                  direction: Direction = "maximize") -> None:
         self.q = _open_interval("q", q, 0.0, 100.0)
         self.warmup = _count("warmup", warmup, 0)

@@ -3,15 +3,19 @@
 GESP keeps the curve ``ref[t]`` of the best solution evaluated *to the end* so far and stops a
 new evaluation at step ``t > t_grace`` when it falls clearly behind that curve:
 
-- ``rule="paper"`` (the paper's Equation 1, the default)::
+- ``rule="paper"`` (the paper's Equation 1)::
 
       max(f[t], f[t - g]) < min(ref[t], ref[t - g])
 
   A re-evaluation of the reference itself is never stopped by this rule, whatever the curve's
   shape, because ``max(a, b) >= min(a, b)``.
-- ``rule="simple"``: ``f[t] < ref[t - g]``, the test the original experiment code ran. The two
-  rules agree whenever both curves are monotone non-decreasing; on non-monotone curves (a 2D
-  creature's x position) the simple rule stops more.
+- ``rule="simple"`` (the default): ``f[t] < ref[t - g]``, the test the original experiment
+  code ran. The two rules agree whenever both curves are monotone non-decreasing; on
+  non-monotone curves (a 2D creature's x position) the simple rule stops more.
+
+The defaults (``DEFAULT_RULE``, ``DEFAULT_GRACE_FRACTION``) are what the evidence supports, not
+what the paper states: docs/stopping.md, "Defaults", gives the figures. A replication of the
+paper names ``rule="paper"``.
 
 Modification 1 (always on unless ``require_eligible=False``): an evaluation cut short by GESP
 is never eligible as the best and never becomes the reference; only an eligible evaluation
@@ -36,17 +40,26 @@ from gesp_evo.errors import StopperError
 from gesp_evo.stopping.base import FAILED, Direction, FinishedEvaluation, Stopper
 
 Rule = Literal["paper", "simple"]
+#: the rule GESP uses when none is named: the simple rule saved more in the 2D world at scale
+#: with no loss of the best body, where the paper's rule lost quality (docs/stopping.md, Defaults)
+DEFAULT_RULE: Rule = "simple"
+#: the grace period when neither t_grace nor grace_fraction is given: the paper's recommendation
+#: for a task it has not tuned, 0.2 t_max (its t_grace sweep), and the arena's setting at scale
+DEFAULT_GRACE_FRACTION = 0.2
 
 
 def resolve_grace(t_max: int, t_grace: int | None, grace_fraction: float | None) -> int:
-    """Turn ``t_grace`` (steps) or ``grace_fraction`` (of ``t_max``) into a step count.
+    """Turn ``t_grace`` (steps) or ``grace_fraction`` (of ``t_max``) into a step count; neither
+    given: ``DEFAULT_GRACE_FRACTION`` of ``t_max``.
 
-    Raises StopperError unless exactly one is given and ``0 <= t_grace < t_max``.
+    Raises StopperError if both are given or unless ``0 <= t_grace < t_max``.
     """
     if isinstance(t_max, bool) or not isinstance(t_max, int) or t_max < 1:
         raise StopperError(f"t_max must be a positive integer, got {t_max!r}")
-    if (t_grace is None) == (grace_fraction is None):
-        raise StopperError("give exactly one of t_grace (steps) and grace_fraction (of t_max)")
+    if t_grace is not None and grace_fraction is not None:
+        raise StopperError("give at most one of t_grace (steps) and grace_fraction (of t_max)")
+    if t_grace is None and grace_fraction is None:
+        grace_fraction = DEFAULT_GRACE_FRACTION
     if grace_fraction is not None:
         if not (0.0 <= float(grace_fraction) < 1.0):
             raise StopperError(f"grace_fraction must be in [0, 1), got {grace_fraction!r}")
@@ -64,8 +77,9 @@ class GESP(Stopper):
     Args:
         t_max: the longest evaluation, in control steps (the reference has this length).
         t_grace: grace period in steps; or
-        grace_fraction: grace period as a fraction of ``t_max`` (rounded to whole steps).
-        rule: ``"paper"`` (max/min form) or ``"simple"`` (``f[t] < ref[t-g]``).
+        grace_fraction: grace period as a fraction of ``t_max`` (rounded to whole steps);
+            neither: ``DEFAULT_GRACE_FRACTION``.
+        rule: ``"simple"`` (``f[t] < ref[t-g]``, ``DEFAULT_RULE``) or ``"paper"`` (max/min form).
         direction: ``"maximize"`` or ``"minimize"``.
         k: Modification 2 slope (0 disables it).
         require_eligible: Modification 1; ``False`` reproduces the original code, where any
@@ -81,7 +95,7 @@ class GESP(Stopper):
         t_grace: int | None = None,
         *,
         grace_fraction: float | None = None,
-        rule: Rule = "paper",
+        rule: Rule = DEFAULT_RULE,
         direction: Direction = "maximize",
         k: float = 0.0,
         require_eligible: bool = True,

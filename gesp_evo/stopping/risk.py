@@ -22,6 +22,7 @@ walk settles: the most aggressive setting it may reach only ever comes down.
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -30,7 +31,7 @@ from typing import Any
 from gesp_evo.errors import StopperError
 from gesp_evo.stopping.base import Stopper, sign
 from gesp_evo.stopping.body import NoGain, Percentile, Rungs
-from gesp_evo.stopping.gesp import GESP
+from gesp_evo.stopping.gesp import DEFAULT_GRACE_FRACTION, GESP
 
 
 @dataclass(frozen=True)
@@ -46,17 +47,26 @@ class Ladder:
         return self.settings[index]
 
 
-#: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md).
+def _from_default(stopper: type[Stopper], knob: str, settings: tuple[float, ...]) -> Ladder:
+    """A ladder that starts at the stopper's own default of ``knob`` (its signature's): a risk
+    budget begins where a config that names no knob stays."""
+    default = inspect.signature(stopper).parameters[knob].default
+    return Ladder(knob, settings, start=settings.index(default))
+
+
+_GRACES = (0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
+#: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md), each
+#: starting at the stopper's default knob.
 LADDERS: dict[str, Ladder] = {
     # GESP's grace period as a fraction of t_max: a shorter grace stops sooner and more; the
     # 2D configs' fixed t_grace (130 of 4800 frames) sits between its last two settings
-    "gesp": Ladder("grace_fraction", (0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01), start=3),
+    "gesp": Ladder("grace_fraction", _GRACES, start=_GRACES.index(DEFAULT_GRACE_FRACTION)),
     # the percentile a body must stay above: a higher one stops more bodies
-    "percentile": Ladder("q", (10.0, 25.0, 40.0, 50.0, 60.0, 75.0), start=1),
+    "percentile": _from_default(Percentile, "q", (10.0, 25.0, 40.0, 50.0, 60.0, 75.0)),
     # the reduction factor: a body must be in the top 1/eta at a rung
-    "rungs": Ladder("eta", (2, 3, 4, 6), start=1),
+    "rungs": _from_default(Rungs, "eta", (2, 3, 4, 6)),
     # where to look back: a ratio nearer 1 stops after a shorter stretch without gain
-    "no_gain": Ladder("ratio", (0.3, 0.5, 0.7, 0.8, 0.9), start=1),
+    "no_gain": _from_default(NoGain, "ratio", (0.3, 0.5, 0.7, 0.8, 0.9)),
 }
 
 

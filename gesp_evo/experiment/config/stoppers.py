@@ -44,12 +44,14 @@ class GESPConfig(StopperModel):
     type: Literal["gesp"]
     """GESP, generalized early stopping (docs/stopping.md)."""
     t_grace: int | None = Field(default=None, ge=0)
-    """Grace period in control steps: no stop before it (exactly one of this and grace_fraction)."""
+    """Grace period in control steps: no stop before it (at most one of this and grace_fraction;
+    neither: GESP's default fraction, docs/stopping.md Defaults)."""
     grace_fraction: float | None = Field(default=None, ge=0.0, lt=1.0)
-    """Grace period as a fraction of the task's t_max (exactly one of this and t_grace)."""
-    rule: Literal["paper", "simple"] = "paper"
-    """``paper``: stop when max(f[t], f[t-g]) < min(ref[t], ref[t-g]); ``simple``: when f[t] <
-    ref[t-g], as the original code ran."""
+    """Grace period as a fraction of the task's t_max (at most one of this and t_grace)."""
+    rule: Literal["paper", "simple"] | None = None
+    """``simple``: stop when f[t] < ref[t-g], as the original code ran; ``paper``: when max(f[t],
+    f[t-g]) < min(ref[t], ref[t-g]), as the paper states it (None: GESP's default rule,
+    docs/stopping.md Defaults)."""
     k: float = Field(default=0.0, ge=0.0)
     """Modification 2: add k*t to the objective so it is monotone (0 = off)."""
     require_eligible: bool = True
@@ -60,9 +62,16 @@ class GESPConfig(StopperModel):
     @model_validator(mode="after")
     def _one_grace(self) -> GESPConfig:
         _knob_given(self, ("t_grace", "grace_fraction"))
-        if self.risk is None and (self.t_grace is None) == (self.grace_fraction is None):
-            raise ValueError("give exactly one of t_grace and grace_fraction")
+        if self.t_grace is not None and self.grace_fraction is not None:
+            raise ValueError("give at most one of t_grace and grace_fraction")
         return self
+
+    def arguments(self) -> dict[str, Any]:
+        """The constructor's keywords; a rule left out takes GESP's own default (one copy)."""
+        arguments = super().arguments()
+        if arguments["rule"] is None:
+            del arguments["rule"]
+        return arguments
 
 
 class ProgressRateConfig(StopperModel):
@@ -120,8 +129,6 @@ class _BodyStopperModel(StopperModel):
             ladder = LADDERS[self.type]
             _knob_given(self, (ladder.knob,))
             arguments[ladder.knob] = ladder.setting(ladder.start)
-        elif self.type == "percentile" and "q" not in arguments:
-            raise ValueError("q: give q (or risk: a risk budget moves q along its ladder)")
         try:
             TABLES["stopper"][self.type].resolved()(**arguments)
         except StopperError as exc:
@@ -143,7 +150,8 @@ class PercentileConfig(_BodyStopperModel):
     type: Literal["percentile"]
     """Stop a body worse than the q-th percentile of the earlier bodies at t."""
     q: float | None = None
-    """The percentile, counted from the worse side, in (0, 100) (required unless risk is set)."""
+    """The percentile, counted from the worse side, in (0, 100) (None: Percentile's default,
+    docs/stopping.md Defaults)."""
     startup: int | None = None
     """Finished bodies before any decision (None: Percentile's default)."""
     warmup: int | None = None

@@ -5,7 +5,9 @@ name: hopper_gesp_optuna
 seed: 0
 task: {type: walker, model: hopper, t_max: 200}
 learner: {type: mu_lambda, mu: 2, lambda: 4}
-stopper: {type: gesp, grace_fraction: 0.2}
+# the paper's rule, as this example's figures were measured (GESP's default is the simple
+# rule: docs/stopping.md, Defaults)
+stopper: {type: gesp, grace_fraction: 0.2, rule: paper}
 stopper_sync: 1
 nested:
   learner: {type: cmaes, sigma0: 0.5, popsize: 6}

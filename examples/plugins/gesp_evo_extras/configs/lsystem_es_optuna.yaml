@@ -10,7 +10,9 @@ task:
   reeval_t_max: 300
   genome: {type: lsystem}
 learner: {type: mu_lambda, mu: 2, lambda: 4}
-stopper: {type: gesp, t_grace: 60}
+# the paper's rule, as this example's figures were measured (GESP's default is the simple
+# rule: docs/stopping.md, Defaults)
+stopper: {type: gesp, t_grace: 60, rule: paper}
 stopper_sync: 1
 nested:
   learner: {type: openai_es, popsize: 4, sigma: 0.3}
