@@ -52,7 +52,10 @@ alone) are body_stoppers.py's, with its compound-savings method (``savings_targe
 function): target = Standard's final median best body (training fitness), T of a run = the steps
 to its first best row at or above it (never = infinite; Standard's never = the whole budget),
 savings = T_standard / median T of the arm. The column "savings counting audit steps" adds to
-each run's T the audit steps it had spent by then (an audit is part of a stopper's price).
+each run's T the audit steps it had spent by then (an audit is part of a stopper's price). Under
+each table, each level's part of the saving: an arm's median T against the arm it builds on
+(``reference_arm``: the inner GESP alone against Standard, a body stopper against the inner GESP
+alone, ``init: inherit`` and a risk budget against their fixed arm).
 
     python benchmarks/stoppers_at_scale.py --world 2d|arena|both [--arms A ...] [--seeds N]
         [--jobs N] [--work DIR] [--results DIR] [--set key=value ...]
@@ -527,6 +530,44 @@ def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: flo
             f"({got_a:.2f}x counting audit steps): {how}.")
 
 
+def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
+    """The arm whose saving ``arm`` builds on, and what the ratio of the two measures (None:
+    Standard, or an arm that repeats its reference's run, as ``gesp_simple+audit``)."""
+    base, extra = ARMS[arm]
+    if arm == "standard" or (base == arm and not arm.startswith("inner+")):
+        return ("standard", "the inner level") if arm != "standard" else None
+    if base == "best":
+        return BEST[world_name], "init: inherit"
+    if any(k.endswith(".risk") for k in extra):
+        return base, "the risk budget over the fixed knob"
+    if base != arm:  # the same run plus audits
+        return None
+    return f"gesp_{INNER_RULE}", "the body stopper over the inner GESP alone"
+
+
+def levels(world_name: str, by: dict[str, list[Row]], target: float, t_std: float,
+           budget: float) -> str:
+    """Which part of each arm's saving each level gives: the ratio of its reference arm's median
+    steps to the target over its own (Standard's is ``t_std``, as in the savings)."""
+    med = {k: t_std if k == "standard" else arm_t(rs, target, budget)[1] for k, rs in by.items()}
+    parts = []
+    for k in (a for a in ARMS if a in by):
+        ref = reference_arm(world_name, k)
+        if ref is None or ref[0] not in by:
+            continue
+        a, b = med[ref[0]], med[k]
+        r = ref[0]
+        ratio = (f"{a / b:.2f}x" if math.isfinite(a) and math.isfinite(b) else
+                 f"{r}'s median seed reaches the target, {k}'s does not" if math.isfinite(a) else
+                 f"{k}'s median seed reaches the target, {r}'s does not" if math.isfinite(b) else
+                 "neither's median seed reaches the target")
+        parts.append(f"{ref[1]}, {k} against {r}: {ratio}")
+    if not parts:
+        return ""
+    return ("Each level's part of the saving (the median steps to the target of the arm built on, "
+            "over the arm's): " + "; ".join(parts) + ".")
+
+
 def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_std: float,
              budget: float, inner: bool) -> str:
     """One arm's line of the table (see the module docstring)."""
@@ -592,6 +633,8 @@ def table(world_name: str, rows: Sequence[Row], expected: dict[str, int] | None 
               f"added.", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     lines += [arm_line(k, by[k], std, target, t_std, budget, inner) for k in keys]
     lines += ["", verdict(world_name, by, target, t_std, budget)]
+    part = levels(world_name, by, target, t_std, budget)
+    lines += ["", part] if part else []
     return "\n".join(lines) + "\n"
 
 

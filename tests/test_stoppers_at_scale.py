@@ -86,6 +86,23 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
     assert "| never | never (median seed) | never (median seed) |" in line
 
 
+def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
+    std = [_row("standard", 0, "100:2.0;900:4.0"), _row("standard", 1, "600:6.0"),
+           _row("standard", 2, "300:7.0;800:10.0")]  # target 6, T_standard 600
+    inner = [_row("gesp_simple", s, f"{t}:6.0") for s, t in enumerate((100, 200, 300))]
+    body = [_row("inner+percentile", s, f"{t}:6.0") for s, t in enumerate((40, 50, 60))]
+    risk = [_row("gesp_simple+risk", s, "2000:6.0") for s in range(3)]  # never within 1000
+    text = bench.table("2d", std + inner + body + risk)
+    assert text.splitlines()[-1] == (
+        "Each level's part of the saving (the median steps to the target of the arm built on, "
+        "over the arm's): the inner level, gesp_simple against standard: 3.00x; the body "
+        "stopper over the inner GESP alone, inner+percentile against gesp_simple: 4.00x; the "
+        "risk budget over the fixed knob, gesp_simple+risk against gesp_simple: gesp_simple's "
+        "median seed reaches the target, gesp_simple+risk's does not.")
+    assert bench.reference_arm("arena", "best+inherit") == ("inner+rungs", "init: inherit")
+    assert bench.reference_arm("2d", "gesp_simple+audit") is None  # the same run, plus audits
+
+
 def test_audit_steps_spent_by_a_point_of_the_run() -> None:
     row = _row("x", 0, "", audit_points="50:100;150:500")
     assert [bench.audit_spent(row, t) for t in (49, 50, 149, 150, 10**9)] == [0, 100, 100, 500, 500]
@@ -126,6 +143,9 @@ def test_the_worlds_are_the_configs_episode_lengths_with_25_standard_bodies_per_
     assert raw["nested"]["init"] == "inherit" and raw["stopper"]["rule"] == "simple"
     assert raw["seed"] == 3 and raw["budget"]["steps"] == 3_000_000
     assert raw["task"]["t_max"] == 4800 and raw["task"]["reeval_t_max"] == 10000
+    # the compound arms' inner GESP is the simple rule in both worlds
+    assert bench.cell_config("2d", "inner+percentile", 0)["stopper"] == {
+        "type": "gesp", "t_grace": 130, "rule": "simple"}
     rungs = bench.cell_config("arena", "inner+rungs", 0)
     assert rungs["nested"]["audit"] == {"every": 4}
     assert rungs["nested"]["body_stopper"] == {"type": "rungs", "min_resource": 10, "eta": 3}
