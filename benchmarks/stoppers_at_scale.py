@@ -59,7 +59,8 @@ alone, ``init: inherit`` and a risk budget against their fixed arm).
 
     python benchmarks/stoppers_at_scale.py --world 2d|arena|both [--arms A ...] [--seeds N]
         [--jobs N] [--work DIR] [--results DIR] [--set key=value ...]
-    python benchmarks/stoppers_at_scale.py --cells | --table [--out FILE] | --verify ARM SEED
+    python benchmarks/stoppers_at_scale.py --cells | --table [--out FILE] [--into MARKDOWN]
+        | --verify ARM SEED
 
 Cells run arm by arm in the order given, the worlds alternating, seeds ascending. Measured cost
 and the tables so far: docs/benchmarks.md, "Stoppers at scale".
@@ -621,7 +622,8 @@ def table(world_name: str, rows: Sequence[Row], expected: dict[str, int] | None 
     head += ["inner false-stop rate [95 % CI] (audits)", "inner audit steps / run"] if inner else []
     head += ["wall s / run", "simulated steps / run", "reach target", "steps to target (median)",
              "compound savings", "savings counting audit steps"]
-    lines = [f"### {world_name}: {len(std)} Standard seeds, {budget:,.0f} simulated {w.unit} per "
+    label = {"2d": "2D"}.get(world_name, world_name)
+    lines = [f"### At scale, {label}: {len(std)} Standard seeds, {budget:,.0f} simulated {w.unit} per "
              f"run, {w.inner} inner evaluations per body, (mu + lambda) = ({w.mu} + {w.lam})", ""]
     if done:
         lines += [f"Cells done (rows / grid): {done}.", ""]
@@ -660,6 +662,22 @@ def _tables(worlds: Sequence[str], results: Path, extra: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+#: the lines around the tables in a markdown file that ``--into`` rewrites (docs/benchmarks.md)
+MARKS = ("<!-- stoppers_at_scale --table: from here -->", "<!-- stoppers_at_scale --table: to here -->")
+
+
+def splice(path: Path, text: str) -> None:
+    """Replace what lies between ``MARKS`` in ``path`` with ``text`` (the file left as it was
+    when it has not both marks, once each, in order)."""
+    doc = path.read_text()
+    start, end = (doc.find(m) for m in MARKS)
+    if start < 0 or end < start or any(doc.count(m) != 1 for m in MARKS):
+        raise SystemExit(f"--into {path}: it needs the lines {MARKS[0]!r} and {MARKS[1]!r}, "
+                         "once each and in that order")
+    head, tail = doc[:start + len(MARKS[0])], doc[end:]
+    path.write_text(f"{head}\n\n{text.strip()}\n\n{tail}")
+
+
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world", choices=["2d", "arena", "both"], default="both")
@@ -673,6 +691,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--cells", action="store_true", help="list the grid with done/pending")
     ap.add_argument("--table", action="store_true", help="the tables from the rows, run nothing")
     ap.add_argument("--out", default=None, help="with --table: also write them to this file")
+    ap.add_argument("--into", default=None, metavar="MARKDOWN",
+                    help="with --table: also put them between the marks in this file "
+                         "(docs/benchmarks.md)")
     ap.add_argument("--verify", nargs=2, metavar=("ARM", "SEED"), default=None,
                     help="re-run one cell in a fresh scratch directory, compare with its row")
     return ap.parse_args(argv)
@@ -705,6 +726,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     text = _tables(worlds, results, extra)
     if args.out:
         Path(args.out).write_text(text)
+    if args.into:
+        splice(Path(args.into), text)
     print("\n" + text)
     return 0
 

@@ -191,3 +191,15 @@ def test_a_row_is_not_appended_to_a_file_with_other_columns(tmp_path: Path) -> N
     with pytest.raises(SystemExit, match="its columns are not this script's"):
         bench.append_row(path, _row("standard", 1, ""))
     assert path.read_text() == "arm,seed\nstandard,0\n"
+
+
+def test_the_tables_go_between_the_marks_and_only_there(tmp_path: Path) -> None:
+    doc = tmp_path / "b.md"
+    doc.write_text(f"intro\n{bench.MARKS[0]}\nold table\n{bench.MARKS[1]}\n\nafter\n")
+    bench.splice(doc, "new table\n")
+    bench.splice(doc, "newer table\n")  # a second sitting replaces, never stacks
+    assert doc.read_text() == f"intro\n{bench.MARKS[0]}\n\nnewer table\n\n{bench.MARKS[1]}\n\nafter\n"
+    doc.write_text(f"{bench.MARKS[1]}\n{bench.MARKS[0]}\n")
+    with pytest.raises(SystemExit, match="once each and in that order"):
+        bench.splice(doc, "x")
+    assert doc.read_text() == f"{bench.MARKS[1]}\n{bench.MARKS[0]}\n"
