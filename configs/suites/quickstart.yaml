@@ -3,10 +3,10 @@
 # 20, and each generation's best re-evaluated without stopping for 4800 frames (the paper used
 # 10000; configs/suites/lsystem_stoppers.yaml keeps that).
 # It shows GESP at work: how many more creatures it evaluates for the same simulated frames.
-# Its GESP arm is the simple rule (stop when f[t] < ref[t - t_grace]), the one the measurements
-# in docs/benchmarks.md support: it stops more, and no arm that used it had a significantly
-# worse best. The paper's stated rule (max/min) is kept for replication in
-# configs/modular2d/*_gesp.yaml.
+# Its GESP arm is the simple rule (stop when f[t] < ref[t - t_grace]), GESP's default, the one
+# the measurements support (docs/stopping.md, Defaults): it stops more, and no arm that used it
+# had a significantly worse best. The paper's stated rule (max/min) is kept for replication in
+# configs/modular2d/*_gesp_paper.yaml.
 name: quickstart
 base: ../modular2d/lsystem_standard.yaml
 seeds: [2, 3]
