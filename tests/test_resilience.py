@@ -315,28 +315,3 @@ def test_random_starts_false_starts_every_evaluation_from_one_state():
     assert fixed.evaluate(x, None, 1).fitness == fixed.evaluate(x, None, 2).fitness
     free = GymProblem(GymTask.model_validate({**task, "random_starts": True}))
     assert free.evaluate(x, None, 1).fitness != free.evaluate(x, None, 2).fitness
-
-
-def test_arena_server_rebuilds_keep_episodes_bit_identical():
-    """The periodic physics-server rebuild that keeps long arena runs flat in memory changes no
-    episode: with a rebuild before every other episode, each equals its twin in an env that
-    never rebuilds."""
-    from gesp_evo.controllers.elman import Elman
-    from gesp_evo.environments.arena.env import ExploreArenaEnv
-    from gesp_evo.evaluation import rollout
-
-    plain = ExploreArenaEnv("obstacles", t_max=3.0)
-    rebuilt = ExploreArenaEnv("obstacles", t_max=3.0)
-    rebuilt.rebuild_every = 2
-    try:
-        first_client = rebuilt._p
-        for seed in (11, 12, 11, 13):
-            theta = np.random.default_rng(seed).normal(0.0, 1.5, 171)
-            a = rollout(plain, Elman(theta), None, plain.max_steps)
-            b = rollout(rebuilt, Elman(theta), None, rebuilt.max_steps)
-            assert np.array_equal(a.curve, b.curve) and np.array_equal(a.descriptor, b.descriptor)
-            assert plain.robot_pose() == rebuilt.robot_pose()
-        assert rebuilt._p is not first_client  # it did rebuild
-    finally:
-        plain.close()
-        rebuilt.close()

@@ -13,15 +13,16 @@ distance sensors (docs/arena.md).
   floor plane this step), ``moved`` (``displacement > move_threshold``, 1 mm as in M-NIPES),
   ``position`` ((x, y) of the root), ``yaw``, ``time`` (simulated s).
 
-Each env owns one ``BulletClient`` in DIRECT mode, so several envs coexist in one process. The
-static world is built once per robot; ``reset`` removes the robot and spawns a fresh one (no
-contact caches, same broadphase order), so every episode of a given controller is bit-identical
-to the first one in a fresh process. (Bullet's ``restoreState`` was not enough: after other
-steps it left solver-order differences.) ``set_robot`` (or ``reset(options={"robot": spec})``)
-swaps in another body by resetting the physics server and rebuilding the world around it:
-PyBullet cannot free a collision shape that a removed body used, so removing bodies alone would
-grow the server with every body, while a reset keeps a run of thousands of bodies flat in
-memory and makes a body's episodes equal to those of a fresh env built with it.
+Each env owns one ``BulletClient`` in DIRECT mode, so several envs coexist in one process.
+``reset`` resets the physics server and builds the world and the robot again, so an episode
+depends on nothing that ran before it: a given controller's episode is bit-identical whether it
+is the env's first or its thousandth, whichever episodes came between, and so whatever the
+worker, the number of workers or a resume. Two cheaper resets were not enough: Bullet's
+``restoreState`` left solver-order differences after other steps, and removing and respawning
+the robot alone left state behind (in an obstacles episode of 300 steps, a controller's episode
+after another episode parted from its first one at step 78). The server reset also frees every
+collision shape, so a run of thousands of episodes and bodies stays flat in memory.
+``set_robot`` (or ``reset(options={"robot": spec})``) swaps in another body.
 """
 
 from __future__ import annotations
@@ -91,11 +92,6 @@ class ExploreArenaEnv(gym.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
-    #: every this many resets the physics server is rebuilt from scratch: PyBullet keeps about
-    #: 4 kB of every body it removes, so respawning the robot alone grew a long run by ~4 MB per
-    #: 1000 episodes; a rebuild (~0.07 s) frees it, and a fresh server's episodes are the same
-    rebuild_every = 250
-    _resets = 0
 
     def __init__(
         self,
@@ -160,14 +156,15 @@ class ExploreArenaEnv(gym.Env):
         self._base_pose = p.getBasePositionAndOrientation
         self._velocity_control = pybullet.VELOCITY_CONTROL
 
-    def _build(self, p: Any) -> None:
-        """The static world, then the robot (spawned last, after every static body)."""
+    def _build(self, p: Any, pose: tuple[float, float, float] | None = None) -> None:
+        """The static world, then the robot at ``pose`` (default: the arena's start), spawned
+        last, after every static body."""
         visual = self.render_mode is not None
         self.world_ids = build_world(p, self.arena, visual=visual)
         s = self.arena.start
         self._builder = RobotBuilder(p, self.robot_spec, visual=visual)
         self._wheels = self._builder.wheels
-        self._body = self._builder.spawn((s.x, s.y, s.yaw))
+        self._body = self._builder.spawn(pose if pose is not None else (s.x, s.y, s.yaw))
         self._sensors = RaySensors(p, self._body, self.robot_spec.sensors)
 
     def _robot_sizes(self) -> None:
@@ -220,14 +217,8 @@ class ExploreArenaEnv(gym.Env):
         if options and options.get("start") is not None:
             pose = tuple(float(v) for v in options["start"])  # type: ignore[assignment]
             check_start(self.arena, self.robot_spec, pose)
-        self._resets += 1
-        if self._resets % self.rebuild_every == 0:
-            self._p.disconnect()
-            self._p = None
-            self._connect_and_build()
-        self._p.removeBody(self._body)
-        self._body = self._builder.spawn(pose)
-        self._sensors.body = self._body
+        self._p.resetSimulation()  # the episode depends on nothing before it (module docstring)
+        self._build(self._p, pose)
         self._coverage.reset()
         self._t = 0
         pos, orn = self._base_pose(self._body)
