@@ -26,10 +26,11 @@ stopper_sync: 1
 nested:
   learner: {type: nipes, sigma0: 1.0, popsize: 10}
   budget: {evaluations: 100}
-  # the recommended starting point for a new nested config (docs/nested.md, "Which body
-  # stopper"): halt a body whose best-so-far is below the lower quartile of the earlier
-  # bodies' at the same inner evaluation, once 5 bodies finished and after a quarter of the
-  # inner budget; audit every 4th halted body, so the report shows the false-stop rate
+  # the body stopper to try first (docs/nested.md, "Which body stopper"; in 2D at scale GESP
+  # alone saved more than GESP with it): halt a body whose best-so-far is below the lower
+  # quartile of the earlier bodies' at the same inner evaluation, once 5 bodies finished and
+  # after a quarter of the inner budget; audit every 4th halted body, so the report shows the
+  # false-stop rate
   body_stopper: {type: percentile, q: 25, startup: 5, warmup: 25}
   audit: {every: 4}
 budget: {steps: 3000000}
