@@ -39,16 +39,16 @@ def _inner_rows(db: Path) -> dict[tuple[int, int], list[dict[str, Any]]]:
 def _expected(rows: dict[tuple[int, int], list[dict[str, Any]]], every: int
               ) -> list[tuple[Any, ...]]:
     """The audits the documented rule takes, recomputed from the stored inner evaluations:
-    per body, every ``every``-th stopped evaluation in submission order, with the best usable
-    inner fitness before it (the config's ``stopper_sync: 1`` ends each evaluation before the
-    next begins)."""
+    per body ``(g, i)``, its ``j``-th stopped evaluation in submission order when ``(j + g + i)``
+    is a multiple of ``every``, with the best usable inner fitness before it (the config's
+    ``stopper_sync: 1`` ends each evaluation before the next begins)."""
     out = []
     for (g, i), evs in sorted(rows.items()):
         stopped, best = 0, None
         for n, e in enumerate(evs, start=1):
             if e["outcome"] == "stopped" and not e["eligible"]:
                 stopped += 1
-                if stopped % every == 0:
+                if (stopped + g + i) % every == 0:
                     out.append((g, i, n, int(e["inner_generation"]), int(e["idx"]), e["stopped_by"],
                                 int(e["steps"]), float(e["fitness"]), best))
             if e["eligible"] and e["outcome"] != "failed" and math.isfinite(e["fitness"]):
@@ -56,8 +56,8 @@ def _expected(rows: dict[tuple[int, int], list[dict[str, Any]]], every: int
     return out
 
 
-@pytest.mark.parametrize("every", [1, 3])
-def test_the_audit_takes_every_kth_stop_of_each_body_with_what_the_stopper_knew(tmp_path, every):
+@pytest.mark.parametrize("every", [1, 3, 6])  # 6: more than a body's stops
+def test_the_audit_takes_every_kth_stop_of_each_body_from_its_phase(tmp_path, every):
     db, _ = run(tmp_path, "a", **ALONE, **{"nested.inner_audit": {"every": every}})
     with Store.open(db) as st:
         audits = st.inner_audits()

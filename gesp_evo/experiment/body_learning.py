@@ -50,6 +50,16 @@ class InnerTask:
     seed: int
 
 
+def audit_phase(key: tuple[int, ...], every: int) -> int:
+    """Where a body's inner audit starts counting: its ``j``-th guessed stop is audited when
+    ``(j + phase) % every == 0``, with ``phase = (generation + index) % every`` of the body
+    (``key`` is ``seeds.body_key``). Counting from 0 in every body would never audit a body
+    with fewer than ``every`` stops (an arena body with 20 inner evaluations under
+    ``every: 20``); the phase spreads the audits over 1 in ``every`` stops in the run, from
+    the body's own key, so the choice is the same on every executor."""
+    return sum(key[1:]) % every
+
+
 @dataclass
 class BodyTask:
     """One body's whole inner run: plain data only (an executor can ship it anywhere).
@@ -188,7 +198,7 @@ class _InnerRun:
         if every is None or ev.outcome != STOPPED or ev.eligible:
             return
         self.stopped += 1
-        if self.stopped % every.every:
+        if (self.stopped + audit_phase(self.t.key, every.every)) % every.every:
             return
         seed = seeds.inner_eval_seed(self.t.seed, self.t.key, g, i)
         try:

@@ -19,7 +19,7 @@ that had not finished), the per-row hook and the two-phase retraining. Seeds com
 ``gesp_evo.experiment.seeds`` (``body_key``): nothing depends on which worker runs a body.
 
 The audits (docs/stopping.md): ``nested.audit`` learns every k-th halted body on in shadow, here
-in the main process; ``nested.inner_audit`` runs every k-th stopped inner evaluation on, in the
+in the main process; ``nested.inner_audit`` runs one in k stopped inner evaluations on, in the
 body's worker (``body_learning``), and its rows reach the store from here. A risk budget
 (``risk:`` on the inner or the body stopper) sets its knob in ``prepare``, before each outer
 generation, from those audits (``gesp_evo.stopping.risk``).

@@ -45,13 +45,13 @@ class AuditConfig(Strict):
 
 
 class InnerAuditConfig(Strict):
-    """The inner false-stop audit: in each body's inner run, every ``every``-th evaluation the
-    stopper cut short by a guess (stopped and ineligible, as GESP's stops; that run's submission
-    order) is run again from its seed without the stopper to ``t_max``, outside the budget and
-    outside evolution (docs/stopping.md)."""
+    """The inner false-stop audit: one in ``every`` of the inner evaluations the stopper cut
+    short by a guess (stopped and ineligible, as GESP's stops; which ones:
+    ``body_learning.audit_phase``) is run again from its seed without the stopper to
+    ``t_max``, outside the budget and outside evolution (docs/stopping.md)."""
 
     every: int = Field(gt=0)
-    """Audit every ``every``-th stopped, ineligible inner evaluation of each body."""
+    """Audit one in ``every`` stopped, ineligible inner evaluations."""
 
 
 class RetrainConfig(Strict):
