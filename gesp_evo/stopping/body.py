@@ -271,7 +271,7 @@ class _PeerStopper(Stopper):
 
 
 #: ``Percentile``'s q when none is given: a body in the worst quarter stops (docs/stopping.md,
-#: Defaults, has the audited false-stop rates behind it)
+#: Defaults)
 DEFAULT_Q = 25.0
 
 

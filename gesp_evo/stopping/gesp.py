@@ -14,7 +14,8 @@ new evaluation at step ``t > t_grace`` when it falls clearly behind that curve:
   non-monotone curves (a 2D creature's x position) the simple rule stops more.
 
 The defaults (``DEFAULT_RULE``, ``DEFAULT_GRACE_FRACTION``) are what the evidence supports, not
-what the paper states: docs/stopping.md, "Defaults", gives the figures. A replication of the
+what the paper states: docs/stopping.md, "Defaults", says why (its figures are on the
+benchmarks page). A replication of the
 paper names ``rule="paper"``.
 
 Modification 1 (always on unless ``require_eligible=False``): an evaluation cut short by GESP
@@ -40,8 +41,8 @@ from gesp_evo.errors import StopperError
 from gesp_evo.stopping.base import FAILED, Direction, FinishedEvaluation, Stopper
 
 Rule = Literal["paper", "simple"]
-#: the rule GESP uses when none is named: the simple rule saved more in the 2D world at scale
-#: with no loss of the best body, where the paper's rule lost quality (docs/stopping.md, Defaults)
+#: the rule GESP uses when none is named: in the 2D world it saved more than the paper's rule,
+#: neither losing any of the best body (docs/stopping.md, Defaults)
 DEFAULT_RULE: Rule = "simple"
 #: the grace period when neither t_grace nor grace_fraction is given: the paper's recommendation
 #: for a task it has not tuned, 0.2 t_max (its t_grace sweep), and the arena's setting at scale
