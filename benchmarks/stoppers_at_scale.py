@@ -130,6 +130,17 @@ INNER_RULE = "simple"
 BEST = {"2d": "gesp_simple", "arena": "inner+rungs"}
 #: an arm's override value that removes the key (e.g. the knob a risk budget moves)
 DROP = "<drop>"
+
+
+class ByWorld(dict[str, Any]):
+    """An arm's override value that differs between the worlds (``{world: value}``)."""
+
+
+#: how often the inner risk arm audits a stop: every 20th in the arena; every 5th in 2D, where
+#: each grace of 0.2 to 0.4 t_max lost about one audited solution in ten (the first four seeds
+#: at every 20th), so a 5 % budget is reached only several settings up the ladder and 20 audits
+#: per setting must come within a few generations for the walk to settle inside one run
+RISK_INNER_AUDIT_EVERY = ByWorld({"2d": 5, "arena": 20})
 #: name -> (an arm of body_stoppers.arms, or "best" for ``BEST``; dotted overrides on top of it,
 #: ``DROP`` removing a key). A risk-budget arm is one more line, e.g.
 #: ``"inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
@@ -146,7 +157,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q
     "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
                                          "stopper.risk": 0.05,
-                                         "nested.inner_audit": {"every": 20}}),
+                                         "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
     "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
                                                    "nested.body_stopper.risk": 0.05}),
 }
@@ -178,7 +189,16 @@ def arm_overrides(world_name: str, arm: str) -> list[dict[str, Any]]:
     """The arm's overrides of the base config, applied in order (its base arm, then its own)."""
     base, extra = ARMS[arm]
     w = world(world_name)
-    return [bs.arms(w)[BEST[world_name] if base == "best" else base], extra]
+    return [bs.arms(w)[BEST[world_name] if base == "best" else base], _in_world(extra, world_name)]
+
+
+def _in_world(value: Any, world_name: str) -> Any:
+    """``value`` with every ``ByWorld`` in it replaced by the world's entry."""
+    if isinstance(value, ByWorld):
+        return value[world_name]
+    if isinstance(value, dict):
+        return {k: _in_world(v, world_name) for k, v in value.items()}
+    return value
 
 
 def cell_config(world_name: str, arm: str, seed: int,

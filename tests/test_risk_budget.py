@@ -68,7 +68,7 @@ def test_replay_walks_up_and_settles_below_a_setting_over_budget():
 
 
 def test_the_ladders_run_from_conservative_to_aggressive_with_the_start_inside():
-    assert LADDERS["gesp"].settings == (0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
+    assert LADDERS["gesp"].settings == (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
     assert LADDERS["percentile"].settings == (10.0, 25.0, 40.0, 50.0, 60.0, 75.0)
     assert LADDERS["rungs"].settings == (2, 3, 4, 6)
     assert LADDERS["no_gain"].settings == (0.3, 0.5, 0.7, 0.8, 0.9)
