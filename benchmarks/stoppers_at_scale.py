@@ -28,7 +28,11 @@ rule); ``inner+percentile`` and ``inner+rungs`` (the world's inner GESP plus
 that body stopper, set as body_stoppers.py sets it, auditing every 4th halted body:
 ``nested.audit: {every: 4}``); ``best+inherit``: the world's best of these at toy scale
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
-1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best).
+1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best);
+``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
+fixed knob's inner false-stop rate); the risk-budget arms ``gesp_simple+risk`` (the inner
+GESP's grace moved by a 5 % budget, auditing one stop in ``RISK_INNER_AUDIT_EVERY``) and
+``inner+percentile+risk`` (the body stopper's q moved by a 5 % budget).
 
 A cell is (world, arm, seed). Running one runs its nested experiment in a scratch directory
 outside the repository (``--work``, default ~/.cache/gesp-evo-bench/stoppers_at_scale; an
