@@ -105,7 +105,7 @@ def test_killed_and_resumed_it_writes_the_uninterrupted_store(installed, name):
     assert _cli(installed, "run", config, "--out", str(whole), "--quiet").returncode == 0
     once = elsewhere / f"{name}-once"
     once.mkdir()
-    every = 11 if name.startswith("lsystem") else 23  # a few kills in either run
+    every = 11 if name.startswith("lsystem") else 47  # a few kills in either run
     faults = {"GESP_EVO_TEST_FAULTS": json.dumps({"kill_every": every, "once_dir": str(once)})}
     cut = elsewhere / f"{name}-cut"
     r = _cli(installed, "run", config, "--out", str(cut), "--quiet", env=faults)

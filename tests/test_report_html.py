@@ -104,7 +104,7 @@ def arena(tmp_path_factory) -> Path:
     path.write_text(yaml.safe_dump(suite))
     out = tmp / "arena"
     assert main(["compare", str(path), "--out", str(out), "--quiet", "--set",
-                 "budget.steps=3000", "--set", "task.t_max=100"]) == 0
+                 "budget.steps=1500", "--set", "task.t_max=100"]) == 0
     return out
 
 

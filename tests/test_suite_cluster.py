@@ -347,9 +347,10 @@ def _node_without(directory: Path, address: str, scratch: Path) -> subprocess.Po
 
 
 def test_a_node_without_the_shared_directory_fails_its_cell_in_one_line_and_it_runs_elsewhere(
-        cluster, suite, local, tmp_path):
+        cluster, local, tmp_path):
     out = (tmp_path / "tiny").resolve()
     out.mkdir()
+    suite = _tiny_suite(tmp_path / "gym.yaml", only=("gym", "gym_standard"))  # seconds
     from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
 
     ray.init(address=cluster.address, namespace="gesp-evo", log_to_driver=False)

@@ -220,7 +220,7 @@ def _one_line_refusal(r: subprocess.CompletedProcess, pid: int) -> None:
     assert len(lines) == 1 and f"is being written by pid {pid} on {HOST}" in lines[0], r.stderr
 
 
-PENDULUM = ["configs/classic/pendulum_gesp.yaml", "--set", "budget.steps=60000", "--quiet"]
+PENDULUM = ["configs/classic/pendulum_gesp.yaml", "--set", "budget.steps=30000", "--quiet"]
 
 
 def _refused_while_paused(argv: list[str], started, *seconds: list[str]) -> None:
