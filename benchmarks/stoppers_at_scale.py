@@ -50,7 +50,8 @@ that world's rows and running its cells again.
 
 A row holds what the tables need for any target: the ``best`` table's improvement points
 (``cum_steps:fitness;...``), the audit steps spent as the run went (``cum_steps:cumulative``,
-an audit counted at its halted body's ``cum_steps``), the audits' pooled counts, wall seconds,
+an audit counted at its body's ``cum_steps``; the body audits in ``audit_points``, the inner
+audits in ``inner_audit_points``), the audits' pooled counts, wall seconds,
 simulated steps, the commit and the package version. The tables (``--table``, from the rows
 alone) are body_stoppers.py's, with its compound-savings method (``savings_target``, the same
 function): target = Standard's final median best body (training fitness), T of a run = the steps
@@ -172,7 +173,8 @@ DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
 COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "best_points",
            "reeval", "halted", "audits", "audits_known", "false_stops", "regret_sum",
            "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_audits_known",
-           "inner_false_stops", "inner_audit_steps", "steps", "wall_s", "commit", "version")
+           "inner_false_stops", "inner_audit_steps", "inner_audit_points", "steps", "wall_s",
+           "commit", "version")
 #: columns a verification does not compare: the wall time and the provenance
 NOT_COMPARED = ("wall_s", "commit", "version")
 Row = dict[str, str]
@@ -308,15 +310,29 @@ def provenance() -> tuple[str, str]:
     return head + ("-dirty" if dirty else ""), gesp_evo.__version__
 
 
-def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str, str]:
-    """(inner audits, those with a best known, inner false stops, inner audit steps) when the
+def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str, str, str]:
+    """(inner audits, those with a best known, inner false stops, inner audit steps, their
+    points ``cum_steps:cumulative``, each audit counted at its body's ``cum_steps``) when the
     run has an inner audit (``nested.inner_audit``), else empty."""
     audits = store.inner_audits()
     if not audits:
-        return "", "", "", ""
+        return "", "", "", "", ""
     a = false_stop_rate(audits, direction, level="inner")
-    return (str(len(audits)), str(a.n), str(a.false_stops),
-            str(sum(int(x.steps) for x in audits)))
+    at = {(b.generation, b.idx): b.cum_steps for b in store.bodies()}
+    spent, points = 0, []
+    for x in audits:
+        spent += int(x.steps)
+        points.append((at[(x.generation, x.idx)], spent))
+    return (str(len(audits)), str(a.n), str(a.false_stops), str(spent),
+            ";".join(f"{c}:{v}" for c, v in _last_per_point(points)))
+
+
+def _last_per_point(points: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
+    """One point per ``cum_steps`` (its last cumulative value): a body's audits share one."""
+    last: dict[int, int] = {}
+    for c, v in points:
+        last[c] = v
+    return sorted(last.items())
 
 
 def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audited: bool,
@@ -339,7 +355,8 @@ def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audite
            "halted": str(f.halted), "steps": str(int(meta.get("steps") or 0)),
            "wall_s": f"{f.wall:.1f}", "commit": origin[0], "version": origin[1],
            "inner_audits": inner[0], "inner_audits_known": inner[1],
-           "inner_false_stops": inner[2], "inner_audit_steps": inner[3]}
+           "inner_false_stops": inner[2], "inner_audit_steps": inner[3],
+           "inner_audit_points": inner[4]}
     if audited:
         row.update({"audits": str(len(f.audits)), "audits_known": str(a.n),
                     "false_stops": str(a.false_stops),
@@ -509,8 +526,10 @@ def facts_of(row: Row) -> Any:
 
 
 def audit_spent(row: Row, t: float) -> float:
-    """The audit steps a run had spent by the time it had simulated ``t`` steps."""
-    return max([v for c, v in points_of(row.get("audit_points", "")) if c <= t], default=0.0)
+    """The audit steps (body and inner) a run had spent by the time it had simulated ``t``
+    steps."""
+    return sum(max([v for c, v in points_of(row.get(col) or "") if c <= t], default=0.0)
+               for col in ("audit_points", "inner_audit_points"))
 
 
 def _ints(rows: Sequence[Row], col: str) -> int:

@@ -10,9 +10,12 @@ import sqlite3
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from gesp_evo.analysis.audit import false_stop_rate
+from gesp_evo.experiment import seeds
+from gesp_evo.experiment.body_learning import audit_phase
 from gesp_evo.experiment.config import load_experiment
 from gesp_evo.experiment.store import Store
 from tests.body_stopper_runs import TINY, TWO_LEVEL, run
@@ -39,16 +42,18 @@ def _inner_rows(db: Path) -> dict[tuple[int, int], list[dict[str, Any]]]:
 def _expected(rows: dict[tuple[int, int], list[dict[str, Any]]], every: int
               ) -> list[tuple[Any, ...]]:
     """The audits the documented rule takes, recomputed from the stored inner evaluations:
-    per body ``(g, i)``, its ``j``-th stopped evaluation in submission order when ``(j + g + i)``
-    is a multiple of ``every``, with the best usable inner fitness before it (the config's
-    ``stopper_sync: 1`` ends each evaluation before the next begins)."""
+    per body ``(g, i)``, its ``j``-th stopped evaluation in submission order when ``j`` plus the
+    body's phase (the first state word of ``SeedSequence([g, i])``) is a multiple of ``every``,
+    with the best usable inner fitness before it (the config's ``stopper_sync: 1`` ends each
+    evaluation before the next begins)."""
     out = []
     for (g, i), evs in sorted(rows.items()):
         stopped, best = 0, None
+        phase = int(np.random.SeedSequence([g, i]).generate_state(1)[0])
         for n, e in enumerate(evs, start=1):
             if e["outcome"] == "stopped" and not e["eligible"]:
                 stopped += 1
-                if (stopped + g + i) % every == 0:
+                if (stopped + phase) % every == 0:
                     out.append((g, i, n, int(e["inner_generation"]), int(e["idx"]), e["stopped_by"],
                                 int(e["steps"]), float(e["fitness"]), best))
             if e["eligible"] and e["outcome"] != "failed" and math.isfinite(e["fitness"]):
@@ -68,6 +73,17 @@ def test_the_audit_takes_every_kth_stop_of_each_body_from_its_phase(tmp_path, ev
     for a in audits:  # run on to t_max = 300 without the stopper (TINY's t_grace is 30)
         assert (a.steps, a.outcome, a.setting) == (300, "completed", 30.0)
         assert a.halted_at < a.steps
+
+
+def test_the_phases_spread_over_every_value_from_the_first_generations():
+    """With ``every`` above a body's stops, a body is audited only if its phase is near
+    ``every``: the phases of the first generations' bodies must cover the whole range (a phase
+    of ``(g + i) % every`` stays below 10 for the first five generations of six bodies)."""
+    every = 40
+    first = [audit_phase(seeds.body_key(g, i), every) for g in range(5) for i in range(6)]
+    assert max(first) >= every // 2 and min(first) < every // 2
+    many = [audit_phase(seeds.body_key(g, i), 6) for g in range(100) for i in range(6)]
+    assert all(70 <= many.count(k) <= 130 for k in range(6)), [many.count(k) for k in range(6)]
 
 
 def test_a_tasks_own_stopper_is_not_audited(tmp_path):

@@ -51,13 +51,19 @@ class InnerTask:
 
 
 def audit_phase(key: tuple[int, ...], every: int) -> int:
-    """Where a body's inner audit starts counting: its ``j``-th guessed stop is audited when
-    ``(j + phase) % every == 0``, with ``phase = (generation + index) % every`` of the body
-    (``key`` is ``seeds.body_key``). Counting from 0 in every body would never audit a body
-    with fewer than ``every`` stops (an arena body with 20 inner evaluations under
-    ``every: 20``); the phase spreads the audits over 1 in ``every`` stops in the run, from
-    the body's own key, so the choice is the same on every executor."""
-    return sum(key[1:]) % every
+    """Where a body's inner audit starts counting: its ``j``-th guessed stop (``j`` from 1) is
+    audited when ``(j + phase) % every == 0``, with ``phase`` a hash of the body's generation
+    and index (``key`` is ``seeds.body_key``): the first word of numpy's
+    ``SeedSequence([generation, index])`` state, modulo ``every``.
+
+    Why a hash: counting from 0 in every body would never audit a body with fewer than
+    ``every`` stops (an arena body with 20 inner evaluations under ``every: 20``), and a phase
+    of ``(generation + index) % every`` audited almost nothing in the first generations when
+    ``every`` exceeds a body's stops (at ``every: 40`` in 2D none before a third of the run).
+    A hash spreads the phases evenly over the bodies from the first generation on, so 1 in
+    ``every`` stops is audited throughout the run, and it is the body's own key, so the choice
+    is the same on every executor."""
+    return int(np.random.SeedSequence(list(key[1:])).generate_state(1)[0]) % every
 
 
 @dataclass
