@@ -49,6 +49,9 @@ def test_n_min_and_the_budget_bound():
     (1, [(0, 0), (20, 1), (4, 1)], 2),   # 1 false stop in 4: not yet over (20 may hold 1)
     (1, [(0, 0), (20, 2), (0, 0)], 0),   # 2/20 over: one more conservative
     (1, [(0, 0), (2, 2), (0, 0)], 0),    # over before n_min: back at once
+    (3, [(20, 0), (20, 1), (5, 0), (2, 2)], 1),  # back to the most aggressive proven one
+    (2, [(0, 0), (0, 0), (2, 2)], 0),    # none proven: to the conservative end, not one step
+    (2, [(0, 0), (20, 2), (2, 2)], 0),   # one over budget is not proven
     (0, [(5, 5), (0, 0), (0, 0)], 0),    # never past the conservative end
     (2, [(0, 0), (0, 0), (50, 0)], 2),   # nor the aggressive one
 ])
@@ -122,7 +125,7 @@ def _rule(flags: list[tuple[int, bool]], ladder: Ladder, risk: float, generation
         n[i] += len(mine)
         x[i] += sum(mine)
         if over(n[i], x[i]):
-            i = max(i - 1, 0)
+            i = max([j for j in range(i) if n[j] >= need and not over(n[j], x[j])], default=0)
         elif n[i] >= need and i + 1 < len(n) and not over(n[i + 1], x[i + 1]):
             i += 1
     return out

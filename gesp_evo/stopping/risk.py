@@ -11,13 +11,18 @@ index each generation ran at. docs/stopping.md ("Risk budget") states the rule; 
 - A setting with ``n`` audits and ``x`` false stops is **over budget** when
   ``x > risk * max(n, n_min)``: its rate is above the budget, or, before it has ``n_min``
   audits, it already has more false stops than ``n_min`` audits may hold.
+- A setting is **proven** when it has ``n >= n_min`` audits and is not over budget.
 - After each outer generation, with ``(n, x)`` counted at the current setting over every audit
-  so far: over budget -> one setting more conservative; else, with ``n >= n_min`` and a next
-  setting that is not over budget by its own counts (none: not over) -> one setting more
-  aggressive; else stay. Never past either end.
+  so far: over budget -> the most aggressive proven setting more conservative than it, or,
+  with none, the ladder's conservative end; else, with ``n >= n_min`` and a next setting that
+  is not over budget by its own counts (none: not over) -> one setting more aggressive; else
+  stay. Never past either end.
 
 A setting found over budget is left and never used again (its counts no longer change), so the
-walk settles: the most aggressive setting it may reach only ever comes down.
+walk settles: the most aggressive setting it may reach only ever comes down. Going back to a
+proven setting, not one step: a start that is too aggressive for the task would otherwise
+spend the budget again on every setting it passes on its way down (in the 2D world at scale
+the grace passed five settings, with about two false stops at each).
 """
 
 from __future__ import annotations
@@ -86,12 +91,19 @@ def over_budget(audits: int, false_stops: int, risk: float) -> bool:
     return false_stops > risk * max(audits, n_min(risk))
 
 
+def proven(audits: int, false_stops: int, risk: float) -> bool:
+    """Whether a setting with these counts has shown it keeps the budget: ``n_min`` audits or
+    more, and not over budget."""
+    return audits >= n_min(risk) and not over_budget(audits, false_stops, risk)
+
+
 def next_index(index: int, counts: Sequence[tuple[int, int]], risk: float) -> int:
     """The setting after a generation: ``counts[i]`` is ``(audits, false_stops)`` so far at
     ladder index ``i`` and ``index`` the current one (the rule in the module docstring)."""
     n, x = counts[index]
     if over_budget(n, x, risk):
-        return max(index - 1, 0)
+        safer = [i for i in range(index) if proven(*counts[i], risk)]
+        return safer[-1] if safer else 0
     if n >= n_min(risk) and index + 1 < len(counts) and not over_budget(*counts[index + 1], risk):
         return index + 1
     return index
