@@ -31,7 +31,9 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate); the risk-budget arms ``gesp_simple+risk`` (the inner
-GESP's grace moved by a 5 % budget, auditing one stop in ``RISK_INNER_AUDIT_EVERY``) and
+GESP's grace moved by a 5 % budget from its default, auditing one stop in
+``RISK_INNER_AUDIT_EVERY``), ``gesp_simple+risk+safe`` (the same, the walk started at the
+ladder's conservative end, grace 0.9 t_max) and
 ``inner+percentile+risk`` (the body stopper's q moved by a 5 % budget).
 
 A cell is (world, arm, seed). Running one runs its nested experiment in a scratch directory
@@ -163,6 +165,11 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
                                          "stopper.risk": 0.05,
                                          "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
+    # the same budget, the walk started at the ladder's conservative end (grace 0.9 t_max)
+    "gesp_simple+risk+safe": ("gesp_simple", {"stopper.t_grace": DROP,
+                                              "stopper.grace_fraction": 0.9,
+                                              "stopper.risk": 0.05,
+                                              "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
     "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
                                                    "nested.body_stopper.risk": 0.05}),
 }

@@ -4,6 +4,7 @@ kill + resume = uninterrupted, and the config's messages. Tiny 2D nested runs.""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing as mp
 import os
@@ -135,14 +136,26 @@ def _flags(audits: list[Any]) -> list[tuple[int, bool]]:
     return [(a.generation, a.fitness > a.best_known) for a in audits if a.best_known is not None]
 
 
-def test_the_live_settings_and_decisions_follow_the_documented_rule(tmp_path):
-    db, _ = run(tmp_path, "risky", **RISKY)
+@pytest.mark.parametrize("start", [None, (0.5, 50.0)], ids=["default-start", "given-start"])
+def test_the_live_settings_and_decisions_follow_the_documented_rule(tmp_path, start):
+    """The walk from the ladders' documented starts, and from the knobs a config gives with its
+    risk (grace_fraction 0.5, q 50): the start of the walk."""
+    over = dict(RISKY)
+    ladders = {"inner": LADDERS["gesp"], "body": LADDERS["percentile"]}
+    if start is not None:
+        over["stopper"] = {**RISKY["stopper"], "grace_fraction": start[0]}
+        over["nested.body_stopper"] = {**RISKY["nested.body_stopper"], "q": start[1]}
+        ladders = {k: dataclasses.replace(v, start=v.settings.index(x))
+                   for (k, v), x in zip(ladders.items(), start, strict=True)}
+    db, _ = run(tmp_path, "risky", **over)
     with Store.open(db) as st:
         log, inner, body, bodies = st.risk_log(), st.inner_audits(), st.audits(), st.bodies()
         ev = st.inner_evaluations()
     settings = {(r.generation, r.level): r.setting for r in log}
-    for level, audits, ladder in (("inner", inner, LADDERS["gesp"]),
-                                  ("body", body, LADDERS["percentile"])):
+    if start is not None:
+        assert (settings[(0, "inner")], settings[(0, "body")]) == start
+    for level, audits in (("inner", inner), ("body", body)):
+        ladder = ladders[level]
         expected = [ladder.setting(i) for i in _rule(_flags(audits), ladder, 0.5, 5)]
         assert [settings[(g, level)] for g in range(5)] == expected
         assert len(set(expected)) >= 2, f"the {level} setting should have moved"
@@ -238,16 +251,20 @@ def test_killed_and_resumed_equals_the_uninterrupted_run(tmp_path, method):
     ({"stopper": {"type": "gesp", "risk": 0}}, "stopper.risk: Input should be greater than 0"),
     ({"stopper": {"type": "gesp", "risk": 1}}, "stopper.risk: Input should be less than 1"),
     ({"stopper": {"type": "gesp", "risk": 0.05, "t_grace": 30}, "nested.inner_audit": {"every": 1}},
-     "stopper: risk: a risk budget moves grace_fraction along its ladder from 0.2 "
-     "(docs/stopping.md, Risk budget): give risk or t_grace / grace_fraction, not both"),
+     "stopper: risk: a risk budget moves grace_fraction along its ladder (0.9, 0.75, 0.6, 0.5, "
+     "0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01); give its start as grace_fraction, not t_grace"),
+    ({"stopper": {"type": "gesp", "risk": 0.05, "grace_fraction": 0.15},
+      "nested.inner_audit": {"every": 1}},
+     "stopper: risk: grace_fraction = 0.15 is where the walk would start, and it must be one of "
+     "its ladder's settings: 0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01"),
     ({"stopper": {"type": "gesp", "risk": 0.05}},
      "stopper: risk: a risk budget needs audits: add nested.inner_audit: {every: k}"),
     ({"nested.body_stopper": {"type": "percentile", "risk": 0.05}},
      "nested: body_stopper: risk: a risk budget needs audits: add nested.audit: {every: k}"),
-    ({"nested.body_stopper": {"type": "rungs", "risk": 0.05, "eta": 3},
+    ({"nested.body_stopper": {"type": "rungs", "risk": 0.05, "eta": 5},
       "nested.audit": {"every": 1}},
-     "nested.body_stopper: risk: a risk budget moves eta along its ladder from 3 "
-     "(docs/stopping.md, Risk budget): give risk or eta, not both"),
+     "nested.body_stopper: risk: eta = 5 is where the walk would start, and it must be one of "
+     "its ladder's settings: 2, 3, 4, 6"),
     ({"nested.body_stopper": {"type": "percentile", "risk": 1.5}, "nested.audit": {"every": 1}},
      "nested.body_stopper.risk: Input should be less than 1"),
     ({"nested.body_stopper": {"type": "median", "risk": 0.05}, "nested.audit": {"every": 1}},

@@ -7,6 +7,7 @@ its ``stoppers`` are any registered leaves.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator
 from typing import Any, Literal
 
@@ -25,14 +26,30 @@ _RISK_DOC = ("A risk budget in (0, 1): the knob is not fixed but moved along its
 
 
 def _knob_given(model: StopperModel, knob_fields: tuple[str, ...]) -> None:
-    """Refuse a risk budget given with the knob it moves (one line)."""
-    risk = getattr(model, "risk", None)
-    given = [f for f in knob_fields if getattr(model, f) is not None]
-    if risk is not None and given:
-        ladder = LADDERS[model.type]
-        raise ValueError(f"risk: a risk budget moves {ladder.knob} along its ladder from "
-                         f"{ladder.setting(ladder.start)} (docs/stopping.md, Risk budget): give "
-                         f"risk or {' / '.join(knob_fields)}, not both")
+    """Under a risk budget, the knob given is where the walk starts: it must be the ladder's
+    knob and one of its settings (one line otherwise)."""
+    if getattr(model, "risk", None) is None:
+        return
+    ladder = LADDERS[model.type]
+    for f in knob_fields:
+        value = getattr(model, f)
+        if value is None:
+            continue
+        settings = ", ".join(f"{v:g}" for v in ladder.settings)
+        if f != ladder.knob:
+            raise ValueError(f"risk: a risk budget moves {ladder.knob} along its ladder "
+                             f"({settings}); give its start as {ladder.knob}, not {f}")
+        if float(value) not in ladder.settings:
+            raise ValueError(f"risk: {ladder.knob} = {value:g} is where the walk would start, "
+                             f"and it must be one of its ladder's settings: {settings}")
+
+
+def start_index(model: StopperModel) -> int:
+    """The ladder index a risk budget's walk starts at: its knob's setting when the config
+    gives one, else the ladder's documented start (the stopper's default)."""
+    ladder = LADDERS[model.type]
+    value = getattr(model, ladder.knob, None)
+    return ladder.start if value is None else ladder.settings.index(float(value))
 
 
 class NeverConfig(StopperModel):
@@ -125,10 +142,10 @@ class _BodyStopperModel(StopperModel):
     @model_validator(mode="after")
     def _builds(self) -> _BodyStopperModel:
         arguments = self.arguments()
-        if getattr(self, "risk", None) is not None:  # built at the ladder's start
+        if getattr(self, "risk", None) is not None:  # built at the walk's start
             ladder = LADDERS[self.type]
             _knob_given(self, (ladder.knob,))
-            arguments[ladder.knob] = ladder.setting(ladder.start)
+            arguments[ladder.knob] = ladder.setting(start_index(self))
         try:
             TABLES["stopper"][self.type].resolved()(**arguments)
         except StopperError as exc:
@@ -225,9 +242,13 @@ def check_risk(cfg: StopperModel, field: str, audit: str, audited: bool) -> None
 
 
 def risk_budget(cfg: StopperModel) -> tuple[Ladder, float] | None:
-    """The ladder and risk of a stopper config's risk budget (None: it has none)."""
-    budgets = risk_leaves(cfg)
-    return None if not budgets else (LADDERS[budgets[0][0]], budgets[0][1])
+    """The ladder (starting where the config's knob says, if it gives one) and risk of a
+    stopper config's risk budget (None: it has none)."""
+    leaf = next((s for s in cfg.leaves() if getattr(s, "risk", None) is not None), None)
+    if leaf is None:
+        return None
+    return (dataclasses.replace(LADDERS[leaf.type], start=start_index(leaf)),
+            float(leaf.risk))  # type: ignore[attr-defined]
 
 
 def at_setting(cfg: StopperModel, value: float) -> StopperModel:
