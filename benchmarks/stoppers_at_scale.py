@@ -33,7 +33,8 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 fixed knob's inner false-stop rate); the risk-budget arms ``gesp_simple+risk`` (the inner
 GESP's grace moved by a 5 % budget from its default, auditing one stop in
 ``RISK_INNER_AUDIT_EVERY``), ``gesp_simple+risk+safe`` (the same, the walk started at the
-ladder's conservative end, grace 0.9 t_max) and
+ladder's conservative end, grace 0.9 t_max), ``gesp_paper+audit`` and ``gesp_paper+risk``
+(the same on the paper's rule) and
 ``inner+percentile+risk`` (the body stopper's q moved by a 5 % budget).
 
 A cell is (world, arm, seed). Running one runs its nested experiment in a scratch directory
@@ -159,8 +160,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "inner+percentile": ("inner+percentile", {}),
     "inner+rungs": ("inner+rungs", {}),
     "best+inherit": ("best", {"nested.init": "inherit"}),
-    # the fixed simple rule's inner false-stop rate: gesp_simple's run bit for bit, plus audits
+    # the fixed rules' inner false-stop rates: their runs bit for bit, plus audits
     "gesp_simple+audit": ("gesp_simple", {"nested.inner_audit": {"every": 40}}),
+    "gesp_paper+audit": ("gesp_paper", {"nested.inner_audit": {"every": 40}}),
     # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q
     "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
                                          "stopper.risk": 0.05,
@@ -170,6 +172,12 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
                                               "stopper.grace_fraction": 0.9,
                                               "stopper.risk": 0.05,
                                               "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
+    # the budget on the paper's rule, which compares with min(ref[t], ref[t - g]): on a curve
+    # that goes up and down it does not stop an evaluation above the reference's end as the
+    # simple rule's ref[t - g] can
+    "gesp_paper+risk": ("gesp_paper", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
+                                       "stopper.risk": 0.05,
+                                       "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
     "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
                                                    "nested.body_stopper.risk": 0.05}),
 }
