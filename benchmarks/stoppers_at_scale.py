@@ -172,9 +172,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
                                               "stopper.grace_fraction": 0.9,
                                               "stopper.risk": 0.05,
                                               "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
-    # the budget on the paper's rule, which compares with min(ref[t], ref[t - g]): on a curve
-    # that goes up and down it does not stop an evaluation above the reference's end as the
-    # simple rule's ref[t - g] can
+    # the budget on the paper's rule, which stops only below min(ref[t], ref[t - g]): on a curve
+    # that goes up and down, an early peak of the reference alone does not stop an evaluation,
+    # as it does under the simple rule's ref[t - g] (at every grace, in 2D)
     "gesp_paper+risk": ("gesp_paper", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
                                        "stopper.risk": 0.05,
                                        "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
