@@ -59,9 +59,10 @@ def _from_default(stopper: type[Stopper], knob: str, settings: tuple[float, ...]
     return Ladder(knob, settings, start=settings.index(default))
 
 
-#: down to 0.9 t_max (a rule that barely stops), so a budget can be held where even long graces
-#: lose solutions: in the 2D world at scale graces of 0.2 to 0.4 t_max each lost about one
-#: audited solution in ten (docs/benchmarks.md, "What the grid at scale says")
+#: down to 0.9 t_max (under the paper's rule, one that barely stops), so a budget can be held
+#: where even long graces lose solutions: in the 2D world at scale graces of 0.2 to 0.4 t_max
+#: each lost about one audited solution in ten (docs/benchmarks.md, "What the grid at scale
+#: says"; the simple rule's ref[t - g] does not get safer with g there, docs/stopping.md)
 _GRACES = (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
 #: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md), each
 #: starting at the stopper's default knob.
