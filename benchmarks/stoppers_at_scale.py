@@ -333,21 +333,19 @@ def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str, st
     if not audits:
         return "", "", "", "", ""
     a = false_stop_rate(audits, direction, level="inner")
+    return (str(len(audits)), str(a.n), str(a.false_stops),
+            str(sum(int(x.steps) for x in audits)), spent_points(store, audits))
+
+
+def spent_points(store: Store, audits: Sequence[Any]) -> str:
+    """The audit steps as the run spent them, ``cum_steps:cumulative;...``: each audit counted
+    at its body's ``cum_steps``, one point per body (the last cumulative value of its audits)."""
     at = {(b.generation, b.idx): b.cum_steps for b in store.bodies()}
-    spent, points = 0, []
+    spent, last = 0, {}
     for x in audits:
         spent += int(x.steps)
-        points.append((at[(x.generation, x.idx)], spent))
-    return (str(len(audits)), str(a.n), str(a.false_stops), str(spent),
-            ";".join(f"{c}:{v}" for c, v in _last_per_point(points)))
-
-
-def _last_per_point(points: Sequence[tuple[int, int]]) -> list[tuple[int, int]]:
-    """One point per ``cum_steps`` (its last cumulative value): a body's audits share one."""
-    last: dict[int, int] = {}
-    for c, v in points:
-        last[c] = v
-    return sorted(last.items())
+        last[at[(x.generation, x.idx)]] = spent
+    return ";".join(f"{c}:{v}" for c, v in sorted(last.items()))
 
 
 def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audited: bool,
@@ -357,11 +355,7 @@ def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audite
     f = bs.facts(r, float(budget))
     with Store.open(out) as s:
         meta = s.meta()
-        at = {(b.generation, b.idx): b.cum_steps for b in s.bodies()}
-        spent, points = 0, []
-        for a in s.audits():
-            spent += int(a.steps)
-            points.append((at[(a.generation, a.idx)], float(spent)))
+        body_points = spent_points(s, s.audits())
         inner = inner_audit_summary(s, r.direction)
     a = false_stop_rate(f.audits, r.direction)
     row = {"arm": arm, "seed": str(seed), "digest": dig, "budget": str(budget),
@@ -377,7 +371,7 @@ def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audite
                     "false_stops": str(a.false_stops),
                     "regret_sum": _num(0.0 if a.regret_mean is None else a.regret_mean * a.n),
                     "regret_max": _num(a.regret_max), "audit_steps": str(f.audit_steps),
-                    "audit_points": ";".join(f"{c}:{int(v)}" for c, v in points)})
+                    "audit_points": body_points})
     return row
 
 
