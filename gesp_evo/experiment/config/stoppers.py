@@ -22,7 +22,8 @@ from gesp_evo.stopping.risk import LADDERS, Ladder
 
 #: what a risk budget's field says (its bounds are pydantic's: gt 0, lt 1)
 _RISK_DOC = ("A risk budget in (0, 1): the knob is not fixed but moved along its ladder by the "
-             "audits' false-stop rate (docs/stopping.md, Risk budget; None: off).")
+             "audits' false-stop rate, from the knob's value when one is given, else from the "
+             "stopper's default (docs/stopping.md, Risk budget; None: off).")
 
 
 def _knob_given(model: StopperModel, knob_fields: tuple[str, ...]) -> None:
