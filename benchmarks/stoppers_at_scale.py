@@ -30,7 +30,8 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
 1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
-fixed knob's inner false-stop rate); the risk-budget arms ``gesp_simple+risk`` (the inner
+fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
+the risk-budget arms ``gesp_simple+risk`` (the inner
 GESP's grace moved by a 5 % budget from its default, auditing one stop in
 ``RISK_INNER_AUDIT_EVERY``), ``gesp_simple+risk+safe`` (the same, the walk started at the
 ladder's conservative end, grace 0.9 t_max), ``gesp_paper+audit`` and ``gesp_paper+risk``
@@ -163,6 +164,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the fixed rules' inner false-stop rates: their runs bit for bit, plus audits
     "gesp_simple+audit": ("gesp_simple", {"nested.inner_audit": {"every": 40}}),
     "gesp_paper+audit": ("gesp_paper", {"nested.inner_audit": {"every": 40}}),
+    "best+inherit+audit": ("best", {"nested.init": "inherit", "nested.inner_audit": {"every": 40}}),
     # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q
     "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
                                          "stopper.risk": 0.05,
@@ -589,12 +591,12 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     base, extra = ARMS[arm]
     if arm == "standard" or (base == arm and not arm.startswith("inner+")):
         return ("standard", "the inner level") if arm != "standard" else None
-    if base == "best":
-        return BEST[world_name], "init: inherit"
     if any(k.endswith(".risk") for k in extra):
         return base, "the risk budget over the fixed knob"
-    if base != arm:  # the same run plus audits
+    if "nested.inner_audit" in extra:  # the same run plus audits
         return None
+    if base == "best":
+        return BEST[world_name], "init: inherit"
     return f"gesp_{INNER_RULE}", "the body stopper over the inner GESP alone"
 
 
