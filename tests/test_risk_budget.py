@@ -108,6 +108,25 @@ def test_a_retuned_stopper_is_a_fresh_one_after_the_same_ends():
     assert q.history[0].curve == [1.0, -math.inf]
 
 
+
+@pytest.mark.parametrize("given, rule", [(None, "paper"), ("simple", "simple"), ("paper", "paper")])
+def test_gesp_under_a_risk_budget_runs_the_papers_rule_unless_its_config_names_one(given, rule):
+    """The inner GESP of a generation (built from ``at_setting``) and GESP as a body stopper
+    (``Calibrated``, at its start); without a budget the same config takes GESP's default."""
+    from pydantic import TypeAdapter
+
+    from gesp_evo.experiment import config as C
+    from gesp_evo.experiment.registry import build_body_stopper, build_stopper
+    from gesp_evo.stopping.gesp import DEFAULT_RULE
+
+    leaf = TypeAdapter(C.leaf_union())
+    named = {} if given is None else {"rule": given}
+    budgeted = leaf.validate_python({"type": "gesp", "risk": 0.05, **named})
+    assert build_stopper(C.at_setting(budgeted, 0.3), 300).rule == rule
+    assert build_body_stopper(budgeted, 40).inner.rule == rule
+    plain = leaf.validate_python({"type": "gesp", "grace_fraction": 0.3, **named})
+    assert build_stopper(plain, 300).rule == (given or DEFAULT_RULE) == (given or "simple")
+
 # -- a live run against the rule ----------------------------------------------------------------
 def _rule(flags: list[tuple[int, bool]], ladder: Ladder, risk: float, generations: int
           ) -> list[int]:

@@ -29,8 +29,8 @@ from __future__ import annotations
 
 import inspect
 import math
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 from gesp_evo.errors import StopperError
@@ -41,11 +41,14 @@ from gesp_evo.stopping.gesp import DEFAULT_GRACE_FRACTION, GESP
 
 @dataclass(frozen=True)
 class Ladder:
-    """One knob's settings, conservative to aggressive, and the index a run starts at."""
+    """One knob's settings, conservative to aggressive, the index a run starts at, and what the
+    stopper runs with under the budget when its config leaves it out (``under_budget``: a
+    parameter whose everyday default is not the one a budget can hold)."""
 
     knob: str
     settings: tuple[float, ...]
     start: int
+    under_budget: Mapping[str, Any] = field(default_factory=dict)
 
     def setting(self, index: int) -> float:
         """The knob's value at ``index`` (an integer for an integer knob such as ``eta``)."""
@@ -69,7 +72,12 @@ _GRACES = (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
 LADDERS: dict[str, Ladder] = {
     # GESP's grace period as a fraction of t_max: a shorter grace stops sooner and more; the
     # 2D configs' fixed t_grace (130 of 4800 frames) sits between its last two settings
-    "gesp": Ladder("grace_fraction", _GRACES, start=_GRACES.index(DEFAULT_GRACE_FRACTION)),
+    # Under a budget, the paper's rule unless the config names one: the rules agree on monotone
+    # curves, and on a curve that goes up and down only the paper's held a budget (the simple
+    # rule's ref[t - g] moves toward the episode's start as the grace grows, not toward safety;
+    # the 2D world at scale, docs/benchmarks.md "What the grid at scale says")
+    "gesp": Ladder("grace_fraction", _GRACES, start=_GRACES.index(DEFAULT_GRACE_FRACTION),
+                   under_budget={"rule": "paper"}),
     # the percentile a body must stay above: a higher one stops more bodies
     "percentile": _from_default(Percentile, "q", (10.0, 25.0, 40.0, 50.0, 60.0, 75.0)),
     # the reduction factor: a body must be in the top 1/eta at a rung

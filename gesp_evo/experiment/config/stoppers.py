@@ -68,8 +68,8 @@ class GESPConfig(StopperModel):
     """Grace period as a fraction of the task's t_max (at most one of this and t_grace)."""
     rule: Literal["paper", "simple"] | None = None
     """``simple``: stop when f[t] < ref[t-g], as the original code ran; ``paper``: when max(f[t],
-    f[t-g]) < min(ref[t], ref[t-g]), as the paper states it (None: GESP's default rule,
-    docs/stopping.md Defaults)."""
+    f[t-g]) < min(ref[t], ref[t-g]), as the paper states it (None: GESP's default rule, and the
+    paper's under a risk budget; docs/stopping.md Defaults)."""
     k: float = Field(default=0.0, ge=0.0)
     """Modification 2: add k*t to the objective so it is monotone (0 = off)."""
     require_eligible: bool = True
@@ -254,14 +254,16 @@ def risk_budget(cfg: StopperModel) -> tuple[Ladder, float] | None:
 
 def at_setting(cfg: StopperModel, value: float) -> StopperModel:
     """``cfg`` with its risk budget's knob fixed at ``value`` (and no risk left): what a
-    generation under the budget builds its stopper from."""
+    generation under the budget builds its stopper from. A parameter the config leaves out takes
+    the ladder's value under a budget (``Ladder.under_budget``: GESP's rule), else its default."""
     if isinstance(cfg, AnyOfConfig):
         return cfg.model_copy(update={"stoppers": [at_setting(s, value) for s in cfg.stoppers]})
     if getattr(cfg, "risk", None) is None:
         return cfg
     ladder = LADDERS[cfg.type]
     knob = int(value) if isinstance(ladder.settings[0], int) else float(value)
-    return cfg.model_copy(update={ladder.knob: knob, "risk": None})
+    unset = {k: v for k, v in ladder.under_budget.items() if getattr(cfg, k) is None}
+    return cfg.model_copy(update={ladder.knob: knob, "risk": None, **unset})
 
 
 def leaf_union() -> Any:
