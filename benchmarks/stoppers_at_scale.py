@@ -28,7 +28,8 @@ rule); ``inner+percentile`` and ``inner+rungs`` (the world's inner GESP plus
 that body stopper, set as body_stoppers.py sets it, auditing every 4th halted body:
 ``nested.audit: {every: 4}``); ``best+inherit``: the world's best of these at toy scale
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
-1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best);
+1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best), and
+``standard+inherit`` (inheritance without a stopper: which part of that saving is the stopper's);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
 the risk-budget arms ``gesp_simple+risk`` (the inner
@@ -161,6 +162,8 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "inner+percentile": ("inner+percentile", {}),
     "inner+rungs": ("inner+rungs", {}),
     "best+inherit": ("best", {"nested.init": "inherit"}),
+    # inheritance without any stopper: which part of best+inherit's saving is GESP's
+    "standard+inherit": ("standard", {"nested.init": "inherit"}),
     # the fixed rules' inner false-stop rates: their runs bit for bit, plus audits
     "gesp_simple+audit": ("gesp_simple", {"nested.inner_audit": {"every": 40}}),
     "gesp_paper+audit": ("gesp_paper", {"nested.inner_audit": {"every": 40}}),
@@ -595,8 +598,8 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
         return base, "the risk budget over the fixed knob"
     if "nested.inner_audit" in extra:  # the same run plus audits
         return None
-    if base == "best":
-        return BEST[world_name], "init: inherit"
+    if "nested.init" in extra:
+        return BEST[world_name] if base == "best" else base, "init: inherit"
     return f"gesp_{INNER_RULE}", "the body stopper over the inner GESP alone"
 
 
