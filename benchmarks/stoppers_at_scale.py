@@ -128,6 +128,8 @@ MIN_BODIES = 25
 SEEDS = {"2d": 10, "arena": 5}
 #: the issue's acceptance targets of the compound savings
 TARGETS = {"2d": 10.0, "arena": 4.0}
+#: the acceptance's bound on every audited false-stop rate of an arm that meets its target
+MAX_FALSE_STOPS = 0.05
 #: the run budgets, simulated steps (the module docstring has the arithmetic)
 BUDGETS = {"2d": 3_000_000, "arena": 150_000}
 #: The compound arms (``inner+*``) put their body stopper over the simple-rule GESP in both
@@ -570,22 +572,87 @@ def arm_t(rs: Sequence[Row], target: float, budget: float
     return ts, bs.median_with_inf(ts), bs.median_with_inf(t_aud)
 
 
+def audited_twin(arm: str) -> str | None:
+    """The arm that runs ``arm``'s run bit for bit plus an inner audit (``gesp_simple`` ->
+    ``gesp_simple+audit``), whose audits stand for ``arm``'s inner stops; None: there is none."""
+    base, extra = ARMS.get(arm, (arm, {}))
+    return next((a for a, (b, e) in ARMS.items() if a != arm and b == base
+                 and "nested.inner_audit" in e
+                 and {k: v for k, v in e.items() if k != "nested.inner_audit"} == extra), None)
+
+
+def false_stops(arm: str, by: dict[str, list[Row]]) -> list[tuple[str, str | None, int, int]]:
+    """Per level the arm stops at, ``(level, the arm whose audits count, false stops, audits
+    with a best known)``: its body audits, and its inner stops' (its own inner audits, else its
+    audited twin's; no arm and 0 audits: unaudited)."""
+    rs = by.get(arm, [])
+    out: list[tuple[str, str | None, int, int]] = []
+    body = [r for r in rs if r.get("audits")]
+    if body:
+        out.append(("body", arm, _ints(body, "false_stops"), _ints(body, "audits_known")))
+    if ARMS.get(arm, (arm, {}))[0] != "standard":
+        src = arm if any(r.get("inner_audits") for r in rs) else audited_twin(arm)
+        inn = [r for r in by.get(src or "", []) if r.get("inner_audits")]
+        out.append(("inner", src if inn else None, _ints(inn, "inner_false_stops"),
+                    _ints(inn, "inner_audits_known")))
+    return out
+
+
+def _judged(arm: str, by: dict[str, list[Row]], got: float, goal: float) -> tuple[bool, str]:
+    """Whether the arm meets every part of the target (its saving, each audited false-stop rate
+    within ``MAX_FALSE_STOPS``, a best body not significantly worse than Standard's), and the
+    words that say so."""
+    parts, fails = [], [] if got >= goal else [f"the saving is short by a factor {goal / got:.2f}"]
+    for level, src, k, n in false_stops(arm, by):
+        if n == 0:
+            parts.append(f"{level} stops unaudited")
+            fails.append(f"its {level} stops are unaudited")
+            continue
+        col = "inner_audits" if level == "inner" else "audits"
+        seeds = sum(1 for r in by[src or arm] if r.get(col))
+        where = "" if src == arm else f", audited on the same run by {src}"
+        parts.append(f"{level} false stops {_rate(k, n)}{where} over {seeds} seeds")
+        if k / n > MAX_FALSE_STOPS:
+            fails.append(f"its {level} false-stop rate is over {MAX_FALSE_STOPS:.0%}")
+    mine = [facts_of(r).reeval for r in by[arm]]
+    std = [facts_of(r).reeval for r in by["standard"]]
+    p = mann_whitney(mine, std)
+    sign = 1.0 if by[arm][0]["direction"] == "maximize" else -1.0
+    worse = p < 0.05 and sign * (float(np.nanmedian(mine)) - float(np.nanmedian(std))) < 0
+    parts.append(f"best body {np.nanmedian(mine):.3g} against Standard's {np.nanmedian(std):.3g} "
+                 f"(p {p:.2g}{', worse' if worse else ''})")
+    if worse:
+        fails.append("its best body is significantly worse than Standard's")
+    return not fails, "; ".join(parts) + (": met" if not fails else ": not met, " + ", ".join(fails))
+
+
 def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: float,
             budget: float) -> str:
-    """The acceptance target of the world's compound savings, and how far the best arm is."""
+    """The acceptance target of the world's compound savings and how far the best arm is: the
+    largest saving, and the largest whose every audited false-stop rate is within the bound
+    and whose best body is not significantly worse than Standard's."""
     goal = TARGETS[world_name]
+    head = (f"Target: compound savings >= {goal:g}x, every audited false-stop rate <= "
+            f"{MAX_FALSE_STOPS:.0%}, a best body not significantly worse than Standard's.")
     best = {k: arm_t(rs, target, budget)[1:] for k, rs in by.items() if k != "standard"}
-    if not best:
-        return f"Target: compound savings >= {goal:g}x; no arm but Standard has rows yet."
-    k = min(best, key=lambda a: best[a][0])
-    t, t_a = best[k]
-    if not math.isfinite(t):
-        return (f"Target: compound savings >= {goal:g}x; no arm's median seed reaches "
-                f"Standard's target yet.")
-    got, got_a = t_std / t, t_std / t_a
-    how = "met" if got >= goal else f"missed by a factor {goal / got:.2f}"
-    return (f"Target: compound savings >= {goal:g}x. Best arm so far: {k}, {got:.2f}x "
-            f"({got_a:.2f}x counting audit steps): {how}.")
+    reach = {k: v for k, v in best.items() if math.isfinite(v[0])}
+    if not reach:
+        return f"{head} No arm's median seed reaches Standard's target yet."
+    judged = {k: _judged(k, by, t_std / reach[k][0], goal) for k in reach}
+
+    def said(k: str) -> str:
+        t, t_a = reach[k]
+        return f"{k}, {t_std / t:.2f}x ({t_std / t_a:.2f}x counting audit steps): {judged[k][1]}"
+
+    top = min(reach, key=lambda a: reach[a][0])
+    out = f"{head} Largest saving: {said(top)}."
+    if not judged[top][0]:
+        safe = [k for k in reach if all(n and k_ / n <= MAX_FALSE_STOPS
+                                        for _, _, k_, n in false_stops(k, by))]
+        out += (f" Largest with every rate audited and within: "
+                f"{said(min(safe, key=lambda a: reach[a][0]))}." if safe else
+                " No arm whose median seed reaches the target has every rate audited and within.")
+    return out
 
 
 def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:

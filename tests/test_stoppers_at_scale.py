@@ -78,12 +78,41 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
     assert cells[6] == "50.0% [9.5%, 90.5%] (1/2)"
     assert cells[7] == "0.25 / 0.5"
     assert "f = 6 " in text and "T_standard = 600 frames" in text and "1 of 3 never" in text
-    assert text.endswith("Target: compound savings >= 10x. Best arm so far: x, 3.00x (2.00x "
-                         "counting audit steps): missed by a factor 3.33.\n")
+    assert text.endswith(
+        "Target: compound savings >= 10x, every audited false-stop rate <= 5%, a best body not "
+        "significantly worse than Standard's. Largest saving: x, 3.00x (2.00x counting audit "
+        "steps): body false stops 50.0% [9.5%, 90.5%] (1/2) over 3 seeds; inner stops "
+        "unaudited; best body 1 against Standard's 1 (p 1): not met, the saving is short by a "
+        "factor 3.33, its body false-stop rate is over 5%, its inner stops are unaudited. No arm "
+        "whose median seed reaches the target has every rate audited and within.\n")
     # half of the seeds never: no finite T
     never = [_row("y", s, "1200:9.0") for s in range(2)] + [_row("y", 2, "100:9.0")]
     line = next(s for s in bench.table("2d", std + never).splitlines() if s.startswith("| y |"))
     assert "| never | never (median seed) | never (median seed) |" in line
+
+
+def test_the_verdict_needs_every_part_and_counts_an_audited_twins_audits() -> None:
+    """The largest saving fails on its audited twin's inner false stops and on its best body;
+    the largest arm with every rate within (inheritance alone, which stops nothing) is named."""
+    std = [_row("standard", 0, "100:2.0;900:4.0"), _row("standard", 1, "600:6.0"),
+           _row("standard", 2, "300:7.0;800:10.0")]  # target 6, T_standard 600
+    inner = [_row("gesp_simple", s, "100:6.0", reeval="0.5") for s in range(3)]
+    twin = [_row("gesp_simple+audit", s, "150:6.0", inner_audits="5", inner_audits_known="5",
+                 inner_false_stops=str(s + 1), inner_audit_steps="10") for s in range(2)]
+    inherit = [_row("standard+inherit", s, "300:6.0") for s in range(3)]
+    assert bench.audited_twin("gesp_simple") == "gesp_simple+audit"
+    assert bench.audited_twin("best+inherit") == "best+inherit+audit"
+    assert bench.audited_twin("gesp_simple+risk") is None
+    text = bench.table("2d", std + inner + twin + inherit).splitlines()[-3]
+    assert text == (
+        "Target: compound savings >= 10x, every audited false-stop rate <= 5%, a best body not "
+        "significantly worse than Standard's. Largest saving: gesp_simple, 6.00x (6.00x counting "
+        "audit steps): inner false stops 30.0% [10.8%, 60.3%] (3/10), audited on the same run by "
+        "gesp_simple+audit over 2 seeds; best body 0.5 against Standard's 1 (p 0.047, worse): not "
+        "met, the saving is short by a factor 1.67, its inner false-stop rate is over 5%, its "
+        "best body is significantly worse than Standard's. Largest with every rate audited and "
+        "within: standard+inherit, 2.00x (2.00x counting audit steps): best body 1 against "
+        "Standard's 1 (p 1): not met, the saving is short by a factor 5.00.")
 
 
 def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
