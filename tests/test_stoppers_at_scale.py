@@ -234,3 +234,14 @@ def test_the_tables_go_between_the_marks_and_only_there(tmp_path: Path) -> None:
     with pytest.raises(SystemExit, match="once each and in that order"):
         bench.splice(doc, "x")
     assert doc.read_text() == f"{bench.MARKS[1]}\n{bench.MARKS[0]}\n"
+
+
+def test_the_docs_tables_are_the_committed_rows_tables(tmp_path: Path) -> None:
+    """docs/benchmarks.md's grid tables are what ``--table --into`` makes of the committed rows:
+    rows committed without the tables (or tables edited by hand) fail here."""
+    docs = ROOT / "docs" / "benchmarks.md"
+    copy = tmp_path / "benchmarks.md"
+    copy.write_text(docs.read_text())
+    bench.splice(copy, bench._tables(["2d", "arena"], bench.DEFAULT_RESULTS, {}))
+    assert copy.read_text() == docs.read_text(), (
+        "run: python benchmarks/stoppers_at_scale.py --table --into docs/benchmarks.md")
