@@ -630,11 +630,14 @@ def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: flo
             budget: float) -> str:
     """The acceptance target of the world's compound savings and how far the best arm is: the
     largest saving, and the largest whose every audited false-stop rate is within the bound
-    and whose best body is not significantly worse than Standard's."""
+    and whose best body is not significantly worse than Standard's (an audited twin is judged
+    through the arm whose run it repeats, with that arm's seeds)."""
     goal = TARGETS[world_name]
     head = (f"Target: compound savings >= {goal:g}x, every audited false-stop rate <= "
             f"{MAX_FALSE_STOPS:.0%}, a best body not significantly worse than Standard's.")
-    best = {k: arm_t(rs, target, budget)[1:] for k, rs in by.items() if k != "standard"}
+    twins = {audited_twin(a) for a in by}  # their savings are the runs they repeat
+    best = {k: arm_t(rs, target, budget)[1:] for k, rs in by.items()
+            if k != "standard" and k not in twins}
     reach = {k: v for k, v in best.items() if math.isfinite(v[0])}
     if not reach:
         return f"{head} No arm's median seed reaches Standard's target yet."

@@ -93,11 +93,12 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
 
 def test_the_verdict_needs_every_part_and_counts_an_audited_twins_audits() -> None:
     """The largest saving fails on its audited twin's inner false stops and on its best body;
-    the largest arm with every rate within (inheritance alone, which stops nothing) is named."""
+    the largest arm with every rate within (inheritance alone, which stops nothing) is named;
+    the twin's own saving (fewer seeds of the same runs) is not a candidate."""
     std = [_row("standard", 0, "100:2.0;900:4.0"), _row("standard", 1, "600:6.0"),
            _row("standard", 2, "300:7.0;800:10.0")]  # target 6, T_standard 600
     inner = [_row("gesp_simple", s, "100:6.0", reeval="0.5") for s in range(3)]
-    twin = [_row("gesp_simple+audit", s, "150:6.0", inner_audits="5", inner_audits_known="5",
+    twin = [_row("gesp_simple+audit", s, "50:6.0", inner_audits="5", inner_audits_known="5",
                  inner_false_stops=str(s + 1), inner_audit_steps="10") for s in range(2)]
     inherit = [_row("standard+inherit", s, "300:6.0") for s in range(3)]
     assert bench.audited_twin("gesp_simple") == "gesp_simple+audit"
