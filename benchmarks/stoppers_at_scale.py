@@ -673,15 +673,28 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     return f"gesp_{INNER_RULE}", "the body stopper over the inner GESP alone"
 
 
+def references(world_name: str, arm: str) -> list[tuple[str, str]]:
+    """Every arm ``arm``'s saving is split against: its ``reference_arm``, and for a stopping arm
+    with an ``init`` the Standard arm of the same init (the stoppers' part under that init);
+    none for an arm that repeats another's run."""
+    ref = reference_arm(world_name, arm)
+    out = [] if ref is None else [ref]
+    base, extra = ARMS.get(arm, (arm, {}))
+    if ref is not None and base != "standard" and "nested.init" in extra:
+        same = {"nested.init": extra["nested.init"]}
+        out += [(a, f"the stoppers under init: {same['nested.init']}") for a, (b, e) in ARMS.items()
+                if b == "standard" and e == same]
+    return out
+
+
 def levels(world_name: str, by: dict[str, list[Row]], target: float, t_std: float,
            budget: float) -> str:
     """Which part of each arm's saving each level gives: the ratio of its reference arm's median
     steps to the target over its own (Standard's is ``t_std``, as in the savings)."""
     med = {k: t_std if k == "standard" else arm_t(rs, target, budget)[1] for k, rs in by.items()}
     parts = []
-    for k in (a for a in ARMS if a in by):
-        ref = reference_arm(world_name, k)
-        if ref is None or ref[0] not in by:
+    for k, ref in ((a, r) for a in ARMS if a in by for r in references(world_name, a)):
+        if ref[0] not in by:
             continue
         a, b = med[ref[0]], med[k]
         r = ref[0]

@@ -133,6 +133,10 @@ def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
     assert bench.reference_arm("2d", "gesp_simple+audit") is None  # the same run, plus audits
     assert bench.reference_arm("2d", "best+inherit+audit") is None
     assert bench.reference_arm("2d", "standard+inherit") == ("standard", "init: inherit")
+    assert bench.references("2d", "best+inherit") == [
+        ("gesp_simple", "init: inherit"), ("standard+inherit", "the stoppers under init: inherit")]
+    assert bench.references("2d", "standard+inherit") == [("standard", "init: inherit")]
+    assert bench.references("2d", "best+inherit+audit") == []  # best+inherit's run, audited
 
 
 def test_audit_steps_spent_by_a_point_of_the_run() -> None:
