@@ -125,3 +125,14 @@ def test_relative_arena_and_terrain_files_are_found_beside_the_config(tmp_path, 
     assert cfg.task.terrain == str((tmp_path / "ground.yaml").resolve())
     cfg, _ = load_experiment(ROOT / "configs" / "modular2d" / "lsystem_gesp.yaml")
     assert cfg.task.terrain == "rough_seed4"  # shipped names stay names
+
+
+def test_the_inherit_config_is_lsystem_gesp_with_inheritance() -> None:
+    """configs/nested/lsystem_gesp_inherit.yaml differs from lsystem_gesp.yaml in its name and
+    ``nested.init`` only, so the grid's best+inherit evidence speaks for it."""
+    plain = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp.yaml").read_text())
+    inherit = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp_inherit.yaml").read_text())
+    assert inherit["nested"].pop("init") == "inherit"
+    assert {**inherit, "name": plain["name"]} == plain
+    cfg, _ = load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp_inherit.yaml")
+    assert cfg.nested is not None and cfg.nested.init == "inherit"
