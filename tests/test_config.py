@@ -129,7 +129,7 @@ def test_relative_arena_and_terrain_files_are_found_beside_the_config(tmp_path, 
 
 def test_the_inherit_config_is_lsystem_gesp_with_inheritance() -> None:
     """configs/nested/lsystem_gesp_inherit.yaml differs from lsystem_gesp.yaml in its name and
-    ``nested.init`` only, so the grid's best+inherit evidence speaks for it."""
+    ``nested.init`` only: the setting the grid at scale measured as best+inherit."""
     plain = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp.yaml").read_text())
     inherit = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp_inherit.yaml").read_text())
     assert inherit["nested"].pop("init") == "inherit"

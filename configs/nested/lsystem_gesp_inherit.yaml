@@ -1,6 +1,7 @@
-# Nested morphology evolution, lsystem bodies on the paper's rough terrain, the 2D setting that
-# saved the most at the configs' own episode lengths: lsystem_gesp.yaml with each child body's
-# first controller its parent's best (init: inherit), so its inner learning starts from a gait.
+# Nested morphology evolution, lsystem bodies on the paper's rough terrain: lsystem_gesp.yaml
+# with each child body's first controller its parent's best (init: inherit), so its inner
+# learning starts from a gait. The 2D setting that saved the most in the grid at scale (this
+# episode length, with a smaller population and budget than here: docs/benchmarks.md).
 # Outer: (mu + lambda) over body genomes. Inner: a fresh CMA-ES per body learns its oscillators
 # (4 per joint), 40 inner evaluations per body. GESP (its default rule: docs/stopping.md,
 # Defaults) on every inner evaluation (t_grace = 130 frames), a fresh reference per body.
