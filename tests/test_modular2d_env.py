@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import subprocess
@@ -248,3 +249,22 @@ def test_reusing_the_ground_across_resets_changes_no_trajectory():
     shapes = [*(s._shape for s in static.shapes), *env.built.shapes]
     assert all(_cp.cpShapeGetSpace(s) == held for s in shapes)
     assert _cp.cpBodyGetSpace(static.body._body) == held
+
+
+def test_a_creature_freed_after_the_builders_globals_are_gone_frees_without_error(monkeypatch):
+    """At interpreter exit a creature still alive can be freed after the builder module's
+    globals are cleared (a benchmark cell with a daemon thread ended on hundreds of "Exception
+    ignored ... cpShapeGetSpace" lines): freeing its raw shapes and joints must look nothing up
+    in the module. Here the globals are cleared by hand, and the creature dropped."""
+    from gesp_evo.environments.modular2d import builder
+
+    env = Modular2DEnv(random_body(np.random.default_rng(3), 8))
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    errors: list[str] = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: errors.append(repr(u.exc_value)))
+    monkeypatch.setattr(builder, "_cp", None)
+    monkeypatch.setattr(builder, "_ffi", None)
+    del env
+    gc.collect()
+    assert errors == []

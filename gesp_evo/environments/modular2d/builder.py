@@ -193,20 +193,26 @@ class Joint:
     anchor: tuple[float, float] = (0.0, 0.0)  # the pivot in the parent's frame
 
 
-def _free_constraint(handle: Any) -> None:
-    """What pymunk does when it frees a constraint: take it out of its space, then free it."""
-    space = _cp.cpConstraintGetSpace(handle)
-    if space != _ffi.NULL:
-        _cp.cpSpaceRemoveConstraint(space, handle)
-    _cp.cpConstraintFree(handle)
+def _releaser(get_space: Any, remove: Any, free: Any, null: Any) -> Any:
+    """What pymunk does when it frees a shape or a constraint: take it out of its space, then
+    free it. The Chipmunk functions are bound here, once, not looked up in this module when a
+    handle is freed: a handle still alive when the interpreter exits is freed after the module's
+    globals are gone (seen with a daemon thread alive at exit), and a lookup there fails."""
+
+    def release(handle: Any) -> None:
+        space = get_space(handle)
+        if space != null:
+            remove(space, handle)
+        free(handle)
+
+    return release
 
 
-def _free_shape(handle: Any) -> None:
-    """What pymunk does when it frees a shape: take it out of its space, then free it."""
-    space = _cp.cpShapeGetSpace(handle)
-    if space != _ffi.NULL:
-        _cp.cpSpaceRemoveShape(space, handle)
-    _cp.cpShapeFree(handle)
+if _cp is not None:
+    _free_constraint = _releaser(_cp.cpConstraintGetSpace, _cp.cpSpaceRemoveConstraint,
+                                 _cp.cpConstraintFree, _ffi.NULL)
+    _free_shape = _releaser(_cp.cpShapeGetSpace, _cp.cpSpaceRemoveShape, _cp.cpShapeFree,
+                            _ffi.NULL)
 
 
 def raw_shape(handle: Any) -> Any:
