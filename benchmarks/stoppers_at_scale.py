@@ -29,7 +29,8 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 ``nested.audit: {every: 4}``); ``best+inherit``: the world's best of these at toy scale
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
 1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best), and
-``standard+inherit`` (inheritance without a stopper: which part of that saving is the stopper's);
+``standard+inherit`` (inheritance without a stopper: which part of that saving is the stopper's),
+``gesp_paper+risk+inherit`` (``gesp_paper+risk``, the one inner budget that held in 2D, with it);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
 the risk-budget arms ``gesp_simple+risk`` (the inner
@@ -65,7 +66,8 @@ savings = T_standard / median T of the arm. The column "savings counting audit s
 each run's T the audit steps it had spent by then (an audit is part of a stopper's price). Under
 each table, each level's part of the saving: an arm's median T against the arm it builds on
 (``reference_arm``: the inner GESP alone against Standard, a body stopper against the inner GESP
-alone, ``init: inherit`` and a risk budget against their fixed arm).
+alone, ``init: inherit`` against the same arm without it, a risk budget against its fixed arm;
+an arm with a stopper and ``init`` also against Standard with the same ``init``).
 
     python benchmarks/stoppers_at_scale.py --world 2d|arena|both [--arms A ...] [--seeds N]
         [--jobs N] [--work DIR] [--results DIR] [--set key=value ...]
@@ -188,6 +190,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
                                                    "nested.body_stopper.risk": 0.05}),
 }
+# the one inner budget that held in 2D, with inheritance (best+inherit's other part)
+ARMS["gesp_paper+risk+inherit"] = ("gesp_paper", {**ARMS["gesp_paper+risk"][1],
+                                                  "nested.init": "inherit"})
 DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
 #: committed (the repository ignores every ``results/`` directory, so not benchmarks/results)
 DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
@@ -664,12 +669,16 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     base, extra = ARMS[arm]
     if arm == "standard" or (base == arm and not arm.startswith("inner+")):
         return ("standard", "the inner level") if arm != "standard" else None
-    if any(k.endswith(".risk") for k in extra):
-        return base, "the risk budget over the fixed knob"
-    if "nested.inner_audit" in extra:  # the same run plus audits
+    risk = any(k.endswith(".risk") for k in extra)
+    if "nested.inner_audit" in extra and not risk:  # the same run plus audits
         return None
-    if "nested.init" in extra:
-        return BEST[world_name] if base == "best" else base, "init: inherit"
+    if "nested.init" in extra:  # against the same arm without inheritance
+        rest = {k: v for k, v in extra.items() if k != "nested.init"}
+        same = BEST[world_name] if base == "best" else next(
+            a for a, (b, e) in ARMS.items() if b == base and e == rest)
+        return same, "init: inherit"
+    if risk:
+        return base, "the risk budget over the fixed knob"
     return f"gesp_{INNER_RULE}", "the body stopper over the inner GESP alone"
 
 

@@ -137,6 +137,9 @@ def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
         ("gesp_simple", "init: inherit"), ("standard+inherit", "the stoppers under init: inherit")]
     assert bench.references("2d", "standard+inherit") == [("standard", "init: inherit")]
     assert bench.references("2d", "best+inherit+audit") == []  # best+inherit's run, audited
+    assert bench.references("2d", "gesp_paper+risk+inherit") == [
+        ("gesp_paper+risk", "init: inherit"),
+        ("standard+inherit", "the stoppers under init: inherit")]
 
 
 def test_audit_steps_spent_by_a_point_of_the_run() -> None:
