@@ -588,13 +588,16 @@ def audited_twin(arm: str) -> str | None:
 
 def false_stops(arm: str, by: dict[str, list[Row]]) -> list[tuple[str, str | None, int, int]]:
     """Per level the arm stops at, ``(level, the arm whose audits count, false stops, audits
-    with a best known)``: its body audits, and its inner stops' (its own inner audits, else its
-    audited twin's; no arm and 0 audits: unaudited)."""
+    with a best known)``: its body audits (an arm that halts bodies and audits none: unaudited),
+    and its inner stops' (its own inner audits, else its audited twin's; no arm and 0 audits:
+    unaudited)."""
     rs = by.get(arm, [])
     out: list[tuple[str, str | None, int, int]] = []
     body = [r for r in rs if r.get("audits")]
     if body:
         out.append(("body", arm, _ints(body, "false_stops"), _ints(body, "audits_known")))
+    elif _ints(rs, "halted"):
+        out.append(("body", None, 0, 0))
     if ARMS.get(arm, (arm, {}))[0] != "standard":
         src = arm if any(r.get("inner_audits") for r in rs) else audited_twin(arm)
         inn = [r for r in by.get(src or "", []) if r.get("inner_audits")]
@@ -688,7 +691,7 @@ def references(world_name: str, arm: str) -> list[tuple[str, str]]:
     none for an arm that repeats another's run."""
     ref = reference_arm(world_name, arm)
     out = [] if ref is None else [ref]
-    base, extra = ARMS.get(arm, (arm, {}))
+    base, extra = ARMS[arm]
     if ref is not None and base != "standard" and "nested.init" in extra:
         same = {"nested.init": extra["nested.init"]}
         out += [(a, f"the stoppers under init: {same['nested.init']}") for a, (b, e) in ARMS.items()

@@ -129,7 +129,8 @@ def test_relative_arena_and_terrain_files_are_found_beside_the_config(tmp_path, 
 
 def test_the_inherit_config_is_lsystem_gesp_with_inheritance() -> None:
     """configs/nested/lsystem_gesp_inherit.yaml differs from lsystem_gesp.yaml in its name and
-    ``nested.init`` only: the setting the grid at scale measured as best+inherit."""
+    ``nested.init`` only, as the grid at scale's best+inherit differs from its gesp_simple (the
+    grid's population, inner budget and run budget are smaller than these configs')."""
     plain = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp.yaml").read_text())
     inherit = yaml.safe_load((ROOT / "configs" / "nested" / "lsystem_gesp_inherit.yaml").read_text())
     assert inherit["nested"].pop("init") == "inherit"

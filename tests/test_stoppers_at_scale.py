@@ -104,6 +104,8 @@ def test_the_verdict_needs_every_part_and_counts_an_audited_twins_audits() -> No
     assert bench.audited_twin("gesp_simple") == "gesp_simple+audit"
     assert bench.audited_twin("best+inherit") == "best+inherit+audit"
     assert bench.audited_twin("gesp_simple+risk") is None
+    halting = {"inner+rungs": [_row("inner+rungs", 0, "100:6.0", halted="3")]}
+    assert bench.false_stops("inner+rungs", halting) == [("body", None, 0, 0), ("inner", None, 0, 0)]
     text = bench.table("2d", std + inner + twin + inherit).splitlines()[-3]
     assert text == (
         "Target: compound savings >= 10x, every audited false-stop rate <= 5%, a best body not "
