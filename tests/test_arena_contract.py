@@ -3,6 +3,8 @@ checker and reports the documented info; shipped arenas resolve by name to the p
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -130,3 +132,23 @@ def test_several_envs_in_one_process():
         a.close()
         b.close()
     a.close()  # idempotent
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_an_env_alive_at_interpreter_exit_ends_without_error(closed: bool):
+    """An env still referenced while the interpreter tears its modules down (a benchmark cell's
+    problem, held to the end) must not end the run on pybullet_utils' "Exception ignored in:
+    BulletClient.__del__ ... TypeError": an open env is disconnected before the teardown, and a
+    closed one is not disconnected twice."""
+    code = ("import sys\n"
+            "from gesp_evo.environments.arena.env import ExploreArenaEnv\n"
+            "env = ExploreArenaEnv('obstacles')\n"
+            "env.reset(seed=0)\n"
+            f"{'env.close()' if closed else 'pass'}\n"
+            # a module's names with one leading underscore are cleared first, and sys is
+            # cleared after the other modules: the env is freed after pybullet is torn down
+            "sys._keep = env\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "Exception ignored" not in done.stderr, done.stderr

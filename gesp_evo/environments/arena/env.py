@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import logging
 import math
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +69,16 @@ def check_start(arena: ArenaSpec, robot: RobotSpec, pose: tuple[float, float, fl
         if geometry.convex_overlap(fp, poly):
             raise ArenaSpecError(f"{arena.where}: start: the robot footprint at ({x}, {y}, yaw "
                                  f"{yaw}) overlaps {name}")
+
+
+def _disconnect(client: Any) -> None:
+    """Disconnect a ``BulletClient`` once, and mark it so. pybullet_utils' own ``__del__``
+    disconnects any client whose id is still set; for one freed while the interpreter tears its
+    modules down (an env still open at exit) that call fails, and Python prints "Exception
+    ignored in: BulletClient.__del__" with a TypeError."""
+    if client._client >= 0:
+        client.disconnect()
+        client._client = -1
 
 
 class ExploreArenaEnv(gym.Env):
@@ -147,9 +158,11 @@ class ExploreArenaEnv(gym.Env):
         try:
             self._build(p)
         except BaseException:
-            p.disconnect()
+            _disconnect(p)
             raise
         self._p = p
+        # an env still open at interpreter exit is disconnected before the modules are torn down
+        self._close_client = weakref.finalize(self, _disconnect, p)
         # bind once: BulletClient wraps pybullet functions in a new partial on every access
         self._step_sim = p.stepSimulation
         self._motors = p.setJointMotorControlArray
@@ -289,7 +302,7 @@ class ExploreArenaEnv(gym.Env):
         """Disconnect this env's PyBullet client (idempotent)."""
         if self._p is not None:
             try:
-                self._p.disconnect()
+                self._close_client()
             finally:
                 self._p = None
 
