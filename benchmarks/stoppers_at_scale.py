@@ -30,7 +30,8 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 (``BEST``: body_stoppers.py's 10-seed tables, 2D ``gesp_simple`` 6.9x, arena ``inner+rungs``
 1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best), and
 ``standard+inherit`` (inheritance without a stopper: which part of that saving is the stopper's),
-``gesp_paper+risk+inherit`` (``gesp_paper+risk``, the one inner budget that held in 2D, with it);
+``gesp_paper+risk+inherit`` (``gesp_paper+risk``, the one inner budget that held in 2D, with it)
+and ``gesp_paper+risk+inherit+from0.5`` (the same, the walk started at grace 0.5 t_max);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
 the risk-budget arms ``gesp_simple+risk`` (the inner
@@ -118,6 +119,7 @@ from gesp_evo.experiment.config import (
     validate_experiment,
 )
 from gesp_evo.experiment.store import DB_NAME, Store
+from gesp_evo.stopping.risk import LADDERS
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -193,6 +195,11 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
 # the one inner budget that held in 2D, with inheritance (best+inherit's other part)
 ARMS["gesp_paper+risk+inherit"] = ("gesp_paper", {**ARMS["gesp_paper+risk"][1],
                                                   "nested.init": "inherit"})
+# the same, the walk started at grace 0.5 t_max: with inheritance the start 0.2 lost 6.7 % of its
+# audited stops and 0.75 and 0.9 none of 124, so a start between them, climbing toward 0.2 only
+# on its own audits
+ARMS["gesp_paper+risk+inherit+from0.5"] = ("gesp_paper", {**ARMS["gesp_paper+risk+inherit"][1],
+                                                          "stopper.grace_fraction": 0.5})
 DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
 #: committed (the repository ignores every ``results/`` directory, so not benchmarks/results)
 DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
@@ -666,6 +673,31 @@ def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: flo
     return out
 
 
+#: the knobs a risk budget walks (the ladders' in gesp_evo.stopping.risk)
+_KNOBS = frozenset(ladder.knob for ladder in LADDERS.values())
+
+
+def start_knob(arm: str) -> str | None:
+    """``knob value`` of a risk arm whose walk starts at a knob its overrides set (None: the
+    walk starts at the ladder's own start, the arm's overrides drop the knob)."""
+    extra = ARMS[arm][1]
+    if not any(k.endswith(".risk") for k in extra):
+        return None
+    set_ = [(k.rsplit(".", 1)[1], v) for k, v in extra.items()
+            if k.rsplit(".", 1)[1] in _KNOBS and v != DROP]
+    return f"{set_[0][0]} {set_[0][1]:g}" if set_ else None
+
+
+def _start_twin(arm: str) -> str | None:
+    """The arm equal to ``arm`` but for the walk's start: its knob dropped, so the ladder's own
+    start (None: ``arm`` starts there itself, or no such arm is in the grid)."""
+    if start_knob(arm) is None:
+        return None
+    base, extra = ARMS[arm]
+    dropped = {k: DROP if k.rsplit(".", 1)[1] in _KNOBS else v for k, v in extra.items()}
+    return next((a for a, (b, e) in ARMS.items() if a != arm and b == base and e == dropped), None)
+
+
 def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     """The arm whose saving ``arm`` builds on, and what the ratio of the two measures (None:
     Standard, or an arm that repeats its reference's run, as ``gesp_simple+audit``)."""
@@ -675,6 +707,9 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     risk = any(k.endswith(".risk") for k in extra)
     if "nested.inner_audit" in extra and not risk:  # the same run plus audits
         return None
+    start = _start_twin(arm)
+    if start is not None:  # the same budget from the knob's default start
+        return start, f"the walk's start at {start_knob(arm)}"
     if "nested.init" in extra:  # against the same arm without inheritance
         rest = {k: v for k, v in extra.items() if k != "nested.init"}
         same = BEST[world_name] if base == "best" else next(

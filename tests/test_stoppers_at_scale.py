@@ -142,6 +142,13 @@ def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
     assert bench.references("2d", "gesp_paper+risk+inherit") == [
         ("gesp_paper+risk", "init: inherit"),
         ("standard+inherit", "the stoppers under init: inherit")]
+    # an arm that differs from another only in where its walk starts is set against it
+    assert bench.references("2d", "gesp_paper+risk+inherit+from0.5") == [
+        ("gesp_paper+risk+inherit", "the walk's start at grace_fraction 0.5"),
+        ("standard+inherit", "the stoppers under init: inherit")]
+    assert bench.reference_arm("2d", "gesp_simple+risk+safe") == (
+        "gesp_simple+risk", "the walk's start at grace_fraction 0.9")
+    assert bench.start_knob("gesp_paper+risk") is None  # from the ladder's own start
 
 
 def test_audit_steps_spent_by_a_point_of_the_run() -> None:
