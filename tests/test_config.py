@@ -13,6 +13,8 @@ import yaml
 
 from gesp_evo.cli import main
 from gesp_evo.experiment.config import load_experiment
+from gesp_evo.experiment.config.stoppers import start_index
+from gesp_evo.stopping.risk import LADDERS
 from tests.classic_runs import PENDULUM, ROOT
 
 
@@ -137,3 +139,33 @@ def test_the_inherit_config_is_lsystem_gesp_with_inheritance() -> None:
     assert {**inherit, "name": plain["name"]} == plain
     cfg, _ = load_experiment(ROOT / "configs" / "nested" / "lsystem_gesp_inherit.yaml")
     assert cfg.nested is not None and cfg.nested.init == "inherit"
+
+
+def test_the_inherit_risk_config_is_the_inherit_config_under_a_budget_from_grace_half() -> None:
+    """configs/nested/lsystem_gesp_inherit_risk.yaml is lsystem_gesp_inherit.yaml with its inner
+    GESP under ``risk: 0.05`` from grace 0.5 t_max, auditing every 5th inner stop, as the grid at
+    scale's gesp_paper+risk+inherit+from0.5 (the paper's rule, a budget's default there)."""
+    nested = ROOT / "configs" / "nested"
+    inherit = yaml.safe_load((nested / "lsystem_gesp_inherit.yaml").read_text())
+    risk = yaml.safe_load((nested / "lsystem_gesp_inherit_risk.yaml").read_text())
+    assert risk.pop("stopper") == {"type": "gesp", "risk": 0.05, "grace_fraction": 0.5}
+    assert risk["nested"].pop("inner_audit") == {"every": 5}
+    assert {**risk, "name": inherit["name"], "stopper": inherit["stopper"]} == inherit
+    cfg, _ = load_experiment(nested / "lsystem_gesp_inherit_risk.yaml")
+    assert LADDERS["gesp"].setting(start_index(cfg.stopper)) == 0.5
+    assert cfg.stopper.rule is None and LADDERS["gesp"].under_budget == {"rule": "paper"}
+
+
+def test_the_arena_inherit_risk_config_is_the_arena_gesp_config_inherited_under_a_budget() -> None:
+    """configs/nested/arena_obstacles_gesp_inherit_risk.yaml is arena_obstacles_gesp.yaml with
+    ``nested.init: inherit`` and its inner GESP under ``risk: 0.05`` from grace 0.5 t_max on the
+    budget's default rule, auditing every 20th inner stop (the grid's arena arm)."""
+    nested = ROOT / "configs" / "nested"
+    plain = yaml.safe_load((nested / "arena_obstacles_gesp.yaml").read_text())
+    risk = yaml.safe_load((nested / "arena_obstacles_gesp_inherit_risk.yaml").read_text())
+    assert risk.pop("stopper") == {"type": "gesp", "risk": 0.05, "grace_fraction": 0.5}
+    assert risk["nested"].pop("inner_audit") == {"every": 20}
+    assert risk["nested"].pop("init") == "inherit"
+    assert {**risk, "name": plain["name"], "stopper": plain["stopper"]} == plain
+    cfg, _ = load_experiment(nested / "arena_obstacles_gesp_inherit_risk.yaml")
+    assert LADDERS["gesp"].setting(start_index(cfg.stopper)) == 0.5
