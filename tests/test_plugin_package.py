@@ -49,6 +49,11 @@ def _venv(tmp: Path) -> Path:
     return python
 
 
+# one worker runs them all: the venv with the package installed is built once, not on every
+# pytest-xdist worker that gets one of its tests
+pytestmark = pytest.mark.xdist_group("plugin_package")
+
+
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("plugin")

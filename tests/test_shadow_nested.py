@@ -28,6 +28,11 @@ BASE: dict[str, Any] = {"learner.mu": 6, "learner.lambda": 6, "nested.body_stopp
 LIVE = {**STOPPERS, "gesp": {"type": "gesp", "grace_fraction": 0.34, "rule": "paper"}}
 
 
+# one worker runs them all: the module's runs are made once, not on every pytest-xdist worker
+# that gets one of its tests
+pytestmark = pytest.mark.xdist_group("shadow_nested")
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory) -> dict[str, Path]:
     """The Standard nested run (no body stopper: every learning curve complete) and a live run

@@ -37,7 +37,9 @@ from tests.store_dumps import store_digest
 ray = pytest.importorskip("ray", reason="needs the ray extra (a dev dependency)")
 ray_cluster_utils = pytest.importorskip("ray.cluster_utils", reason="needs the ray extra")
 
-pytestmark = pytest.mark.slow
+# one worker runs them all: the module's cluster and local compare are built once, not on
+# every pytest-xdist worker that gets one of its tests
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("cluster")]
 
 ROOT = Path(__file__).resolve().parents[1]
 
