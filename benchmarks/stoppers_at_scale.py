@@ -31,7 +31,8 @@ that body stopper, set as body_stoppers.py sets it, auditing every 4th halted bo
 1.07x) with ``nested.init: inherit`` (a body's first controller is its parent's best), and
 ``standard+inherit`` (inheritance without a stopper: which part of that saving is the stopper's),
 ``gesp_paper+risk+inherit`` (``gesp_paper+risk``, the one inner budget that held in 2D, with it)
-and ``gesp_paper+risk+inherit+from0.5`` (the same, the walk started at grace 0.5 t_max);
+and ``gesp_paper+risk+inherit+from0.5`` (the same, the walk started at grace 0.5 t_max; and
+``gesp_paper+risk+from0.5`` without inheritance);
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
 the risk-budget arms ``gesp_simple+risk`` (the inner
@@ -200,6 +201,9 @@ ARMS["gesp_paper+risk+inherit"] = ("gesp_paper", {**ARMS["gesp_paper+risk"][1],
 # on its own audits
 ARMS["gesp_paper+risk+inherit+from0.5"] = ("gesp_paper", {**ARMS["gesp_paper+risk+inherit"][1],
                                                           "stopper.grace_fraction": 0.5})
+# and without inheritance: whether the start 0.5 is the better one there too
+ARMS["gesp_paper+risk+from0.5"] = ("gesp_paper", {**ARMS["gesp_paper+risk"][1],
+                                                  "stopper.grace_fraction": 0.5})
 DEFAULT_WORK = Path.home() / ".cache" / "gesp-evo-bench" / "stoppers_at_scale"
 #: committed (the repository ignores every ``results/`` directory, so not benchmarks/results)
 DEFAULT_RESULTS = HERE / "rows" / "stoppers_at_scale"
@@ -683,9 +687,9 @@ def start_knob(arm: str) -> str | None:
     extra = ARMS[arm][1]
     if not any(k.endswith(".risk") for k in extra):
         return None
-    set_ = [(k.rsplit(".", 1)[1], v) for k, v in extra.items()
-            if k.rsplit(".", 1)[1] in _KNOBS and v != DROP]
-    return f"{set_[0][0]} {set_[0][1]:g}" if set_ else None
+    given = [(k.rsplit(".", 1)[1], v) for k, v in extra.items()
+             if k.rsplit(".", 1)[1] in _KNOBS and v != DROP]
+    return f"{given[0][0]} {given[0][1]:g}" if given else None
 
 
 def _start_twin(arm: str) -> str | None:
