@@ -36,7 +36,7 @@ and ``gesp_paper+risk+inherit+from0.5`` (the same, the walk started at grace 0.5
 ``gesp_simple+audit``: ``gesp_simple``'s run, bit for bit, with one stop in 40 audited (the
 fixed knob's inner false-stop rate), and ``best+inherit+audit`` the same for ``best+inherit``;
 the risk-budget arms ``gesp_simple+risk`` (the inner
-GESP's grace moved by a 5 % budget from its default, auditing one stop in
+GESP's grace moved by a 5 % budget from 0.2, auditing one stop in
 ``RISK_INNER_AUDIT_EVERY``), ``gesp_simple+risk+safe`` (the same, the walk started at the
 ladder's conservative end, grace 0.9 t_max), ``gesp_paper+audit`` and ``gesp_paper+risk``
 (the same on the paper's rule) and
@@ -120,6 +120,7 @@ from gesp_evo.experiment.config import (
     validate_experiment,
 )
 from gesp_evo.experiment.store import DB_NAME, Store
+from gesp_evo.stopping.gesp import DEFAULT_GRACE_FRACTION
 from gesp_evo.stopping.risk import LADDERS
 
 HERE = Path(__file__).resolve().parent
@@ -175,8 +176,9 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     "gesp_simple+audit": ("gesp_simple", {"nested.inner_audit": {"every": 40}}),
     "gesp_paper+audit": ("gesp_paper", {"nested.inner_audit": {"every": 40}}),
     "best+inherit+audit": ("best", {"nested.init": "inherit", "nested.inner_audit": {"every": 40}}),
-    # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q
-    "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
+    # risk budgets (docs/stopping.md, "Risk budget"): the inner GESP's grace, the body's q. The
+    # GESP arms walk from 0.2, written out: the ladder's start when they first ran (0.5 since)
+    "gesp_simple+risk": ("gesp_simple", {"stopper.t_grace": DROP, "stopper.grace_fraction": 0.2,
                                          "stopper.risk": 0.05,
                                          "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
     # the same budget, the walk started at the ladder's conservative end (grace 0.9 t_max)
@@ -187,7 +189,7 @@ ARMS: dict[str, tuple[str, dict[str, Any]]] = {
     # the budget on the paper's rule, which stops only below min(ref[t], ref[t - g]): on a curve
     # that goes up and down, an early peak of the reference alone does not stop an evaluation,
     # as it does under the simple rule's ref[t - g] (at every grace, in 2D)
-    "gesp_paper+risk": ("gesp_paper", {"stopper.t_grace": DROP, "stopper.grace_fraction": DROP,
+    "gesp_paper+risk": ("gesp_paper", {"stopper.t_grace": DROP, "stopper.grace_fraction": 0.2,
                                        "stopper.risk": 0.05,
                                        "nested.inner_audit": {"every": RISK_INNER_AUDIT_EVERY}}),
     "inner+percentile+risk": ("inner+percentile", {"nested.body_stopper.q": DROP,
@@ -679,27 +681,32 @@ def verdict(world_name: str, by: dict[str, list[Row]], target: float, t_std: flo
 
 #: the knobs a risk budget walks (the ladders' in gesp_evo.stopping.risk)
 _KNOBS = frozenset(ladder.knob for ladder in LADDERS.values())
+#: the start other starts are set against: GESP's everyday grace, where the grid's first risk
+#: arms walked from
+EVERYDAY_START = {"grace_fraction": DEFAULT_GRACE_FRACTION}
 
 
 def start_knob(arm: str) -> str | None:
-    """``knob value`` of a risk arm whose walk starts at a knob its overrides set (None: the
-    walk starts at the ladder's own start, the arm's overrides drop the knob)."""
+    """``knob value`` of a risk arm whose walk starts elsewhere than ``EVERYDAY_START`` (None:
+    not a risk arm, or one that starts there)."""
     extra = ARMS[arm][1]
     if not any(k.endswith(".risk") for k in extra):
         return None
     given = [(k.rsplit(".", 1)[1], v) for k, v in extra.items()
-             if k.rsplit(".", 1)[1] in _KNOBS and v != DROP]
+             if k.rsplit(".", 1)[1] in EVERYDAY_START and v != DROP
+             and v != EVERYDAY_START[k.rsplit(".", 1)[1]]]
     return f"{given[0][0]} {given[0][1]:g}" if given else None
 
 
 def _start_twin(arm: str) -> str | None:
-    """The arm equal to ``arm`` but for the walk's start: its knob dropped, so the ladder's own
-    start (None: ``arm`` starts there itself, or no such arm is in the grid)."""
+    """The arm equal to ``arm`` but for the walk's start, which is ``EVERYDAY_START`` (None:
+    ``arm`` starts there itself, or no such arm is in the grid)."""
     if start_knob(arm) is None:
         return None
     base, extra = ARMS[arm]
-    dropped = {k: DROP if k.rsplit(".", 1)[1] in _KNOBS else v for k, v in extra.items()}
-    return next((a for a, (b, e) in ARMS.items() if a != arm and b == base and e == dropped), None)
+    everyday = {k: EVERYDAY_START.get(k.rsplit(".", 1)[1], v) for k, v in extra.items()}
+    return next((a for a, (b, e) in ARMS.items() if a != arm and b == base and e == everyday),
+                None)
 
 
 def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
@@ -712,7 +719,7 @@ def reference_arm(world_name: str, arm: str) -> tuple[str, str] | None:
     if "nested.inner_audit" in extra and not risk:  # the same run plus audits
         return None
     start = _start_twin(arm)
-    if start is not None:  # the same budget from the knob's default start
+    if start is not None:  # the same budget from the everyday start
         return start, f"the walk's start at {start_knob(arm)}"
     if "nested.init" in extra:  # against the same arm without inheritance
         rest = {k: v for k, v in extra.items() if k != "nested.init"}

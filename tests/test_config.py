@@ -13,7 +13,7 @@ import yaml
 
 from gesp_evo.cli import main
 from gesp_evo.experiment.config import load_experiment
-from gesp_evo.experiment.config.stoppers import start_index
+from gesp_evo.experiment.config.stoppers import GESPConfig, start_index
 from gesp_evo.stopping.risk import LADDERS
 from tests.classic_runs import PENDULUM, ROOT
 
@@ -52,13 +52,16 @@ def test_bad_config_is_one_line_exit_2_and_writes_nothing(tmp_path, mutate, need
 
 def test_a_stopper_named_without_its_knob_gets_the_documented_default():
     from gesp_evo.analysis.shadow import build
-    from gesp_evo.stopping.risk import LADDERS
+    from gesp_evo.stopping.risk import BUDGET_START_GRACE, LADDERS
 
     gesp = build({"type": "gesp"}, 4800, "maximize")
     assert (gesp.rule, gesp.t_grace) == ("simple", 960)  # docs/stopping.md, Defaults
     assert build({"type": "gesp", "t_grace": 130, "rule": "paper"}, 4800, "maximize").rule == "paper"
-    # a risk budget starts where a config naming no knob stays
-    assert LADDERS["gesp"].setting(LADDERS["gesp"].start) == 0.2
+    # a body stopper's risk budget starts where a config naming no knob stays; GESP's walk starts
+    # at 0.5, not at its everyday 0.2 (docs/stopping.md, "Where to start")
+    assert LADDERS["gesp"].setting(LADDERS["gesp"].start) == 0.5 == BUDGET_START_GRACE
+    budget = GESPConfig(type="gesp", risk=0.05)
+    assert LADDERS["gesp"].setting(start_index(budget)) == 0.5
     for name, knob, default in (("percentile", "q", 25.0), ("rungs", "eta", 3),
                                 ("no_gain", "ratio", 0.5)):
         stopper = build({"type": name}, 40, "maximize")

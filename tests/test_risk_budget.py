@@ -77,7 +77,7 @@ def test_the_ladders_run_from_conservative_to_aggressive_with_the_start_inside()
     assert LADDERS["rungs"].settings == (2, 3, 4, 6)
     assert LADDERS["no_gain"].settings == (0.3, 0.5, 0.7, 0.8, 0.9)
     starts = {k: v.setting(v.start) for k, v in LADDERS.items()}
-    assert starts == {"gesp": 0.2, "percentile": 25.0, "rungs": 3, "no_gain": 0.5}
+    assert starts == {"gesp": 0.5, "percentile": 25.0, "rungs": 3, "no_gain": 0.5}
 
 
 def test_a_retuned_stopper_is_a_fresh_one_after_the_same_ends():

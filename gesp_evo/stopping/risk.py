@@ -5,7 +5,8 @@ the outer generation it was taken in and whether it was a false stop, and return
 index each generation ran at. docs/stopping.md ("Risk budget") states the rule; in short:
 
 - A **ladder** is a finite list of settings of one knob, ordered from conservative (stops least)
-  to aggressive (stops most), with a documented start (``LADDERS``).
+  to aggressive (stops most), with a documented start (``LADDERS``: the stopper's default knob,
+  but GESP's grace 0.5 under a budget, ``BUDGET_START_GRACE``).
 - ``n_min = ceil(1 / risk)``: the fewest audits in which one false stop keeps the rate within
   the budget (20 for ``risk = 0.05``).
 - A setting with ``n`` audits and ``x`` false stops is **over budget** when
@@ -36,7 +37,7 @@ from typing import Any
 from gesp_evo.errors import StopperError
 from gesp_evo.stopping.base import Stopper, sign
 from gesp_evo.stopping.body import NoGain, Percentile, Rungs
-from gesp_evo.stopping.gesp import DEFAULT_GRACE_FRACTION, GESP
+from gesp_evo.stopping.gesp import GESP
 
 
 @dataclass(frozen=True)
@@ -67,8 +68,15 @@ def _from_default(stopper: type[Stopper], knob: str, settings: tuple[float, ...]
 #: each lost about one audited solution in ten (docs/benchmarks.md, "What the grid at scale
 #: says"; the simple rule's ref[t - g] does not get safer with g there, docs/stopping.md)
 _GRACES = (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
+#: where GESP's walk starts under a budget when its config gives no grace: not GESP's everyday
+#: default 0.2. In every setting the grid at scale ran from both starts (2D with and without
+#: inheritance, the arena with it) the walk from 0.5 held a 5 % budget, the walk from 0.2 broke it
+#: once, and where both held it the walk from 0.5 saved as much or more (docs/benchmarks.md, "What
+#: the grid at scale says"): a first generation at 0.2 can spend the budget before any audit
+#: of it is in
+BUDGET_START_GRACE = 0.5
 #: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md), each
-#: starting at the stopper's default knob.
+#: starting at the stopper's default knob, GESP's at ``BUDGET_START_GRACE``.
 LADDERS: dict[str, Ladder] = {
     # GESP's grace period as a fraction of t_max: a shorter grace stops sooner and more; the
     # 2D configs' fixed t_grace (130 of 4800 frames) sits between its last two settings
@@ -76,7 +84,7 @@ LADDERS: dict[str, Ladder] = {
     # curves, and on a curve that goes up and down only the paper's held a budget (the simple
     # rule's ref[t - g] moves toward the episode's start as the grace grows, not toward safety;
     # the 2D world at scale, docs/benchmarks.md "What the grid at scale says")
-    "gesp": Ladder("grace_fraction", _GRACES, start=_GRACES.index(DEFAULT_GRACE_FRACTION),
+    "gesp": Ladder("grace_fraction", _GRACES, start=_GRACES.index(BUDGET_START_GRACE),
                    under_budget={"rule": "paper"}),
     # the percentile a body must stay above: a higher one stops more bodies
     "percentile": _from_default(Percentile, "q", (10.0, 25.0, 40.0, 50.0, 60.0, 75.0)),
