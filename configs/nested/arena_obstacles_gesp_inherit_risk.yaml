@@ -5,9 +5,9 @@
 # The grace is not fixed: every 20th inner stop is audited (run on to its end, outside the
 # budget), and between outer generations the grace moves along its ladder toward the shortest
 # whose audited false-stop rate is within 5 % (docs/stopping.md, "Risk budget"), on the paper's
-# rule (a budget's rule when its config names none). The walk starts at 0.5 t_max, as in
-# configs/nested/lsystem_gesp_inherit_risk.yaml: here it saved as much as a walk from the
-# default 0.2, with fewer audited false stops (docs/benchmarks.md, "What the grid at scale says").
+# rule (a budget's rule when its config names none). The walk starts at 0.5 t_max (a budget's
+# default start, written out): here it saved as much as a walk from GESP's everyday 0.2, with
+# fewer audited false stops (docs/benchmarks.md, "What the grid at scale says").
 # Bodies, learner and budget as in arena_obstacles_gesp.yaml.
 name: nested_arena_obstacles_gesp_inherit_risk
 seed: 0

@@ -5,10 +5,10 @@
 # The grace is not fixed: every 5th inner stop is audited (run on to its end, outside the
 # budget), and between outer generations the grace moves along its ladder toward the shortest
 # whose audited false-stop rate is within 5 % (docs/stopping.md, "Risk budget"), on the paper's
-# rule (the rule a budget runs when its config names none). The walk starts at 0.5 t_max, not
-# the default 0.2: with inheritance, in 2D, a walk from 0.2 broke the budget and one from 0.5
-# came out at it (its interval holding 5 %), saving less (docs/benchmarks.md, "What the grid at
-# scale says").
+# rule (the rule a budget runs when its config names none). The walk starts at 0.5 t_max (a
+# budget's default start, written out), not at GESP's everyday 0.2: with inheritance, in 2D, a
+# walk from 0.2 broke the budget and one from 0.5 came out at it (its interval holding 5 %),
+# saving less (docs/benchmarks.md, "What the grid at scale says").
 name: nested_lsystem_gesp_inherit_risk
 seed: 2
 task:
