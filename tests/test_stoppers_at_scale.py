@@ -1,5 +1,5 @@
-"""The stoppers-at-scale grid's pure parts (rows, savings from rows, skipping, verification) and
-one tiny real cell run through the same code path."""
+"""The stoppers-at-scale grid (benchmarks/at_scale): its pure parts (rows, savings from rows,
+skipping, verification) and one tiny real cell run through the same code path."""
 
 from __future__ import annotations
 
@@ -12,10 +12,14 @@ from typing import Any
 import pytest
 import yaml
 
+from gesp_evo.experiment.config import validate_experiment
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench() -> Any:
+    """The command-line script, loaded from its file (benchmarks/ is no package); loading it puts
+    benchmarks/ on the path, so its package ``at_scale`` and the sibling ``body_stoppers`` import."""
     path = ROOT / "benchmarks" / "stoppers_at_scale.py"
     spec = importlib.util.spec_from_file_location("stoppers_at_scale", path)
     assert spec is not None and spec.loader is not None
@@ -26,6 +30,11 @@ def _bench() -> Any:
 
 
 bench = _bench()
+arms = importlib.import_module("at_scale.arms")
+rows = importlib.import_module("at_scale.rows")
+cell_grid = importlib.import_module("at_scale.grid")
+tables = importlib.import_module("at_scale.tables")
+bs = importlib.import_module("body_stoppers")
 
 #: a tiny 2D world: 8 inner evaluations of 200 frames, 6 000 frames per run
 TINY = {"task.t_max": 200, "task.reeval_t_max": 200, "budget.steps": 6000,
@@ -33,7 +42,7 @@ TINY = {"task.t_max": 200, "task.reeval_t_max": 200, "budget.steps": 6000,
 
 
 def _row(arm: str, seed: int, points: str, **kw: str) -> dict[str, str]:
-    row = {c: "" for c in bench.COLUMNS}
+    row = {c: "" for c in rows.COLUMNS}
     row.update(arm=arm, seed=str(seed), digest="d", budget="1000", direction="maximize",
                bodies="4", best="0", best_points=points, reeval="1.0", halted="0",
                steps="1100", wall_s="2.0", commit="c", version="v")
@@ -44,14 +53,14 @@ def _row(arm: str, seed: int, points: str, **kw: str) -> dict[str, str]:
 def test_a_row_reads_back_exactly_and_the_file_gets_one_line_per_row(tmp_path: Path) -> None:
     path = tmp_path / "r" / "2d.csv"
     pts = [(1461, 5.203802288126877), (2860, 0.1 + 0.2), (3000, -1e-300)]
-    a = _row("standard", 0, bench.points_text(pts), best=bench._num(0.1 + 0.2))
+    a = _row("standard", 0, rows.points_text(pts), best=rows._num(0.1 + 0.2))
     b = _row("inner+rungs", 3, "", audits="2", audit_points="8159:1339", regret_sum="")
-    bench.append_row(path, a)
-    bench.append_row(path, b)
-    assert bench.read_rows(path) == [a, b]
-    assert path.read_text().splitlines()[0] == ",".join(bench.COLUMNS)
+    rows.append_row(path, a)
+    rows.append_row(path, b)
+    assert rows.read_rows(path) == [a, b]
+    assert path.read_text().splitlines()[0] == ",".join(rows.COLUMNS)
     assert len(path.read_text().splitlines()) == 3
-    assert bench.points_of(bench.read_rows(path)[0]["best_points"]) == pts
+    assert rows.points_of(rows.read_rows(path)[0]["best_points"]) == pts
     assert not list(path.parent.glob("*.tmp"))
 
 
@@ -59,7 +68,7 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
     # Standard's bests at the budget: 4, 6, 10 -> target 6; T: never (1000, the budget), 600, 300
     std = [_row("standard", 0, "100:2.0;900:4.0"), _row("standard", 1, "600:6.0"),
            _row("standard", 2, "300:7.0;800:10.0")]
-    target, t_std, never = bench.bs.savings_target([bench.facts_of(r) for r in std], 1000.0)
+    target, t_std, never = bs.savings_target([tables.facts_of(r) for r in std], 1000.0)
     assert (target, t_std, never) == (6.0, 600.0, 1)
     # the arm reaches 6 at 100 and 200, one seed never (the third reaches it after the budget)
     arm = [_row("x", 0, "100:6.5", audits="1", audits_known="1", false_stops="0",
@@ -69,7 +78,7 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
                 regret_sum="0.5", regret_max="0.5", audit_steps="100", audit_points="100:100"),
            _row("x", 2, "1200:9.0", audits="0", audits_known="0", false_stops="0",
                 regret_sum="0.0", regret_max="", audit_steps="0")]
-    text = bench.table("2d", std + arm)
+    text = tables.table("2d", std + arm)
     line = next(s for s in text.splitlines() if s.startswith("| x |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
     # T = 100, 200, never -> median 200 -> 600 / 200; with audits: 100 + 100, 200 + 100 -> 200
@@ -87,7 +96,7 @@ def test_savings_from_rows_count_standards_never_as_the_budget_and_an_arms_as_in
         "whose median seed reaches the target has every rate audited and within.\n")
     # half of the seeds never: no finite T
     never = [_row("y", s, "1200:9.0") for s in range(2)] + [_row("y", 2, "100:9.0")]
-    line = next(s for s in bench.table("2d", std + never).splitlines() if s.startswith("| y |"))
+    line = next(s for s in tables.table("2d", std + never).splitlines() if s.startswith("| y |"))
     assert "| never | never (median seed) | never (median seed) |" in line
 
 
@@ -101,12 +110,12 @@ def test_the_verdict_needs_every_part_and_counts_an_audited_twins_audits() -> No
     twin = [_row("gesp_simple+audit", s, "50:6.0", inner_audits="5", inner_audits_known="5",
                  inner_false_stops=str(s + 1), inner_audit_steps="10") for s in range(2)]
     inherit = [_row("standard+inherit", s, "300:6.0") for s in range(3)]
-    assert bench.audited_twin("gesp_simple") == "gesp_simple+audit"
-    assert bench.audited_twin("best+inherit") == "best+inherit+audit"
-    assert bench.audited_twin("gesp_simple+risk") is None
+    assert arms.audited_twin("gesp_simple") == "gesp_simple+audit"
+    assert arms.audited_twin("best+inherit") == "best+inherit+audit"
+    assert arms.audited_twin("gesp_simple+risk") is None
     halting = {"inner+rungs": [_row("inner+rungs", 0, "100:6.0", halted="3")]}
-    assert bench.false_stops("inner+rungs", halting) == [("body", None, 0, 0), ("inner", None, 0, 0)]
-    text = bench.table("2d", std + inner + twin + inherit).splitlines()[-3]
+    assert tables.false_stops("inner+rungs", halting) == [("body", None, 0, 0), ("inner", None, 0, 0)]
+    text = tables.table("2d", std + inner + twin + inherit).splitlines()[-3]
     assert text == (
         "Target: compound savings >= 10x, every audited false-stop rate <= 5%, a best body not "
         "significantly worse than Standard's. Largest saving: gesp_simple, 6.00x (6.00x counting "
@@ -124,77 +133,77 @@ def test_each_levels_part_is_the_ratio_to_the_arm_it_builds_on() -> None:
     inner = [_row("gesp_simple", s, f"{t}:6.0") for s, t in enumerate((100, 200, 300))]
     body = [_row("inner+percentile", s, f"{t}:6.0") for s, t in enumerate((40, 50, 60))]
     risk = [_row("gesp_simple+risk", s, "2000:6.0") for s in range(3)]  # never within 1000
-    text = bench.table("2d", std + inner + body + risk)
+    text = tables.table("2d", std + inner + body + risk)
     assert text.splitlines()[-1] == (
         "Each level's part of the saving (the median steps to the target of the arm built on, "
         "over the arm's): the inner level, gesp_simple against standard: 3.00x; the body "
         "stopper over the inner GESP alone, inner+percentile against gesp_simple: 4.00x; the "
         "risk budget over the fixed knob, gesp_simple+risk against gesp_simple: gesp_simple's "
         "median seed reaches the target, gesp_simple+risk's does not.")
-    assert bench.reference_arm("arena", "best+inherit") == ("inner+rungs", "init: inherit")
-    assert bench.reference_arm("2d", "gesp_simple+audit") is None  # the same run, plus audits
-    assert bench.reference_arm("2d", "best+inherit+audit") is None
-    assert bench.reference_arm("2d", "standard+inherit") == ("standard", "init: inherit")
-    assert bench.references("2d", "best+inherit") == [
+    assert arms.reference_arm("arena", "best+inherit") == ("inner+rungs", "init: inherit")
+    assert arms.reference_arm("2d", "gesp_simple+audit") is None  # the same run, plus audits
+    assert arms.reference_arm("2d", "best+inherit+audit") is None
+    assert arms.reference_arm("2d", "standard+inherit") == ("standard", "init: inherit")
+    assert arms.references("2d", "best+inherit") == [
         ("gesp_simple", "init: inherit"), ("standard+inherit", "the stoppers under init: inherit")]
-    assert bench.references("2d", "standard+inherit") == [("standard", "init: inherit")]
-    assert bench.references("2d", "best+inherit+audit") == []  # best+inherit's run, audited
-    assert bench.references("2d", "gesp_paper+risk+inherit") == [
+    assert arms.references("2d", "standard+inherit") == [("standard", "init: inherit")]
+    assert arms.references("2d", "best+inherit+audit") == []  # best+inherit's run, audited
+    assert arms.references("2d", "gesp_paper+risk+inherit") == [
         ("gesp_paper+risk", "init: inherit"),
         ("standard+inherit", "the stoppers under init: inherit")]
     # an arm that differs from another only in where its walk starts is set against it
-    assert bench.references("2d", "gesp_paper+risk+inherit+from0.5") == [
+    assert arms.references("2d", "gesp_paper+risk+inherit+from0.5") == [
         ("gesp_paper+risk+inherit", "the walk's start at grace_fraction 0.5"),
         ("standard+inherit", "the stoppers under init: inherit")]
-    assert bench.reference_arm("2d", "gesp_simple+risk+safe") == (
+    assert arms.reference_arm("2d", "gesp_simple+risk+safe") == (
         "gesp_simple+risk", "the walk's start at grace_fraction 0.9")
-    assert bench.start_knob("gesp_paper+risk") is None  # from the ladder's own start
+    assert arms.start_knob("gesp_paper+risk") is None  # from the ladder's own start
 
 
 def test_audit_steps_spent_by_a_point_of_the_run() -> None:
     row = _row("x", 0, "", audit_points="50:100;150:500")
-    assert [bench.audit_spent(row, t) for t in (49, 50, 149, 150, 10**9)] == [0, 100, 100, 500, 500]
+    assert [tables.audit_spent(row, t) for t in (49, 50, 149, 150, 10**9)] == [0, 100, 100, 500, 500]
 
 
 def test_a_cell_with_a_row_for_its_digest_is_done_another_digest_is_stale(tmp_path: Path,
                                                                           monkeypatch: Any) -> None:
-    cells = bench.grid(["2d"], ["standard"], {"2d": 3})
-    rows = [_row("standard", 0, "", digest=cells[0].digest), _row("standard", 1, "", digest="x")]
-    assert [bench.status(c, rows) for c in cells] == ["done", "stale", "pending"]
-    bench.append_row(tmp_path / "2d.csv", rows[0])
-    bench.append_row(tmp_path / "2d.csv", rows[1])
+    cells = cell_grid.grid(["2d"], ["standard"], {"2d": 3})
+    given = [_row("standard", 0, "", digest=cells[0].digest), _row("standard", 1, "", digest="x")]
+    assert [cell_grid.status(c, given) for c in cells] == ["done", "stale", "pending"]
+    rows.append_row(tmp_path / "2d.csv", given[0])
+    rows.append_row(tmp_path / "2d.csv", given[1])
     ran: list[str] = []
-    monkeypatch.setattr(bench, "run_one",
+    monkeypatch.setattr(cell_grid, "run_one",
                         lambda c, out, origin: ran.append(c.name) or _row("standard", c.seed, "",
                                                                           digest=c.digest))
-    assert bench.run_grid(cells, tmp_path, tmp_path / "work", jobs=1) == 1
+    assert cell_grid.run_grid(cells, tmp_path, tmp_path / "work", jobs=1) == 1
     assert ran == ["2d__standard__seed2"]
-    assert [r["seed"] for r in bench.read_rows(tmp_path / "2d.csv")] == ["0", "1", "2"]
+    assert [r["seed"] for r in rows.read_rows(tmp_path / "2d.csv")] == ["0", "1", "2"]
 
 
 def test_verification_compares_every_column_but_the_wall_time_and_the_provenance() -> None:
     old = _row("standard", 0, "100:2.0")
     new = dict(old, wall_s="99.0", commit="other", version="0.2")
-    assert bench.compare(new, old) == []
+    assert rows.compare(new, old) == []
     new["best_points"] = "100:2.5"
-    assert bench.compare(new, old) == ["best_points: committed '100:2.0', re-run '100:2.5'"]
+    assert rows.compare(new, old) == ["best_points: committed '100:2.0', re-run '100:2.5'"]
 
 
 def test_the_worlds_are_the_configs_episode_lengths_with_25_standard_bodies_per_run() -> None:
     for name, t_max in (("2d", 4800), ("arena", 300)):
-        w = bench.world(name)
+        w = arms.world(name)
         base = yaml.safe_load((ROOT / w.base).read_text())
         assert w.t_max == base["task"]["t_max"] == t_max and w.task == {}
         assert w.steps >= 25 * w.inner * w.t_max
-    assert (bench.world("2d").steps, bench.world("arena").steps) == (3_000_000, 150_000)
-    raw = bench.cell_config("2d", "best+inherit", 3)
+    assert (arms.world("2d").steps, arms.world("arena").steps) == (3_000_000, 150_000)
+    raw = arms.cell_config("2d", "best+inherit", 3)
     assert raw["nested"]["init"] == "inherit" and raw["stopper"]["rule"] == "simple"
     assert raw["seed"] == 3 and raw["budget"]["steps"] == 3_000_000
     assert raw["task"]["t_max"] == 4800 and raw["task"]["reeval_t_max"] == 10000
     # the compound arms' inner GESP is the simple rule in both worlds
-    assert bench.cell_config("2d", "inner+percentile", 0)["stopper"] == {
+    assert arms.cell_config("2d", "inner+percentile", 0)["stopper"] == {
         "type": "gesp", "t_grace": 130, "rule": "simple"}
-    rungs = bench.cell_config("arena", "inner+rungs", 0)
+    rungs = arms.cell_config("arena", "inner+rungs", 0)
     assert rungs["nested"]["audit"] == {"every": 4}
     assert rungs["nested"]["body_stopper"] == {"type": "rungs", "min_resource": 10, "eta": 3}
 
@@ -207,7 +216,7 @@ def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_pa
     args += [a for k, v in TINY.items() for a in ("--set", f"{k}={v}")]
     assert bench.main(args) == 0
     path = tmp_path / "res" / "2d.csv"
-    (row,) = bench.read_rows(path)
+    (row,) = rows.read_rows(path)
     assert (row["arm"], row["seed"], row["budget"]) == ("inner+rungs", "0", "6000")
     assert int(row["bodies"]) >= 1 and row["audits"] != "" and row["inner_audits"] == ""
     before = path.read_text()
@@ -221,36 +230,36 @@ def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_pa
 
 
 def test_an_arm_is_one_line_of_overrides_and_drop_removes_a_key(monkeypatch: Any) -> None:
-    before = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
-    monkeypatch.setitem(bench.ARMS, "inner+percentile+risk10", (
-        "inner+percentile", {"nested.body_stopper.q": bench.DROP, "nested.body_stopper.risk": 0.1}))
-    raw = bench.cell_config("arena", "inner+percentile+risk10", 1)
+    before = {c.name: c.digest for c in cell_grid.grid(["2d", "arena"], list(arms.ARMS))}
+    monkeypatch.setitem(arms.ARMS, "inner+percentile+risk10", (
+        "inner+percentile", {"nested.body_stopper.q": arms.DROP, "nested.body_stopper.risk": 0.1}))
+    raw = arms.cell_config("arena", "inner+percentile+risk10", 1)
     assert raw["nested"]["body_stopper"] == {"type": "percentile", "startup": 5, "warmup": 5,
                                              "risk": 0.1}
-    bench.validate_experiment(raw, "risk arm")
-    after = {c.name: c.digest for c in bench.grid(["2d", "arena"], list(bench.ARMS))}
+    validate_experiment(raw, "risk arm")
+    after = {c.name: c.digest for c in cell_grid.grid(["2d", "arena"], list(arms.ARMS))}
     assert {k: v for k, v in after.items() if "risk10" not in k} == before
-    assert bench.cell_config("arena", "inner+percentile", 1)["nested"]["body_stopper"]["q"] == 25
+    assert arms.cell_config("arena", "inner+percentile", 1)["nested"]["body_stopper"]["q"] == 25
 
 
 def test_a_row_is_not_appended_to_a_file_with_other_columns(tmp_path: Path) -> None:
     path = tmp_path / "2d.csv"
     path.write_text("arm,seed\nstandard,0\n")
     with pytest.raises(SystemExit, match="its columns are not this script's"):
-        bench.append_row(path, _row("standard", 1, ""))
+        rows.append_row(path, _row("standard", 1, ""))
     assert path.read_text() == "arm,seed\nstandard,0\n"
 
 
 def test_the_tables_go_between_the_marks_and_only_there(tmp_path: Path) -> None:
     doc = tmp_path / "b.md"
-    doc.write_text(f"intro\n{bench.MARKS[0]}\nold table\n{bench.MARKS[1]}\n\nafter\n")
-    bench.splice(doc, "new table\n")
-    bench.splice(doc, "newer table\n")  # a second sitting replaces, never stacks
-    assert doc.read_text() == f"intro\n{bench.MARKS[0]}\n\nnewer table\n\n{bench.MARKS[1]}\n\nafter\n"
-    doc.write_text(f"{bench.MARKS[1]}\n{bench.MARKS[0]}\n")
+    doc.write_text(f"intro\n{tables.MARKS[0]}\nold table\n{tables.MARKS[1]}\n\nafter\n")
+    tables.splice(doc, "new table\n")
+    tables.splice(doc, "newer table\n")  # a second sitting replaces, never stacks
+    assert doc.read_text() == f"intro\n{tables.MARKS[0]}\n\nnewer table\n\n{tables.MARKS[1]}\n\nafter\n"
+    doc.write_text(f"{tables.MARKS[1]}\n{tables.MARKS[0]}\n")
     with pytest.raises(SystemExit, match="once each and in that order"):
-        bench.splice(doc, "x")
-    assert doc.read_text() == f"{bench.MARKS[1]}\n{bench.MARKS[0]}\n"
+        tables.splice(doc, "x")
+    assert doc.read_text() == f"{tables.MARKS[1]}\n{tables.MARKS[0]}\n"
 
 
 def test_the_docs_tables_are_the_committed_rows_tables(tmp_path: Path) -> None:
@@ -259,6 +268,6 @@ def test_the_docs_tables_are_the_committed_rows_tables(tmp_path: Path) -> None:
     docs = ROOT / "docs" / "benchmarks.md"
     copy = tmp_path / "benchmarks.md"
     copy.write_text(docs.read_text())
-    bench.splice(copy, bench._tables(["2d", "arena"], bench.DEFAULT_RESULTS, {}))
+    tables.splice(copy, tables.tables_of(["2d", "arena"], cell_grid.DEFAULT_RESULTS, {}))
     assert copy.read_text() == docs.read_text(), (
         "run: python benchmarks/stoppers_at_scale.py --table --into docs/benchmarks.md")
