@@ -69,11 +69,11 @@ def _from_default(stopper: type[Stopper], knob: str, settings: tuple[float, ...]
 #: says"; the simple rule's ref[t - g] does not get safer with g there, docs/stopping.md)
 _GRACES = (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.05, 0.025, 0.01)
 #: where GESP's walk starts under a budget when its config gives no grace: not GESP's everyday
-#: default 0.2. In every setting the grid at scale ran from both starts (2D with and without
-#: inheritance, the arena with it) the walk from 0.5 held a 5 % budget, the walk from 0.2 broke it
-#: once, and where both held it the walk from 0.5 saved as much or more (docs/benchmarks.md, "What
-#: the grid at scale says"): a first generation at 0.2 can spend the budget before any audit
-#: of it is in
+#: default 0.2. In every setting the grid at scale ran from both starts (2D and the arena, each
+#: with and without inheritance) the walk from 0.5 held a 5 % budget, the walk from 0.2 broke it
+#: once: a first generation at 0.2 can spend the budget before any audit of it is in. The price
+#: is the climb: where both held it, the walk from 0.5 saved more, as much, and less on the
+#: shortest run (docs/benchmarks.md, "What the grid at scale says", has the figures)
 BUDGET_START_GRACE = 0.5
 #: Per stopper type: the knob a risk budget moves and its ladder (docs/stopping.md), each
 #: starting at the stopper's default knob, GESP's at ``BUDGET_START_GRACE``.
