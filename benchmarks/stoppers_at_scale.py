@@ -51,7 +51,9 @@ resolved raw config: base file + world settings + arm + seed) is skipped; a row 
 differs from the cell's config now is *stale*: listed, never overwritten, left out of the tables
 (delete its line to run the cell again). The stores are never committed: ``--verify ARM SEED``
 re-runs one cell from its config into a fresh scratch directory and compares its row with the
-committed one, every column but the wall time and the provenance (commit, version). The
+committed one, every column but the wall time and the provenance (commit, version);
+``--backfill`` fills a column added after rows were committed (``rows.ADDED``) from each cell's
+store, recreating a store that is gone, every column the row had checked equal. The
 digest covers the config, not the code: a row stands for the dynamics of its ``commit``, so a
 change that renews a world's behaviour digests (tests/test_behaviour_hashes.py) means deleting
 that world's rows and running its cells again.
@@ -74,7 +76,7 @@ an arm with a stopper and ``init`` also against Standard with the same ``init``)
     python benchmarks/stoppers_at_scale.py --world 2d|arena|both [--arms A ...] [--seeds N]
         [--jobs N] [--work DIR] [--results DIR] [--set key=value ...]
     python benchmarks/stoppers_at_scale.py --cells | --table [--out FILE] [--into MARKDOWN]
-        | --verify ARM SEED
+        | --verify ARM SEED | --backfill [--jobs N]
 
 Cells run arm by arm in the order given, the worlds alternating, seeds ascending. Measured cost
 and the tables so far: docs/benchmarks.md, "Stoppers at scale". The code is the package
@@ -94,7 +96,16 @@ if str(HERE) not in sys.path:  # the package at_scale beside this file
     sys.path.insert(0, str(HERE))
 
 from at_scale.arms import ARMS, SEEDS, cell_config  # noqa: E402
-from at_scale.grid import DEFAULT_RESULTS, DEFAULT_WORK, Cell, cells_text, grid, run_grid, verify  # noqa: E402
+from at_scale.grid import (  # noqa: E402
+    DEFAULT_RESULTS,
+    DEFAULT_WORK,
+    Cell,
+    backfill,
+    cells_text,
+    grid,
+    run_grid,
+    verify,
+)
 from at_scale.rows import NOT_COMPARED  # noqa: E402
 from at_scale.tables import splice, tables_of  # noqa: E402
 
@@ -118,6 +129,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--into", default=None, metavar="MARKDOWN",
                     help="with --table: also put them between the marks in this file "
                          "(docs/benchmarks.md)")
+    ap.add_argument("--backfill", action="store_true",
+                    help="add the columns the rows files lack, derived from the cells' stores "
+                         "(a cell whose store is gone is run again, --jobs at once)")
     ap.add_argument("--verify", nargs=2, metavar=("ARM", "SEED"), default=None,
                     help="re-run one cell in a fresh scratch directory, compare with its row")
     return ap.parse_args(argv)
@@ -142,6 +156,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("\n".join(diffs) if diffs else "the re-run row equals the committed one "
               f"(all columns but {', '.join(NOT_COMPARED)})")
         return 1 if diffs else 0
+    if args.backfill:
+        backfill(grid(worlds, list(ARMS), seeds, extra), results, work, args.jobs)
+        return 0
     if args.cells:
         print(cells_text(grid(worlds, arms, seeds, extra), results))
         return 0

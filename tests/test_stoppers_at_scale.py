@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
@@ -108,14 +109,21 @@ def test_the_verdict_needs_every_part_and_counts_an_audited_twins_audits() -> No
            _row("standard", 2, "300:7.0;800:10.0")]  # target 6, T_standard 600
     inner = [_row("gesp_simple", s, "100:6.0", reeval="0.5") for s in range(3)]
     twin = [_row("gesp_simple+audit", s, "50:6.0", inner_audits="5", inner_audits_known="5",
-                 inner_false_stops=str(s + 1), inner_audit_steps="10") for s in range(2)]
+                 inner_false_stops=str(s + 1), inner_regret_sum=str(0.5 * (s + 1)),
+                 inner_regret_max=str(0.3 * (s + 1)), inner_audit_steps="10") for s in range(2)]
     inherit = [_row("standard+inherit", s, "300:6.0") for s in range(3)]
     assert arms.audited_twin("gesp_simple") == "gesp_simple+audit"
     assert arms.audited_twin("best+inherit") == "best+inherit+audit"
     assert arms.audited_twin("gesp_simple+risk") is None
     halting = {"inner+rungs": [_row("inner+rungs", 0, "100:6.0", halted="3")]}
     assert tables.false_stops("inner+rungs", halting) == [("body", None, 0, 0), ("inner", None, 0, 0)]
-    text = tables.table("2d", std + inner + twin + inherit).splitlines()[-3]
+    lines = tables.table("2d", std + inner + twin + inherit).splitlines()
+    cells = {s.split("|")[1].strip(): [c.strip() for c in s.strip("|").split("|")]
+             for s in lines if s.startswith("| ")}
+    # the inner columns: rate, regret (mean over the 10 audits with a best known / max), steps
+    assert cells["gesp_simple+audit"][9:12] == ["30.0% [10.8%, 60.3%] (3/10)", "0.15 / 0.6", "10"]
+    assert cells["gesp_simple"][9:12] == ["-", "-", "-"]
+    text = lines[-3]
     assert text == (
         "Target: compound savings >= 10x, every audited false-stop rate <= 5%, a best body not "
         "significantly worse than Standard's. Largest saving: gesp_simple, 6.00x (6.00x counting "
@@ -227,6 +235,46 @@ def test_a_tiny_real_cell_writes_its_row_is_skipped_on_rerun_and_verifies(tmp_pa
     assert bench.main(verify) == 0
     assert "equals the committed one" in capsys.readouterr().out
     assert math.isfinite(float(row["best"]))
+
+
+@pytest.mark.slow
+def test_backfill_derives_new_columns_from_the_stores_and_recreates_a_gone_one(tmp_path: Path,
+                                                                               capsys: Any) -> None:
+    """A rows file from before the inner regret columns: ``--backfill`` fills them from each
+    cell's store, recreates a store that is gone from its config and seed, keeps a row its store
+    disagrees with as committed, and gives the file the script's columns."""
+    args = ["--world", "2d", "--arms", "gesp_simple+audit", "--seeds", "2", "--work",
+            str(tmp_path / "work"), "--results", str(tmp_path / "res")]
+    args += [a for k, v in {**TINY, "nested.inner_audit.every": 1}.items()
+             for a in ("--set", f"{k}={v}")]
+    assert bench.main(args) == 0
+    path = tmp_path / "res" / "2d.csv"
+    full = rows.read_rows(path)
+    assert all(int(r["inner_audits_known"]) > 0 and r["inner_regret_max"] for r in full)
+    assert float(full[0]["inner_regret_sum"]) >= float(full[0]["inner_regret_max"]) >= 0
+
+    def write_old(rs: list[dict[str, str]]) -> None:  # the file as committed before the columns
+        old = [c for c in rows.COLUMNS if c not in rows.ADDED]
+        path.write_text(",".join(old) + "\n" + "".join(",".join(r[c] for c in old) + "\n"
+                                                       for r in rs))
+
+    write_old(full)
+    with pytest.raises(SystemExit, match="--backfill brings it to the script's columns"):
+        rows.append_row(path, full[0])
+    (store,) = (tmp_path / "work" / "2d").glob("gesp_simple+audit__seed1__*")
+    shutil.rmtree(store)  # seed 1's store is gone: recreated from its config and seed
+    capsys.readouterr()
+    assert bench.main(args[:2] + ["--backfill"] + args[2:]) == 0
+    out = capsys.readouterr().out
+    assert "2d: 2 columns to add, 2 rows to derive them for, 1 of their stores to recreate" in out
+    assert path.read_text().splitlines()[0] == ",".join(rows.COLUMNS)
+    assert rows.read_rows(path) == full
+    # a committed row its store disagrees with is kept as it was, and said
+    write_old([dict(full[0], bodies="999"), full[1]])
+    assert bench.main(args[:2] + ["--backfill"] + args[2:]) == 0
+    assert "its store differs: bodies: committed '999'" in capsys.readouterr().out
+    kept, filled = rows.read_rows(path)
+    assert kept["bodies"] == "999" and kept["inner_regret_sum"] == "" and filled == full[1]
 
 
 def test_an_arm_is_one_line_of_overrides_and_drop_removes_a_key(monkeypatch: Any) -> None:

@@ -12,13 +12,24 @@ import tempfile
 import threading
 import time
 from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 from at_scale import HERE
 from at_scale.arms import SEEDS, cell_config, digest
-from at_scale.rows import Row, append_row, compare, provenance, read_rows, row_from_store
+from at_scale.rows import (
+    ADDED,
+    COLUMNS,
+    Row,
+    append_row,
+    compare,
+    header_of,
+    provenance,
+    read_rows,
+    row_from_store,
+    write_rows,
+)
 from gesp_evo.errors import GespEvoError
 from gesp_evo.experiment.cells import run_cell
 from gesp_evo.experiment.config import validate_experiment
@@ -75,6 +86,11 @@ def run_one(cell: Cell, out: Path, origin: tuple[str, str]) -> Row:
         print(f"{cell.name}: its store does not resume ({exc}); recreating it", flush=True)
         shutil.rmtree(out)
         run_cell(cell.name, cell.raw, {"arm": cell.arm}, str(out), False)
+    return row_of(cell, out, origin)
+
+
+def row_of(cell: Cell, out: Path, origin: tuple[str, str]) -> Row:
+    """The row of the cell whose finished store is in ``out``."""
     audited = (cell.raw.get("nested") or {}).get("audit") is not None
     return row_from_store(out, cell.arm, cell.seed, cell.digest,
                           int(cell.raw["budget"]["steps"]), audited, origin)
@@ -150,8 +166,6 @@ def _run_parallel(todo: Sequence[Cell], work: Path, jobs: int, origin: tuple[str
         for c in todo:
             running[c.name] = (time.time(), scratch(work, c))
             futures[pool.submit(run_one, c, scratch(work, c), origin)] = c
-        from concurrent.futures import as_completed
-
         for i, fut in enumerate(as_completed(futures), 1):
             finished(i, futures[fut], fut.result())
 
@@ -169,6 +183,66 @@ def verify(cell: Cell, results: Path, work: Path) -> list[str]:
     new = run_one(cell, out / "run", provenance())
     return compare(new, old[-1])
 
+
+
+def backfill(cells: Sequence[Cell], results: Path, work: Path, jobs: int) -> list[str]:
+    """Bring every results file of ``cells``' worlds to ``COLUMNS``: the columns a file lacks
+    (``ADDED``) are derived for each current row from its cell's store in ``work``, a cell whose
+    store is gone being run again into it (``jobs`` at once: it is recreated bit for bit from
+    its config and seed). The re-derived row must equal the committed one in every column the
+    file has (but the wall time and the provenance, which stay the committed row's): a row that
+    does not is kept as it was and said. Each file is rewritten whole once its rows are
+    derived; stale rows and rows with nothing to derive keep their values, the new columns
+    empty. Prints what it does as it goes, and returns those lines."""
+    said: list[str] = []
+
+    def say(line: str) -> None:
+        print(line, flush=True)
+        said.append(line)
+
+    for wn in sorted({c.world for c in cells}):
+        path = results / f"{wn}.csv"
+        if not path.is_file():
+            continue
+        header, rows = header_of(path), read_rows(path)
+        missing = [c for c in COLUMNS if c not in header]
+        if not missing:
+            say(f"{path}: has every column")
+            continue
+        unknown = [c for c in missing if c not in ADDED]
+        if unknown:
+            raise SystemExit(f"{path}: lacks {', '.join(unknown)}, which no store-derived "
+                             "backfill gives (rows.ADDED)")
+        by_key = {(c.arm, c.seed, c.digest): c for c in cells if c.world == wn}
+        todo = [(i, by_key[(r["arm"], int(r["seed"]), r["digest"])]) for i, r in enumerate(rows)
+                if (r["arm"], int(r["seed"]), r["digest"]) in by_key
+                and any(r.get(ADDED[c]) for c in missing)]
+        gone = [c for _, c in todo if not (scratch(work, c) / DB_NAME).is_file()]
+        say(f"{wn}: {len(missing)} columns to add, {len(todo)} rows to derive them for, "
+            f"{len(gone)} of their stores to recreate")
+        if gone:
+            _recreate(gone, work, jobs)
+        origin = provenance()
+        for i, c in todo:
+            new, old = row_of(c, scratch(work, c), origin), rows[i]
+            diffs = [d for d in compare(new, old) if d.split(":")[0] in header]
+            if diffs:
+                say(f"{c.name}: kept as committed, its store differs: " + "; ".join(diffs))
+                continue
+            rows[i] = {**old, **{k: new.get(k, "") for k in missing}}
+        write_rows(path, rows)
+        say(f"{path}: rewritten with {len(COLUMNS)} columns")
+    return said
+
+
+def _recreate(cells: Sequence[Cell], work: Path, jobs: int) -> None:
+    """Run ``cells`` into their scratch stores (``jobs`` at once), for their rows' sake only."""
+    origin = provenance()
+    with ProcessPoolExecutor(max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_one, c, scratch(work, c), origin): c for c in cells}
+        for i, fut in enumerate(as_completed(futures), 1):
+            fut.result()
+            print(f"[{i}/{len(cells)}] {futures[fut].name}: store recreated", flush=True)
 
 
 def cells_text(cells: Sequence[Cell], results: Path) -> str:

@@ -23,8 +23,12 @@ from gesp_evo.experiment.store import DB_NAME, Store
 COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "best_points",
            "reeval", "halted", "audits", "audits_known", "false_stops", "regret_sum",
            "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_audits_known",
-           "inner_false_stops", "inner_audit_steps", "inner_audit_points", "steps", "wall_s",
-           "commit", "version")
+           "inner_false_stops", "inner_regret_sum", "inner_regret_max", "inner_audit_steps",
+           "inner_audit_points", "steps", "wall_s", "commit", "version")
+#: columns added after rows were committed, each with the column it is derived alongside: a row
+#: where that one is empty has nothing to derive (``grid.backfill`` fills the others from the
+#: cell's store, re-running a cell whose store is gone)
+ADDED = {"inner_regret_sum": "inner_audits", "inner_regret_max": "inner_audits"}
 #: columns a verification does not compare: the wall time and the provenance
 NOT_COMPARED = ("wall_s", "commit", "version")
 Row = dict[str, str]
@@ -58,26 +62,38 @@ def read_rows(path: Path) -> list[Row]:
         return [dict(r) for r in csv.DictReader(f)]
 
 
+def header_of(path: Path) -> tuple[str, ...]:
+    """The columns a results file has (its first line)."""
+    with path.open(newline="") as f:
+        return tuple(next(csv.reader(f), []))
+
+
 def append_row(path: Path, row: Row) -> None:
     """Add ``row`` to the results file durably: a new file is written whole and renamed into
     place, an existing one gets one appended line, flushed and fsynced."""
     path.parent.mkdir(parents=True, exist_ok=True)
     if not path.is_file():
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(",".join(COLUMNS) + "\n" + row_text(row))
-        with tmp.open("rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        write_rows(path, [row])
         return
-    with path.open() as f:
-        header = f.readline().rstrip("\n")
-    if header != ",".join(COLUMNS):
-        raise SystemExit(f"{path}: its columns are not this script's ({header!r}): a row "
-                         f"appended now would not line up; rewrite its header first")
+    if header_of(path) != COLUMNS:
+        raise SystemExit(f"{path}: its columns are not this script's ({','.join(header_of(path))!r}):"
+                         " a row appended now would not line up; --backfill brings it to the "
+                         "script's columns")
     with path.open("a") as f:
         f.write(row_text(row))
         f.flush()
         os.fsync(f.fileno())
+
+
+def write_rows(path: Path, rows: Sequence[Row]) -> None:
+    """Rewrite the results file whole, in ``COLUMNS`` (a column new to it empty where a row has
+    no value), written beside it, fsynced and renamed into place: a reader sees the old file or
+    the new one, never a part."""
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(",".join(COLUMNS) + "\n" + "".join(row_text(r) for r in rows))
+    with tmp.open("rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
 
 
 def provenance() -> tuple[str, str]:
@@ -94,16 +110,22 @@ def provenance() -> tuple[str, str]:
     return head + ("-dirty" if dirty else ""), gesp_evo.__version__
 
 
-def inner_audit_summary(store: Store, direction: str) -> tuple[str, str, str, str, str]:
-    """(inner audits, those with a best known, inner false stops, inner audit steps, their
-    points ``cum_steps:cumulative``, each audit counted at its body's ``cum_steps``) when the
-    run has an inner audit (``nested.inner_audit``), else empty."""
+def inner_audit_summary(store: Store, direction: str) -> dict[str, str]:
+    """The ``inner_*`` columns: the inner audits, those with a best known, the false stops among
+    them, their regret (the sum over the audits with a best known of how far the finished run
+    beat it, 0 for one that did not; and the largest), the audit steps and their points
+    ``cum_steps:cumulative``, each audit counted at its body's ``cum_steps``; all empty for a
+    run without an inner audit (``nested.inner_audit``)."""
     audits = store.inner_audits()
     if not audits:
-        return "", "", "", "", ""
+        return {}
     a = false_stop_rate(audits, direction, level="inner")
-    return (str(len(audits)), str(a.n), str(a.false_stops),
-            str(sum(int(x.steps) for x in audits)), spent_points(store, audits))
+    return {"inner_audits": str(len(audits)), "inner_audits_known": str(a.n),
+            "inner_false_stops": str(a.false_stops),
+            "inner_regret_sum": _num(0.0 if a.regret_mean is None else a.regret_mean * a.n),
+            "inner_regret_max": _num(a.regret_max),
+            "inner_audit_steps": str(sum(int(x.steps) for x in audits)),
+            "inner_audit_points": spent_points(store, audits)}
 
 
 def spent_points(store: Store, audits: Sequence[Any]) -> str:
@@ -131,10 +153,7 @@ def row_from_store(out: Path, arm: str, seed: int, dig: str, budget: int, audite
            "direction": r.direction, "bodies": str(f.bodies), "best": _num(bs.best_at(f, budget)),
            "best_points": points_text(f.best_rows), "reeval": _num(f.reeval),
            "halted": str(f.halted), "steps": str(int(meta.get("steps") or 0)),
-           "wall_s": f"{f.wall:.1f}", "commit": origin[0], "version": origin[1],
-           "inner_audits": inner[0], "inner_audits_known": inner[1],
-           "inner_false_stops": inner[2], "inner_audit_steps": inner[3],
-           "inner_audit_points": inner[4]}
+           "wall_s": f"{f.wall:.1f}", "commit": origin[0], "version": origin[1], **inner}
     if audited:
         row.update({"audits": str(len(f.audits)), "audits_known": str(a.n),
                     "false_stops": str(a.false_stops),

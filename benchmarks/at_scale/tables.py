@@ -169,6 +169,17 @@ def levels(world_name: str, by: dict[str, list[Row]], target: float, t_std: floa
             "over the arm's): " + "; ".join(parts) + ".")
 
 
+def _regret(rows: Sequence[Row], prefix: str) -> str:
+    """``mean / max`` regret over the rows' audits with a best known (``prefix`` ``inner_`` for
+    the inner audits'); ``-`` when there are none, or when a row lacks its regret (a row
+    committed before the column was)."""
+    known = _ints(rows, f"{prefix}audits_known")
+    if not known or any(not r.get(f"{prefix}regret_sum") for r in rows):
+        return "-"
+    return (f"{sum(float(r[f'{prefix}regret_sum']) for r in rows) / known:.3g} / "
+            f"{max(float(r[f'{prefix}regret_max']) for r in rows if r[f'{prefix}regret_max']):.3g}")
+
+
 def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_std: float,
              budget: float, inner: bool) -> str:
     """One arm's line of the table (see the module docstring)."""
@@ -177,10 +188,7 @@ def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_s
     p = "-" if arm == "standard" else f"{mann_whitney(reeval, [facts_of(r).reeval for r in std]):.2g}"
     audited = [r for r in rs if r.get("audits")]
     rate = _rate(_ints(audited, "false_stops"), _ints(audited, "audits_known")) if audited else "-"
-    known = _ints(audited, "audits_known")
-    regret = (f"{sum(float(r['regret_sum']) for r in audited) / known:.3g} / "
-              f"{max(float(r['regret_max']) for r in audited if r['regret_max']):.3g}"
-              if known else "-")
+    regret = _regret(audited, "")
     a_steps = f"{np.median([f.audit_steps for f in fs]):,.0f}" if audited else "-"
     ts, t_med, t_aud = arm_t(rs, target, budget)
     t_med = t_std if arm == "standard" else t_med
@@ -192,7 +200,7 @@ def arm_line(arm: str, rs: Sequence[Row], std: Sequence[Row], target: float, t_s
     if inner:
         inn = [r for r in rs if r.get("inner_audits")]
         cells += [_rate(_ints(inn, "inner_false_stops"), _ints(inn, "inner_audits_known"))
-                  if inn else "-",
+                  if inn else "-", _regret(inn, "inner_"),
                   f"{np.median([int(r['inner_audit_steps']) for r in inn]):,.0f}" if inn else "-"]
     cells += [f"{np.median([f.wall for f in fs]):.0f}",
               f"{np.median([int(r['steps']) for r in rs]):,.0f}",
@@ -219,7 +227,8 @@ def table(world_name: str, rows: Sequence[Row], expected: dict[str, int] | None 
     head = ["arm", "seeds", "bodies / M steps", "best body, re-evaluated", "p vs standard",
             "halted bodies", "false-stop rate [95 % CI] (audits)", "regret mean / max",
             "audit steps / run"]
-    head += ["inner false-stop rate [95 % CI] (audits)", "inner audit steps / run"] if inner else []
+    head += ["inner false-stop rate [95 % CI] (audits)", "inner regret mean / max",
+             "inner audit steps / run"] if inner else []
     head += ["wall s / run", "simulated steps / run", "reach target", "steps to target (median)",
              "compound savings", "savings counting audit steps"]
     label = {"2d": "2D"}.get(world_name, world_name)
