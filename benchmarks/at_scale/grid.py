@@ -1,6 +1,7 @@
 """The grid's cells: (world, arm, seed) with its config, whether its row is done, pending or
-stale, running the pending ones (resumable, a row appended as each finishes, progress shown) and
-re-running one to verify its committed row."""
+stale, running the pending ones (resumable, a row appended as each finishes, progress shown),
+re-running one to verify its committed row, and filling a column added to the rows later from
+the cells' stores (``backfill``)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sqlite3
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -202,47 +203,43 @@ def backfill(cells: Sequence[Cell], results: Path, work: Path, jobs: int) -> lis
 
     for wn in sorted({c.world for c in cells}):
         path = results / f"{wn}.csv"
-        if not path.is_file():
-            continue
-        header, rows = header_of(path), read_rows(path)
-        missing = [c for c in COLUMNS if c not in header]
-        if not missing:
-            say(f"{path}: has every column")
-            continue
-        unknown = [c for c in missing if c not in ADDED]
-        if unknown:
-            raise SystemExit(f"{path}: lacks {', '.join(unknown)}, which no store-derived "
-                             "backfill gives (rows.ADDED)")
-        by_key = {(c.arm, c.seed, c.digest): c for c in cells if c.world == wn}
-        todo = [(i, by_key[(r["arm"], int(r["seed"]), r["digest"])]) for i, r in enumerate(rows)
-                if (r["arm"], int(r["seed"]), r["digest"]) in by_key
-                and any(r.get(ADDED[c]) for c in missing)]
-        gone = [c for _, c in todo if not (scratch(work, c) / DB_NAME).is_file()]
-        say(f"{wn}: {len(missing)} columns to add, {len(todo)} rows to derive them for, "
-            f"{len(gone)} of their stores to recreate")
-        if gone:
-            _recreate(gone, work, jobs)
-        origin = provenance()
-        for i, c in todo:
-            new, old = row_of(c, scratch(work, c), origin), rows[i]
-            diffs = [d for d in compare(new, old) if d.split(":")[0] in header]
-            if diffs:
-                say(f"{c.name}: kept as committed, its store differs: " + "; ".join(diffs))
-                continue
-            rows[i] = {**old, **{k: new.get(k, "") for k in missing}}
-        write_rows(path, rows)
-        say(f"{path}: rewritten with {len(COLUMNS)} columns")
+        if path.is_file():
+            _backfill_file(path, [c for c in cells if c.world == wn], work, jobs, say)
     return said
 
 
-def _recreate(cells: Sequence[Cell], work: Path, jobs: int) -> None:
-    """Run ``cells`` into their scratch stores (``jobs`` at once), for their rows' sake only."""
+def _backfill_file(path: Path, cells: Sequence[Cell], work: Path, jobs: int,
+                   say: Callable[[str], None]) -> None:
+    """``backfill`` of one world's results file, whose cells are ``cells``."""
+    header, rows = header_of(path), read_rows(path)
+    missing = [c for c in COLUMNS if c not in header]
+    if not missing:
+        say(f"{path}: has every column")
+        return
+    unknown = [c for c in missing if c not in ADDED]
+    if unknown:
+        raise SystemExit(f"{path}: lacks {', '.join(unknown)}, which no store-derived "
+                         "backfill gives (rows.ADDED)")
+    by_key = {(c.arm, c.seed, c.digest): c for c in cells}
+    todo = [(i, by_key[(r["arm"], int(r["seed"]), r["digest"])]) for i, r in enumerate(rows)
+            if (r["arm"], int(r["seed"]), r["digest"]) in by_key
+            and any(r.get(ADDED[c]) for c in missing)]
+    gone = [c for _, c in todo if not (scratch(work, c) / DB_NAME).is_file()]
+    say(f"{path.stem}: {len(missing)} columns to add, {len(todo)} rows to derive them for, "
+        f"{len(gone)} of their stores to recreate")
     origin = provenance()
-    with ProcessPoolExecutor(max(1, jobs), mp_context=mp.get_context("spawn")) as pool:
-        futures = {pool.submit(run_one, c, scratch(work, c), origin): c for c in cells}
-        for i, fut in enumerate(as_completed(futures), 1):
-            fut.result()
-            print(f"[{i}/{len(cells)}] {futures[fut].name}: store recreated", flush=True)
+    if gone:
+        _run_parallel(gone, work, max(1, jobs), origin, {}, lambda i, c, _row: print(
+            f"[{i}/{len(gone)}] {c.name}: store recreated", flush=True))
+    for i, c in todo:
+        new, old = row_of(c, scratch(work, c), origin), rows[i]
+        diffs = [d for d in compare(new, old) if d.split(":")[0] in header]
+        if diffs:
+            say(f"{c.name}: kept as committed, its store differs: " + "; ".join(diffs))
+            continue
+        rows[i] = {**old, **{k: new.get(k, "") for k in missing}}
+    write_rows(path, rows)
+    say(f"{path}: rewritten with {len(COLUMNS)} columns")
 
 
 def cells_text(cells: Sequence[Cell], results: Path) -> str:

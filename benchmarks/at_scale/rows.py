@@ -25,9 +25,9 @@ COLUMNS = ("arm", "seed", "digest", "budget", "direction", "bodies", "best", "be
            "regret_max", "audit_steps", "audit_points", "inner_audits", "inner_audits_known",
            "inner_false_stops", "inner_regret_sum", "inner_regret_max", "inner_audit_steps",
            "inner_audit_points", "steps", "wall_s", "commit", "version")
-#: columns added after rows were committed, each with the column it is derived alongside: a row
-#: where that one is empty has nothing to derive (``grid.backfill`` fills the others from the
-#: cell's store, re-running a cell whose store is gone)
+#: columns added after rows were committed, each mapped to the column that says whether a row
+#: has anything to give it (a row with that one empty, here a run without inner audits, has
+#: not); ``grid.backfill`` fills them from the cells' stores, re-running a cell whose store is gone
 ADDED = {"inner_regret_sum": "inner_audits", "inner_regret_max": "inner_audits"}
 #: columns a verification does not compare: the wall time and the provenance
 NOT_COMPARED = ("wall_s", "commit", "version")
